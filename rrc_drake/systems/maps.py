@@ -1,0 +1,456 @@
+"""F→T maps: step 2 of the paper's partition, the Cartesian control input F [N] to joint torques T [N·m].
+
+Symbols (paper eqs (3a), (3b), (7)): J the task Jacobian in the constraint frame C (m×n) [m/rad], H the joint
+inertia matrix (n×n) [kg·m²], V_cc the Coriolis/centripetal torques (n,) [N·m], V_f the viscous friction
+torques (n,) [N·m], G the gravity torques (n,) [N·m] (all with the signs of (3a):
+T = H θ̈ + V_cc + V_f + G + J_fᵀP), and ::
+
+    Λ = (J H⁻¹ Jᵀ)⁻¹                     task-space inertia (m×m) [kg]
+    M = Λ J H⁻¹                          the T→F map (7), F = M T (m×n) [1/m]
+    N_H = I − Jᵀ Λ J H⁻¹                 projects torques into the null space of J H⁻¹ (M N_H = 0)
+
+The maps (SPEC §5), each satisfying M T = F:
+
+- (16) T = JᵀF                                         model-free, the paper's proposed map
+- (18) T = JᵀF + ρ (∂g/∂θ)ᵀ F_c                         model-free, ρ ≥ 0; ρ = 0 is (16)
+- (8)  T = H⁻¹Jᵀ (J H⁻² Jᵀ)⁻¹ J H⁻¹ Jᵀ F = M⁺F           model-based, minimum ‖T‖
+- (15) T = JᵀF + N_H (V_f + G)                          model-based, minimum kinetic energy
+- (27) T = JᵀF + N_H (V_cc + V_f + G)                   model-based, weighted pseudoinverse (WP); the
+  paper's (27) has G = 0 (its planar arm has no gravity torques); including G keeps (26) exact otherwise.
+
+With H⁻¹Jᵀ = X (n×m, one linear solve) every map needs only m×m solves: Λ⁻¹ = J X, J H⁻² Jᵀ = XᵀX.
+
+The LeafSystems (one per map, sharing :class:`FTMapSystem`) have inputs ``F`` (m) and ``joint_state``
+(2n, [θ; θ̇]); :class:`ConstrainedMap` also ``F_c`` (r) and ``dg_dtheta`` (r·n, row-major r×n); the output
+``T`` (n) depends on the input ports only, so Drake recomputes it only when an input changes (the diagram
+feeds the maps from sampled signals, so T is held between controller samples). The Jacobian comes from a
+:class:`~rrc_drake.kinematics.TaskKinematics`. The model-based maps (8), (15), (27) also take a *controller
+plant* (their own MultibodyPlant of the arm, no wall), from which H = CalcMassMatrix, V_cc = CalcBiasTerm,
+G = −CalcGravityGeneralizedForces, and V_f = c ⊙ θ̇ with c the joints' damping [N·m·s/rad] (added here
+because Drake's bias term omits joint damping). SPEC §1: the paper's gravity is along −y, orthogonal to the
+plane; a controller plant left at Drake's default gravity (−z, in the plane) gives G ≠ 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem
+
+from rrc_drake.kinematics import TaskKinematics
+
+# ---------------------------------------------------------------------------------------------------------
+# Input checks.
+# ---------------------------------------------------------------------------------------------------------
+
+
+def _vector(name: str, x: np.ndarray, size: int | None = None) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or (size is not None and x.shape[0] != size):
+        want = f"a vector of size {size}" if size is not None else "a vector"
+        raise ValueError(f"{name} must be {want}, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} must be finite, got {x}")
+    return x
+
+
+def _jacobian(J: np.ndarray) -> np.ndarray:
+    J = np.asarray(J, dtype=float)
+    if J.ndim != 2 or J.shape[0] > J.shape[1] or J.shape[0] < 1:
+        raise ValueError(f"the Jacobian J must be m×n with 1 ≤ m ≤ n, got shape {J.shape}")
+    if not np.all(np.isfinite(J)):
+        raise ValueError("the Jacobian J must be finite")
+    return J
+
+
+def _inertia(H: np.ndarray, n: int) -> np.ndarray:
+    H = np.asarray(H, dtype=float)
+    if H.shape != (n, n):
+        raise ValueError(f"the inertia matrix H must be {n}×{n} (n×n), got shape {H.shape}")
+    if not np.all(np.isfinite(H)):
+        raise ValueError("the inertia matrix H must be finite")
+    return H
+
+
+def _inputs(J: np.ndarray, H: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    J = _jacobian(J)
+    return J, _inertia(H, J.shape[1]), _vector("F", F, J.shape[0])
+
+
+def _X_and_Linv(J: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """X = H⁻¹Jᵀ (n×m) and Λ⁻¹ = J H⁻¹ Jᵀ (m×m)."""
+    try:
+        X = np.linalg.solve(H, J.T)
+    except np.linalg.LinAlgError as err:
+        raise ValueError("the inertia matrix H is singular") from err
+    return X, J @ X
+
+
+def _solve_m(A: np.ndarray, b: np.ndarray, what: str) -> np.ndarray:
+    try:
+        return np.linalg.solve(A, b)
+    except np.linalg.LinAlgError as err:
+        raise ValueError(f"{what} is singular: J has lost rank (the arm is at a singularity)") from err
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The plain maps.
+# ---------------------------------------------------------------------------------------------------------
+
+
+def task_space_inertia(J: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """Λ = (J H⁻¹ Jᵀ)⁻¹ (m×m) [kg], the task-space inertia of (3b) and (7)."""
+    J = _jacobian(J)
+    _, Linv = _X_and_Linv(J, _inertia(H, J.shape[1]))
+    return _solve_m(Linv, np.eye(J.shape[0]), "J H⁻¹ Jᵀ")
+
+
+def force_map_matrix(J: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """M = Λ J H⁻¹ = (J H⁻¹ Jᵀ)⁻¹ J H⁻¹ (m×n), the T→F map (7): F = M T."""
+    J = _jacobian(J)
+    X, Linv = _X_and_Linv(J, _inertia(H, J.shape[1]))
+    return _solve_m(Linv, X.T, "J H⁻¹ Jᵀ")  # J H⁻¹ = Xᵀ since H = Hᵀ
+
+
+def jacobian_transpose_map(J: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """(16) T = JᵀF [N·m]. Model-free: the paper's proposed map (approximate minimum kinetic energy)."""
+    J = _jacobian(J)
+    return J.T @ _vector("F", F, J.shape[0])
+
+
+def constrained_map(
+    J: np.ndarray, F: np.ndarray, dg_dtheta: np.ndarray, F_c: np.ndarray, rho: float
+) -> np.ndarray:
+    """(18) T = JᵀF + ρ (∂g/∂θ)ᵀ F_c [N·m]. Model-free.
+
+    Args:
+        J: task Jacobian (m×n).
+        F: Cartesian control input (m,).
+        dg_dtheta: the constraint Jacobian ∂g/∂θ (r×n).
+        F_c: the constraint control input (19) (r,).
+        rho: ρ ≥ 0, the weight of constraint tracking against dynamic response (ρ = 0 gives (16)).
+    """
+    J = _jacobian(J)
+    F = _vector("F", F, J.shape[0])
+    rho = float(rho)
+    if not (np.isfinite(rho) and rho >= 0.0):
+        raise ValueError(f"rho (ρ) must be finite and ≥ 0, got {rho!r}")
+    dg = np.asarray(dg_dtheta, dtype=float)
+    if dg.ndim != 2 or dg.shape[1] != J.shape[1]:
+        raise ValueError(f"dg_dtheta (∂g/∂θ) must be r×{J.shape[1]} (r×n), got shape {dg.shape}")
+    if not np.all(np.isfinite(dg)):
+        raise ValueError("dg_dtheta (∂g/∂θ) must be finite")
+    F_c = _vector("F_c", F_c, dg.shape[0])
+    return J.T @ F + rho * (dg.T @ F_c)
+
+
+def min_torque_map(J: np.ndarray, H: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """(8) T = H⁻¹Jᵀ (J H⁻² Jᵀ)⁻¹ J H⁻¹ Jᵀ F [N·m], the minimum-norm T with M T = F (= M⁺F). Model-based (H).
+
+    With X = H⁻¹Jᵀ: T = X (XᵀX)⁻¹ (J X) F.
+    """
+    J, H, F = _inputs(J, H, F)
+    X, Linv = _X_and_Linv(J, H)
+    return X @ _solve_m(X.T @ X, Linv @ F, "J H⁻² Jᵀ")
+
+
+def _null_projection(J: np.ndarray, X: np.ndarray, Linv: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """N_H v = v − Jᵀ Λ J H⁻¹ v = v − Jᵀ (J X)⁻¹ Xᵀ v."""
+    return v - J.T @ _solve_m(Linv, X.T @ v, "J H⁻¹ Jᵀ")
+
+
+def min_kinetic_energy_map(
+    J: np.ndarray, H: np.ndarray, F: np.ndarray, V_f: np.ndarray, G: np.ndarray
+) -> np.ndarray:
+    """(15) T = JᵀF + [I − JᵀΛJH⁻¹](V_f + G) [N·m], exact minimum kinetic energy. Model-based (H, V_f, G)."""
+    J, H, F = _inputs(J, H, F)
+    n = J.shape[1]
+    v = _vector("V_f", V_f, n) + _vector("G", G, n)
+    X, Linv = _X_and_Linv(J, H)
+    return J.T @ F + _null_projection(J, X, Linv, v)
+
+
+def weighted_pseudoinverse_map(
+    J: np.ndarray,
+    H: np.ndarray,
+    F: np.ndarray,
+    V_cc: np.ndarray,
+    V_f: np.ndarray,
+    G: np.ndarray | None = None,
+) -> np.ndarray:
+    """(27) T = JᵀF + [I − JᵀΛJH⁻¹](V_cc + V_f + G) [N·m], the WP comparison map.
+
+    Model-based (H, V_cc, V_f, G).
+
+    It makes the joint acceleration the inertia-weighted pseudoinverse solution (26),
+    θ̈ = H⁻¹JᵀΛ[ÿ − J̇θ̇]. The paper's (27) has G = 0 (``G=None``).
+    """
+    J, H, F = _inputs(J, H, F)
+    n = J.shape[1]
+    v = _vector("V_cc", V_cc, n) + _vector("V_f", V_f, n)
+    if G is not None:
+        v = v + _vector("G", G, n)
+    X, Linv = _X_and_Linv(J, H)
+    return J.T @ F + _null_projection(J, X, Linv, v)
+
+
+def weighted_pseudoinverse_acceleration(
+    J: np.ndarray, H: np.ndarray, task_acceleration: np.ndarray
+) -> np.ndarray:
+    """(26) θ̈ = H⁻¹JᵀΛ[ÿ − J̇θ̇] [rad/s²], given ÿ − J̇θ̇ (m,) [m/s²]."""
+    J = _jacobian(J)
+    H = _inertia(H, J.shape[1])
+    a = _vector("ÿ − J̇θ̇", task_acceleration, J.shape[0])
+    X, Linv = _X_and_Linv(J, H)
+    return X @ _solve_m(Linv, a, "J H⁻¹ Jᵀ")
+
+
+# ---------------------------------------------------------------------------------------------------------
+# LeafSystems.
+# ---------------------------------------------------------------------------------------------------------
+
+
+class ControllerModel:
+    """The dynamic model terms of (3a) from a controller plant (the arm alone, its own private context).
+
+    H = CalcMassMatrix [kg·m²], V_cc = CalcBiasTerm [N·m] (Coriolis/centripetal, the sign of (3a)),
+    G = −CalcGravityGeneralizedForces [N·m], V_f = c ⊙ θ̇ [N·m] with c the joints' default damping
+    [N·m·s/rad] (Drake's bias term omits joint damping).
+    """
+
+    def __init__(self, plant: MultibodyPlant) -> None:
+        if not plant.is_finalized():
+            raise ValueError("the controller plant must be finalized")
+        self.plant = plant
+        self.n = plant.num_velocities()
+        if plant.num_positions() != self.n:
+            raise ValueError(
+                f"the controller plant must have one-dof joints only, got {plant.num_positions()} positions "
+                f"and {self.n} velocities"
+            )
+        c = np.zeros(self.n)
+        for i in plant.GetJointIndices():
+            joint = plant.get_joint(i)
+            if joint.num_velocities() > 0:
+                c[joint.velocity_start() : joint.velocity_start() + joint.num_velocities()] = (
+                    joint.default_damping_vector()
+                )
+        self.damping = c
+        self._context = plant.CreateDefaultContext()
+
+    def terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(H (n×n), V_cc (n,), V_f (n,), G (n,)) at θ = q, θ̇ = v."""
+        plant, ctx = self.plant, self._context
+        plant.SetPositions(ctx, q)
+        plant.SetVelocities(ctx, v)
+        H = plant.CalcMassMatrix(ctx)
+        V_cc = plant.CalcBiasTerm(ctx)
+        G = -plant.CalcGravityGeneralizedForces(ctx)
+        return H, V_cc, self.damping * v, G
+
+
+class FTMapSystem(LeafSystem):
+    """Base of the F→T map systems: inputs ``F`` (m), ``joint_state`` (2n, [θ; θ̇]); output ``T`` (n) [N·m].
+
+    T depends on the input ports only (``prerequisites_of_calc={all_input_ports_ticket()}``), so it is
+    recomputed only when an input changes. Subclasses implement :meth:`_torque`.
+    """
+
+    def __init__(self, kinematics: TaskKinematics) -> None:
+        super().__init__()
+        self.kinematics = kinematics
+        self.n = kinematics.n
+        self.m = kinematics.m
+        self._F = self.DeclareVectorInputPort(name="F", size=self.m)
+        self._joint_state = self.DeclareVectorInputPort(name="joint_state", size=2 * self.n)
+        self._declare_extra_inputs()
+        self._T = self.DeclareVectorOutputPort(
+            name="T",
+            size=self.n,
+            calc=self._calc_T,
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
+
+    def _declare_extra_inputs(self) -> None:
+        """Hook for maps with more inputs (declared before the output)."""
+
+    def _read(self, port: InputPort, name: str, context: Context) -> np.ndarray:
+        x = port.Eval(context)
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"{self.get_name()}: input {name!r} must be finite, got {x}")
+        return x
+
+    def _calc_T(self, context: Context, output: BasicVector) -> None:
+        F = self._read(self._F, "F", context)
+        x = self._read(self._joint_state, "joint_state", context)
+        n = self.n
+        q, v = x[:n], x[n:]
+        J = self.kinematics.jacobian(q)
+        output.SetFromVector(self._torque(context, J, F, q, v))
+
+    def _torque(
+        self, context: Context, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray
+    ) -> np.ndarray:
+        raise NotImplementedError
+
+
+class JacobianTransposeMap(FTMapSystem):
+    """(16) T = JᵀF. Model-free (kinematics only): the paper's proposed map."""
+
+    def _torque(
+        self, context: Context, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray
+    ) -> np.ndarray:
+        return J.T @ F
+
+
+class ConstrainedMap(FTMapSystem):
+    """(18) T = JᵀF + ρ (∂g/∂θ)ᵀ F_c. Model-free (kinematics only).
+
+    Extra inputs ``F_c`` (r) and ``dg_dtheta`` (r·n, ∂g/∂θ row-major r×n), r = n − m by default.
+
+    Args:
+        kinematics: the task kinematics (J).
+        rho: ρ ≥ 0 (the paper's Simulation 2 uses 0.1; ρ = 0 gives (16)).
+        num_constraints: r, the size of g (default n − m, as for g = A ∂G/∂θ).
+    """
+
+    def __init__(self, kinematics: TaskKinematics, rho: float, num_constraints: int | None = None) -> None:
+        rho = float(rho)
+        if not (np.isfinite(rho) and rho >= 0.0):
+            raise ValueError(f"rho (ρ) must be finite and ≥ 0, got {rho!r}")
+        r = kinematics.n - kinematics.m if num_constraints is None else int(num_constraints)
+        if r < 1:
+            raise ValueError(f"the number of constraints r must be ≥ 1, got {r}")
+        self.rho = rho
+        self.r = r
+        super().__init__(kinematics)
+
+    def _declare_extra_inputs(self) -> None:
+        self._F_c = self.DeclareVectorInputPort(name="F_c", size=self.r)
+        self._dg = self.DeclareVectorInputPort(name="dg_dtheta", size=self.r * self.n)
+
+    def _torque(
+        self, context: Context, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray
+    ) -> np.ndarray:
+        F_c = self._read(self._F_c, "F_c", context)
+        dg = self._read(self._dg, "dg_dtheta", context).reshape(self.r, self.n)
+        return J.T @ F + self.rho * (F_c @ dg)
+
+
+class _ModelBasedMap(FTMapSystem):
+    """A map that uses the dynamic model through its own controller plant (see :class:`ControllerModel`)."""
+
+    def __init__(self, kinematics: TaskKinematics, controller_plant: MultibodyPlant) -> None:
+        self.model = ControllerModel(controller_plant)
+        if self.model.n != kinematics.n:
+            raise ValueError(
+                f"the controller plant has {self.model.n} velocities, the kinematics {kinematics.n} joints"
+            )
+        super().__init__(kinematics)
+
+    def _torque(
+        self, context: Context, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray
+    ) -> np.ndarray:
+        H, V_cc, V_f, G = self.model.terms(q, v)
+        X, Linv = _X_and_Linv(J, H)
+        return self._map(J, F, X, Linv, V_cc, V_f, G)
+
+    def _map(
+        self,
+        J: np.ndarray,
+        F: np.ndarray,
+        X: np.ndarray,
+        Linv: np.ndarray,
+        V_cc: np.ndarray,
+        V_f: np.ndarray,
+        G: np.ndarray,
+    ) -> np.ndarray:
+        raise NotImplementedError
+
+
+class MinTorqueMap(_ModelBasedMap):
+    """(8) T = H⁻¹Jᵀ(JH⁻²Jᵀ)⁻¹JH⁻¹JᵀF, minimum ‖T‖. Model-based: uses H from the controller plant."""
+
+    def _map(
+        self,
+        J: np.ndarray,
+        F: np.ndarray,
+        X: np.ndarray,
+        Linv: np.ndarray,
+        V_cc: np.ndarray,
+        V_f: np.ndarray,
+        G: np.ndarray,
+    ) -> np.ndarray:
+        return X @ _solve_m(X.T @ X, Linv @ F, "J H⁻² Jᵀ")
+
+
+class MinKineticEnergyMap(_ModelBasedMap):
+    """(15) T = JᵀF + [I − JᵀΛJH⁻¹](V_f + G). Model-based: uses H, V_f, G from the controller plant."""
+
+    def _map(
+        self,
+        J: np.ndarray,
+        F: np.ndarray,
+        X: np.ndarray,
+        Linv: np.ndarray,
+        V_cc: np.ndarray,
+        V_f: np.ndarray,
+        G: np.ndarray,
+    ) -> np.ndarray:
+        return J.T @ F + _null_projection(J, X, Linv, V_f + G)
+
+
+class WeightedPseudoinverseMap(_ModelBasedMap):
+    """(27) T = JᵀF + [I − JᵀΛJH⁻¹](V_cc + V_f + G), the WP comparison map. Model-based: H, V_cc, V_f, G.
+
+    The paper's (27) is written for G = 0 (gravity orthogonal to the plane); with the SPEC's gravity the
+    controller plant gives G = 0 and the two agree.
+    """
+
+    def _map(
+        self,
+        J: np.ndarray,
+        F: np.ndarray,
+        X: np.ndarray,
+        Linv: np.ndarray,
+        V_cc: np.ndarray,
+        V_f: np.ndarray,
+        G: np.ndarray,
+    ) -> np.ndarray:
+        return J.T @ F + _null_projection(J, X, Linv, V_cc + V_f + G)
+
+
+#: The map systems by name (:func:`make_map`).
+MAP_SYSTEMS: dict[str, type[FTMapSystem]] = {
+    "jacobian_transpose": JacobianTransposeMap,
+    "constrained": ConstrainedMap,
+    "min_torque": MinTorqueMap,
+    "min_kinetic_energy": MinKineticEnergyMap,
+    "weighted_pseudoinverse": WeightedPseudoinverseMap,
+}
+
+
+def make_map(
+    name: str,
+    kinematics: TaskKinematics,
+    *,
+    controller_plant: MultibodyPlant | None = None,
+    rho: float = 0.0,
+) -> FTMapSystem:
+    """The F→T map system called ``name`` (a key of :data:`MAP_SYSTEMS`).
+
+    Args:
+        kinematics: the task kinematics (J).
+        controller_plant: the arm's own plant, required by the model-based maps (8), (15), (27).
+        rho: ρ of (18) (``"constrained"`` only; its ``dg_dtheta`` and ``F_c`` inputs must be connected).
+    """
+    if name not in MAP_SYSTEMS:
+        raise ValueError(f"unknown F→T map {name!r}; one of {', '.join(MAP_SYSTEMS)}")
+    cls = MAP_SYSTEMS[name]
+    if name == "constrained":
+        return ConstrainedMap(kinematics, rho)
+    if issubclass(cls, _ModelBasedMap):
+        if controller_plant is None:
+            raise ValueError(f"the model-based map {name!r} needs a controller_plant")
+        return cls(kinematics, controller_plant)
+    return cls(kinematics)

@@ -1,0 +1,123 @@
+"""Generated planar n-link arms: same conventions and dynamics as models/four_link.urdf (SPEC §2)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import DiagramBuilder
+
+from rrc_drake import FOUR_LINK_URDF
+from rrc_drake.models import planar_arm_urdf, write_planar_arm_urdf
+
+
+def _plant(urdf: str | Path) -> MultibodyPlant:
+    plant = MultibodyPlant(0.0)
+    if isinstance(urdf, Path):
+        Parser(plant).AddModels(str(urdf))
+    else:
+        Parser(plant).AddModelsFromString(urdf, "urdf")
+    plant.Finalize()
+    return plant
+
+
+def _closed_form_H(theta: np.ndarray, length: float = 1.0, mass: float = 10.0) -> np.ndarray:
+    """SPEC §2: H = Sᵀ[M_ab cos(φ_a − φ_b)]S for a chain of thin rods."""
+    n = theta.size
+    c, inertia = length / 2, mass * length**2 / 12
+    M = np.empty((n, n))
+    for a in range(n):
+        M[a, a] = inertia + mass * c**2 + length**2 * mass * (n - 1 - a)
+        for b in range(a + 1, n):
+            M[a, b] = M[b, a] = length * (mass * c + length * mass * (n - 1 - b))
+    S = np.tril(np.ones((n, n)))
+    phi = S @ theta
+    return S.T @ (M * np.cos(phi[:, None] - phi[None, :])) @ S
+
+
+def test_four_links_equal_the_shipped_model() -> None:
+    generated, shipped = _plant(planar_arm_urdf(4)), _plant(FOUR_LINK_URDF)
+    cg, cs = generated.CreateDefaultContext(), shipped.CreateDefaultContext()
+    assert generated.num_velocities() == shipped.num_velocities() == 4
+    assert generated.num_actuators() == shipped.num_actuators() == 4
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        q, v = rng.uniform(-np.pi, np.pi, 4), rng.normal(size=4)
+        for plant, ctx in ((generated, cg), (shipped, cs)):
+            plant.SetPositions(ctx, q)
+            plant.SetVelocities(ctx, v)
+        np.testing.assert_allclose(
+            generated.CalcMassMatrix(cg), shipped.CalcMassMatrix(cs), rtol=1e-14, atol=1e-12
+        )
+        np.testing.assert_allclose(
+            generated.CalcBiasTerm(cg), shipped.CalcBiasTerm(cs), rtol=1e-12, atol=1e-10
+        )
+        tips = [
+            p.CalcPointsPositions(c, p.GetFrameByName("tip"), np.zeros(3), p.world_frame())
+            for p, c in ((generated, cg), (shipped, cs))
+        ]
+        np.testing.assert_allclose(tips[0], tips[1], atol=1e-14)
+    for plant in (generated, shipped):
+        damping = [
+            plant.get_joint(i).default_damping()
+            for i in plant.GetJointIndices()
+            if plant.get_joint(i).num_velocities()
+        ]
+        assert damping == [40.0] * 4
+
+
+@pytest.mark.parametrize("n", [1, 7, 12])
+def test_n_links_match_the_closed_form(n: int) -> None:
+    plant = _plant(planar_arm_urdf(n))
+    ctx = plant.CreateDefaultContext()
+    assert plant.num_velocities() == plant.num_actuators() == n
+    theta = np.random.default_rng(n).uniform(-np.pi, np.pi, n)
+    plant.SetPositions(ctx, theta)
+    np.testing.assert_allclose(plant.CalcMassMatrix(ctx), _closed_form_H(theta), rtol=1e-12, atol=1e-10)
+    # Joints about (0, −1, 0): the tip at θ = 0 is (n, 0, 0), and θ̇_1 > 0 moves it toward +z.
+    plant.SetPositions(ctx, np.zeros(n))
+    tip = plant.GetFrameByName("tip")
+    np.testing.assert_allclose(
+        plant.CalcPointsPositions(ctx, tip, np.zeros(3), plant.world_frame())[:, 0], [n, 0, 0]
+    )
+    Jv = plant.CalcJacobianTranslationalVelocity(
+        ctx, JacobianWrtVariable.kV, tip, np.zeros(3), plant.world_frame(), plant.world_frame()
+    )
+    np.testing.assert_allclose(Jv[:, 0], [0, 0, n], atol=1e-14)
+
+
+def test_only_the_tip_collides() -> None:
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, 0.0)
+    Parser(plant).AddModelsFromString(planar_arm_urdf(5, tip_radius=0.02), "urdf")
+    plant.Finalize()
+    counts = {
+        plant.GetBodyByName(f"link{i}").name(): len(
+            plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"link{i}"))
+        )
+        for i in range(1, 6)
+    }
+    assert counts == {"link1": 0, "link2": 0, "link3": 0, "link4": 0, "link5": 1}
+
+
+def test_parameters_and_file(tmp_path: Path) -> None:
+    path = write_planar_arm_urdf(
+        3, tmp_path / "sub" / "three.urdf", link_length=0.5, link_mass=2.0, damping=5.0
+    )
+    plant = _plant(path)
+    ctx = plant.CreateDefaultContext()
+    theta = np.array([0.2, -0.4, 0.9])
+    plant.SetPositions(ctx, theta)
+    np.testing.assert_allclose(plant.CalcMassMatrix(ctx), _closed_form_H(theta, 0.5, 2.0), rtol=1e-12)
+    assert plant.get_joint(plant.GetJointIndices()[-1]).default_damping() == 5.0
+    for bad in (0, -1, 2.0, True):
+        with pytest.raises(ValueError, match="number of links"):
+            planar_arm_urdf(bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="link_length"):
+        planar_arm_urdf(3, link_length=0.0)
+    with pytest.raises(ValueError, match="damping"):
+        planar_arm_urdf(3, damping=float("nan"))
