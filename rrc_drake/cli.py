@@ -1,21 +1,50 @@
-"""Command-line interface: ``rrc-drake reproduce|simulate|bench``."""
+"""Command-line interface: ``rrc-drake reproduce | simulate | bench``.
+
+Bad input (a missing file, malformed YAML, an unknown field or map, a bad value) exits with status 2 and
+one line on stderr that names the field; nothing is written then.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rrc-drake",
+        description="Cartesian position/force control of redundant robots (Colbaugh & Glass) on Drake.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    rep = sub.add_parser(
+        "reproduce", help="the paper's Simulations 1a, 1b, 2 (proposed vs WP): figures, metrics"
+    )
+    rep.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
+    rep.add_argument("--animate", action="store_true", help="also write Meshcat HTML animations")
+    sim = sub.add_parser("simulate", help="one scenario YAML file: same outputs for it")
+    sim.add_argument("scenario", type=Path, help="scenario YAML file (see examples/)")
+    sim.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
+    sim.add_argument("--animate", action="store_true", help="also write Meshcat HTML animations")
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="rrc-drake", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    rep = sub.add_parser("reproduce", help="run the paper's simulations, write figures and metrics")
-    rep.add_argument("--out", default="out", help="output folder")
-    args = parser.parse_args(argv)
-    if args.command == "reproduce":
-        from rrc_drake.diagrams.demo import run_passive_demo
+    args = _parser().parse_args(argv)
+    from rrc_drake.diagrams.scenario import ScenarioError
 
-        run_passive_demo(args.out)
+    try:
+        if args.command == "reproduce":
+            from rrc_drake.reproduce import reproduce
+
+            reproduce(args.out, animate=args.animate)
+        elif args.command == "simulate":
+            from rrc_drake.reproduce import simulate
+
+            simulate(args.scenario, args.out, animate=args.animate)
+    except ScenarioError as e:
+        print(f"rrc-drake: error: {e}", file=sys.stderr)
+        return 2
     return 0
 
 

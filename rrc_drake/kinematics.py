@@ -12,8 +12,6 @@ For the paper (SPEC §1): R_CW = [[1, 0, 0], [0, 0, −1]], l = 1, i.e. y_C = [x
 the wall.
 """
 
-from __future__ import annotations
-
 from dataclasses import dataclass, field
 
 import numpy as np

@@ -12,8 +12,6 @@ The builder validates the whole configuration (parsing the model into a scratch 
 caller's DiagramBuilder, so a bad configuration raises and leaves no partial diagram behind.
 """
 
-from __future__ import annotations
-
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path

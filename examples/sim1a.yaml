@@ -1,0 +1,16 @@
+# Simulation 1, A0 = 0.5, omega = 0.25: slow, moderate motion (paper Figures 2a-2c).
+# Paper: Colbaugh & Glass, section 5; rrc-drake SPEC §7. Load with rrc_drake.diagrams.scenario.LoadScenario.
+name: sim1a
+duration: 12.566370614359172   # [s]
+theta0: [1.0471975511965976, -2.0943951023931953, 2.0943951023931953, -2.0943951023931953]
+theta0_start: [1.0471975511965976, -2.0943951023931953, 2.0943951023931953, -2.0943951023931953]
+trajectory:
+  x0: [2.0]          # x_d(t) = x0 + A0 - A0 cos(omega t) [m]
+  A0: [0.5]
+  omega: [0.25]
+  P_d: [10.0]           # [N]
+controllers:
+  proposed:
+    map: jacobian_transpose      # (16) = (18) with rho = 0, model-free
+  wp:
+    map: weighted_pseudoinverse   # (27), model-based comparison controller

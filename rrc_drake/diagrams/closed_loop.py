@@ -1,0 +1,286 @@
+"""The closed loop of the paper: plant + wall + sensors + trajectory + adaptive controller + one F→T map.
+
+Data flow (every signal on a port)::
+
+    plant.state ──► task_space_sensor ──► x, ẋ, ż ──┐
+    plant.contact_results ──► force_sensor ──► P ───┼─► cartesian_controller (4)-(6), 1 ms ──► F ─┐
+    trajectory ──► x_d, ẋ_d, ẍ_d, P_d ──────────────┘                                              │
+    plant.state ──► sample_and_hold (1 ms) ──► joint_state ─────────────────► ftot_map ──► T ──► plant
+    [map (18) only]  plant.state ──► kinematic_constraint ──► ψ, ψ̇ ──► constraint_controller (19) ──► F_c
+
+Sampling (SPEC §2): the controllers' periodic discrete updates at t_k read the measurements at t_k and store
+their outputs, which are held until t_{k+1}; the map reads the held F (and F_c) and the joint state held by a
+ZeroOrderHold that samples at the same instants, so T is constant between samples and computed from the
+same θ_k as F (no one-sample delay; the kinematics objects memoize on θ, so θ_k's kinematics are computed
+once per sample although two systems ask for them).
+
+Loggers: Drake publishes a logger at t_k *before* the discrete updates at t_k, so a held signal logged at
+t_k is the value held over [t_{k−1}, t_k). :func:`SimulateClosedLoop` aligns the held signals (T, F, F_c)
+to the sample at which they were computed: row k is the value applied over [t_k, t_{k+1}).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    Gain,
+    LogVectorOutput,
+    VectorLogSink,
+    ZeroOrderHold,
+)
+
+from rrc_drake.diagrams.plant import AddArmAndWall, AddSensors, ArmAndWall, MakeControllerPlant, Sensors
+from rrc_drake.diagrams.scenario import ControllerConfig, Scenario, ScenarioError, ValidateScenario
+from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.objectives import make_objective, optimal_configuration
+from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
+from rrc_drake.systems.constraint import KinematicConstraint
+from rrc_drake.systems.maps import make_map
+from rrc_drake.systems.trajectory import DesiredTrajectory
+
+#: Signals that are held between samples and logged one period late (see the module docstring).
+HELD_SIGNALS = ("T", "F", "F_c", "adaptive_state", "constraint_state")
+
+
+class ClosedLoop(NamedTuple):
+    """A built closed-loop diagram and handles to its parts."""
+
+    diagram: Diagram
+    arm: ArmAndWall
+    sensors: Sensors
+    loggers: dict[str, VectorLogSink]
+    theta0: np.ndarray
+    controller_name: str
+
+
+@dataclass
+class RunResult:
+    """Logged signals of one run, as arrays with one row per logged sample (time in ``t``)."""
+
+    scenario: str
+    controller: str
+    theta0: np.ndarray
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+    sim_time_s: float = 0.0
+    terminated_early: str = ""
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.signals["t"]
+
+
+def InitialConfiguration(scenario: Scenario) -> np.ndarray:
+    """θ(0): the scenario's vector, or (for "optimal") the maximizer of (29) at the trajectory's start."""
+    if not isinstance(scenario.theta0, str):
+        return np.asarray(scenario.theta0, dtype=float)
+    plant = MakeControllerPlant(scenario.plant)
+    kin = TaskKinematics(plant, scenario.plant.tip_frame, scenario.task_frame)
+    config = next(c for c in scenario.controllers.values() if c.map == "constrained")
+    objective = make_objective(config.objective, kin)
+    frame = scenario.task_frame
+    # On the wall surface: the force-subspace coordinates of a point of the wall, in C.
+    p_wall = np.asarray(scenario.plant.wall.point, dtype=float)
+    z_surface = frame.R_CW[frame.l :] @ (p_wall - frame.p_WCo)
+    x0 = scenario.trajectory.vectors(frame.l, frame.j)["x0"]
+    y_target = np.concatenate([x0, z_surface])
+    result = optimal_configuration(kin, objective, y_target, np.asarray(scenario.theta0_start, dtype=float))
+    return result.theta
+
+
+def MakeClosedLoop(scenario: Scenario, controller_name: str, theta0: np.ndarray | None = None) -> ClosedLoop:
+    """Builds the named Diagram for one controller of ``scenario``.
+
+    Args:
+        theta0: θ(0), if already known (saves recomputing "optimal" for each controller).
+
+    Raises:
+        ScenarioError: naming the field, for anything the scenario gets wrong.
+    """
+    ValidateScenario(scenario)
+    if controller_name not in scenario.controllers:
+        raise ScenarioError(
+            f"controllers: no controller {controller_name!r}; "
+            f"the scenario has {', '.join(scenario.controllers)}"
+        )
+    config: ControllerConfig = scenario.controllers[controller_name]
+    builder = DiagramBuilder()
+    try:
+        arm = AddArmAndWall(builder, scenario.plant)
+    except ValueError as e:
+        raise ScenarioError(f"plant.{e}") from e
+    n = arm.plant.num_velocities()
+    ValidateScenario(scenario, num_joints=n)
+    theta0 = InitialConfiguration(scenario) if theta0 is None else np.asarray(theta0, dtype=float)
+    sensors = AddSensors(builder, arm, scenario.task_frame)
+    kin = sensors.kinematics  # shared with the maps: one kinematics evaluation per sample
+    frame = scenario.task_frame
+    l, j = frame.l, frame.j
+    period = config.period
+    state_port = arm.plant.get_state_output_port(arm.model_instance)
+
+    trajectory = builder.AddNamedSystem(
+        "trajectory",
+        DesiredTrajectory(l, j, scenario.trajectory),
+    )
+    controller = builder.AddNamedSystem(
+        "cartesian_controller", AdaptiveCartesianController(l, j, config.position, config.force, period)
+    )
+    for name in ("x_d", "xdot_d", "xddot_d", "P_d"):
+        builder.Connect(trajectory.GetOutputPort(name), controller.GetInputPort(name))
+    for name in ("x", "xdot", "zdot"):
+        builder.Connect(sensors.task.GetOutputPort(name), controller.GetInputPort(name))
+    builder.Connect(sensors.force.GetOutputPort("P"), controller.GetInputPort("P"))
+
+    hold = builder.AddNamedSystem("sample_and_hold", ZeroOrderHold(period, 2 * n))
+    builder.Connect(state_port, hold.get_input_port())
+
+    controller_plant = None
+    if config.map in ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse"):
+        controller_plant = MakeControllerPlant(scenario.plant)  # model-based maps only
+    objective = None
+    if config.map == "constrained":
+        objective = make_objective(config.objective, kin)
+    ftot = builder.AddNamedSystem(
+        "ftot_map",
+        make_map(config.map, kin, controller_plant=controller_plant, rho=config.rho),
+    )
+    builder.Connect(controller.GetOutputPort("F"), ftot.GetInputPort("F"))
+    builder.Connect(hold.get_output_port(), ftot.GetInputPort("joint_state"))
+    builder.Connect(ftot.GetOutputPort("T"), arm.plant.get_actuation_input_port(arm.model_instance))
+
+    loggers: dict[str, VectorLogSink] = {}
+    log_period = scenario.simulator.log_period
+
+    def log(name: str, port) -> None:
+        loggers[name] = LogVectorOutput(port, builder, log_period)
+        loggers[name].set_name(f"log_{name}")
+
+    if config.map == "constrained":
+        constraint = builder.AddNamedSystem(
+            "kinematic_constraint",
+            KinematicConstraint(kin, objective, null_space=config.null_space, reference=theta0),
+        )
+        builder.Connect(state_port, constraint.GetInputPort("joint_state"))
+        r = constraint.GetOutputPort("psi").size()
+        constraint_controller = builder.AddNamedSystem(
+            "constraint_controller", AdaptiveConstraintController(r, config.constraint, period)
+        )
+        zero = builder.AddNamedSystem("psi_d", ConstantVectorSource(np.zeros(r)))  # ψ_d = 0, eq (23)
+        for name in ("psi_d", "psidot_d", "psiddot_d"):
+            builder.Connect(zero.get_output_port(), constraint_controller.GetInputPort(name))
+        builder.Connect(constraint.GetOutputPort("psi"), constraint_controller.GetInputPort("psi"))
+        builder.Connect(constraint.GetOutputPort("psidot"), constraint_controller.GetInputPort("psidot"))
+        builder.Connect(constraint_controller.GetOutputPort("F_c"), ftot.GetInputPort("F_c"))
+        # ∂g/∂θ at θ_k, held like the joint state (it is sampled at t_k from the continuous state, and the
+        # constraint controller's update reads ψ at the same θ_k, so g is evaluated once per sample).
+        hold_dg = builder.AddNamedSystem("sample_and_hold_dg", ZeroOrderHold(period, r * n))
+        builder.Connect(constraint.GetOutputPort("dg_dtheta"), hold_dg.get_input_port())
+        builder.Connect(hold_dg.get_output_port(), ftot.GetInputPort("dg_dtheta"))
+        log("F_c", constraint_controller.GetOutputPort("F_c"))
+        log("psi", constraint.GetOutputPort("psi"))
+        log("constraint_state", constraint_controller.GetOutputPort("adaptive_state"))
+
+    # Tracking errors E_p = x_d − x, E_f = P_d − P as diagram signals (Drake primitives).
+    for err, desired, measured, size in (
+        ("E_p", trajectory.GetOutputPort("x_d"), sensors.task.GetOutputPort("x"), l),
+        ("E_f", trajectory.GetOutputPort("P_d"), sensors.force.GetOutputPort("P"), j),
+    ):
+        negate = builder.AddNamedSystem(f"negate_{err}", Gain(-1.0, size))
+        adder = builder.AddNamedSystem(err, Adder(2, size))
+        builder.Connect(measured, negate.get_input_port())
+        builder.Connect(desired, adder.get_input_port(0))
+        builder.Connect(negate.get_output_port(), adder.get_input_port(1))
+        log(err, adder.get_output_port())
+
+    log("state", state_port)
+    log("T", ftot.GetOutputPort("T"))
+    log("F", controller.GetOutputPort("F"))
+    log("adaptive_state", controller.GetOutputPort("adaptive_state"))
+    log("P", sensors.force.GetOutputPort("P"))
+    log("y", sensors.task.GetOutputPort("y"))
+    log("x_d", trajectory.GetOutputPort("x_d"))
+    log("P_d", trajectory.GetOutputPort("P_d"))
+
+    diagram = builder.Build()
+    diagram.set_name(f"{scenario.name}_{controller_name}")
+    return ClosedLoop(diagram, arm, sensors, loggers, theta0, controller_name)
+
+
+def _finite_monitor(loop: ClosedLoop, max_speed: float = 1e3):
+    plant = loop.arm.plant
+
+    def monitor(root_context) -> EventStatus:
+        v = plant.GetVelocities(plant.GetMyContextFromRoot(root_context))
+        if not np.all(np.isfinite(v)) or np.abs(v).max() > max_speed:
+            return EventStatus.ReachedTermination(
+                plant, f"joint speed left [-{max_speed}, {max_speed}] rad/s"
+            )
+        return EventStatus.Succeeded()
+
+    return monitor
+
+
+def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
+    """Runs ``loop`` for ``scenario.duration`` from rest at θ(0); returns the aligned logs."""
+    simulator = Simulator(loop.diagram)
+    settings = scenario.simulator
+    try:
+        ResetIntegratorFromFlags(simulator, settings.integrator, settings.max_step)
+    except Exception as e:
+        raise ScenarioError(f"simulator.integrator: {settings.integrator!r}: {e}") from e
+    integrator = simulator.get_mutable_integrator()
+    if settings.integrator not in ("explicit_euler", "runge_kutta2", "semi_explicit_euler"):
+        integrator.set_target_accuracy(settings.accuracy)  # error-controlled schemes
+    context = simulator.get_mutable_context()
+    plant = loop.arm.plant
+    plant_context = plant.GetMyContextFromRoot(context)
+    plant.SetPositions(plant_context, loop.arm.model_instance, loop.theta0)
+    plant.SetVelocities(plant_context, loop.arm.model_instance, np.zeros(len(loop.theta0)))
+    # The joint-state hold starts at the initial state (its default, θ = 0, is a singular pose).
+    hold = loop.diagram.GetSubsystemByName("sample_and_hold")
+    hold.SetVectorState(
+        hold.GetMyMutableContextFromRoot(context), np.concatenate([loop.theta0, np.zeros(len(loop.theta0))])
+    )
+    simulator.set_monitor(_finite_monitor(loop))
+    start = time.perf_counter()
+    simulator.Initialize()
+    status = simulator.AdvanceTo(scenario.duration)
+    wall = time.perf_counter() - start
+    terminated = "" if status.reason() == status.ReturnReason.kReachedBoundaryTime else status.message()
+    result = RunResult(
+        scenario.name,
+        loop.controller_name,
+        loop.theta0.copy(),
+        wall_time_s=wall,
+        sim_time_s=context.get_time(),
+        terminated_early=terminated,
+    )
+    logs = {name: sink.FindLog(context) for name, sink in loop.loggers.items()}
+    t = logs["state"].sample_times()
+    k = len(t)
+    result.signals["t"] = t
+    for name, lg in logs.items():
+        data = lg.data().T
+        if name in HELD_SIGNALS:
+            # Row k+1 holds what was computed at t_k (see the module docstring); the last sample's value
+            # was never logged, so the final row repeats the one before it.
+            data = np.vstack([data[1:], data[-1:]]) if len(data) > 1 else data
+        result.signals[name] = data[:k]
+    n = len(loop.theta0)
+    result.signals["theta"] = result.signals["state"][:, :n]
+    result.signals["thetadot"] = result.signals["state"][:, n:]
+    return result
+
+
+def RunScenario(scenario: Scenario, controller_name: str, theta0: np.ndarray | None = None) -> RunResult:
+    """Builds and simulates one controller of ``scenario``."""
+    return SimulateClosedLoop(MakeClosedLoop(scenario, controller_name, theta0), scenario)

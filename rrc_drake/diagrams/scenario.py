@@ -1,0 +1,212 @@
+"""Scenarios: dataclasses that say everything a closed-loop run needs, loadable from YAML.
+
+In the style of Drake's ``LoadScenario`` (RussTedrake/manipulation): ``LoadScenario(filename=..., data=...)``
+uses ``pydrake.common.yaml.yaml_load_typed``; unknown fields are errors. A scenario holds one plant, one task
+and any number of named controllers (the paper compares "proposed" and "wp"), each run separately.
+
+The paper's three scenarios (section 5, SPEC §7) are `examples/sim1a.yaml`, `sim1b.yaml`, `sim2.yaml`.
+"""
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+
+from rrc_drake.diagrams.plant import PlantConfig
+from rrc_drake.kinematics import TaskFrameConfig
+from rrc_drake.systems.adaptive import ConstraintLawParams, ForceLawParams, PositionLawParams
+from rrc_drake.systems.trajectory import DesiredTrajectoryParams
+
+#: F→T maps by name, with the paper's equation numbers.
+MAP_NAMES: dict[str, str] = {
+    "jacobian_transpose": "(16) T = JᵀF, model-free",
+    "constrained": "(18) T = JᵀF + ρ(∂g/∂θ)ᵀF_c, model-free",
+    "min_torque": "(8) minimum ‖T‖ with MT = F, model-based",
+    "min_kinetic_energy": "(15) exact minimum kinetic energy, model-based",
+    "weighted_pseudoinverse": "(27) inertia-weighted pseudoinverse (WP), model-based",
+}
+
+#: Kinematic objectives G(θ) for the constrained map (18).
+OBJECTIVE_NAMES: dict[str, str] = {
+    "manipulability_absolute": "w = √det(J_φ J_φᵀ), J_φ = J S⁻¹ (absolute link angles; the paper's Sim. 2)",
+    "manipulability_joint": "w = √det(J Jᵀ) (joint-angle Jacobian)",
+}
+
+NULL_SPACE_NAMES = ("partitioned", "projected")
+
+
+@dataclass
+class ControllerConfig:
+    """Step 1 (adaptive Cartesian controller) and step 2 (the F→T map) of one controller.
+
+    Attributes:
+        map: the F→T map, one of :data:`MAP_NAMES`.
+        rho: ρ ≥ 0 of map (18); 0 reduces (18) to (16).
+        objective: the kinematic objective G(θ) for map (18), one of :data:`OBJECTIVE_NAMES`.
+        null_space: how A of (23) is built: "partitioned" (eq (24)) or "projected" (smooth orthonormal-at-
+            θ(0) basis, for poses where J₁ is singular).
+        period: controller sampling period [s] (the paper: 1 ms).
+        position, force, constraint: the adaptive laws' parameters (SPEC §4 defaults).
+    """
+
+    map: str = "jacobian_transpose"
+    rho: float = 0.0
+    objective: str = "manipulability_absolute"
+    null_space: str = "partitioned"
+    period: float = 1e-3
+    position: PositionLawParams = field(default_factory=PositionLawParams)
+    force: ForceLawParams = field(default_factory=ForceLawParams)
+    constraint: ConstraintLawParams = field(default_factory=ConstraintLawParams)
+
+
+@dataclass
+class SimulatorSettings:
+    """How the continuous plant is integrated (the controller is sampled regardless).
+
+    Attributes:
+        integrator: a Drake integrator scheme name ("runge_kutta3", "runge_kutta5", "radau3", ...).
+        accuracy: the error-controlled integrator's target accuracy.
+        max_step: the largest integration step [s].
+        log_period: sampling period of the loggers [s].
+    """
+
+    integrator: str = "runge_kutta3"
+    accuracy: float = 1e-6
+    max_step: float = 1e-3
+    log_period: float = 1e-3
+
+
+@dataclass
+class Scenario:
+    """One plant, one task, named controllers.
+
+    Attributes:
+        name: scenario name (used for output files).
+        duration: simulated time [s].
+        theta0: θ(0) [rad] (n numbers), or "optimal": the maximizer of the first controller's objective with
+            the tip at the trajectory's start, found by integrating (29) from ``theta0_start``.
+        theta0_start: the starting pose [rad] of that integration.
+        plant: the arm and the wall.
+        task_frame: the constraint frame C.
+        trajectory: x_d(t) and P_d(t) (:class:`DesiredTrajectoryParams`).
+        controllers: controller name → configuration (the paper's "proposed" and "wp").
+        simulator: integration and logging settings.
+    """
+
+    name: str = "scenario"
+    duration: float = 1.0
+    theta0: list[float] | str = field(
+        default_factory=lambda: [math.pi / 3, -2 * math.pi / 3, 2 * math.pi / 3, -2 * math.pi / 3]
+    )
+    theta0_start: list[float] = field(
+        default_factory=lambda: [math.pi / 3, -2 * math.pi / 3, 2 * math.pi / 3, -2 * math.pi / 3]
+    )
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    task_frame: TaskFrameConfig = field(default_factory=TaskFrameConfig)
+    trajectory: DesiredTrajectoryParams = field(default_factory=DesiredTrajectoryParams)
+    controllers: dict[str, ControllerConfig] = field(default_factory=lambda: {"proposed": ControllerConfig()})
+    simulator: SimulatorSettings = field(default_factory=SimulatorSettings)
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; the message names the field."""
+
+
+def _finite(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> None:
+    ok = isinstance(value, (int, float)) and math.isfinite(value)
+    if ok and positive:
+        ok = value > 0
+    if ok and nonnegative:
+        ok = value >= 0
+    if not ok:
+        need = "a positive number" if positive else "a non-negative number" if nonnegative else "a number"
+        raise ScenarioError(f"{name} must be {need}, got {value!r}")
+
+
+def _vector(name: str, value, size: int) -> np.ndarray:
+    v = np.asarray(value, dtype=float)
+    if v.shape != (size,) or not np.all(np.isfinite(v)):
+        raise ScenarioError(f"{name} must be {size} finite numbers, got {value!r}")
+    return v
+
+
+def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
+    """Checks the fields that the dataclasses alone cannot; raises :class:`ScenarioError` naming the field.
+
+    Args:
+        num_joints: n, if known, to check θ(0)'s size.
+    """
+    s = scenario
+    _finite("duration", s.duration, positive=True)
+    try:
+        s.plant.__post_init__()
+        s.plant.wall.__post_init__()
+        s.task_frame.__post_init__()
+    except ValueError as e:
+        raise ScenarioError(str(e)) from e
+    l, j = s.task_frame.l, s.task_frame.j
+    try:
+        s.trajectory.vectors(l, j)
+    except ValueError as e:
+        raise ScenarioError(f"trajectory: {e}") from e
+    if isinstance(s.theta0, str):
+        if s.theta0 != "optimal":
+            raise ScenarioError(f"theta0 must be a list of joint angles or 'optimal', got {s.theta0!r}")
+        if num_joints is not None:
+            _vector("theta0_start", s.theta0_start, num_joints)
+    elif num_joints is not None:
+        _vector("theta0", s.theta0, num_joints)
+    if not s.controllers:
+        raise ScenarioError("controllers must name at least one controller")
+    for name, c in s.controllers.items():
+        where = f"controllers.{name}"
+        if c.map not in MAP_NAMES:
+            raise ScenarioError(f"{where}.map: unknown map {c.map!r}; one of {', '.join(MAP_NAMES)}")
+        _finite(f"{where}.rho", c.rho, nonnegative=True)
+        _finite(f"{where}.period", c.period, positive=True)
+        if c.map == "constrained":
+            if c.objective not in OBJECTIVE_NAMES:
+                raise ScenarioError(
+                    f"{where}.objective: unknown objective {c.objective!r}; "
+                    f"one of {', '.join(OBJECTIVE_NAMES)}"
+                )
+            if c.null_space not in NULL_SPACE_NAMES:
+                raise ScenarioError(
+                    f"{where}.null_space: unknown {c.null_space!r}; one of {', '.join(NULL_SPACE_NAMES)}"
+                )
+    if s.theta0 == "optimal" and not any(c.map == "constrained" for c in s.controllers.values()):
+        # Without an objective "optimal" has no meaning; the scenario must say which objective.
+        raise ScenarioError("theta0: 'optimal' needs a controller with map 'constrained' (its objective)")
+    _finite("simulator.accuracy", s.simulator.accuracy, positive=True)
+    _finite("simulator.max_step", s.simulator.max_step, positive=True)
+    _finite("simulator.log_period", s.simulator.log_period, positive=True)
+
+
+def LoadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:
+    """Loads a :class:`Scenario` from a YAML file or string (Drake's yaml_load_typed); validates it.
+
+    Raises:
+        ScenarioError: a missing file, malformed YAML, an unknown field or a bad value, naming it.
+    """
+    if (filename is None) == (data is None):
+        raise ScenarioError("LoadScenario needs exactly one of filename= or data=")
+    if filename is not None:
+        path = Path(filename)
+        if not path.is_file():
+            raise ScenarioError(f"scenario file: no such file {str(filename)!r}")
+        data = path.read_text()
+    try:
+        scenario = yaml_load_typed(schema=Scenario, data=data)
+    except (RuntimeError, ValueError, TypeError) as e:
+        raise ScenarioError(f"scenario: {_first_line(e)}") from e
+    except Exception as e:  # the YAML parser's own errors (malformed text)
+        raise ScenarioError(f"scenario: malformed YAML: {_first_line(e)}") from e
+    ValidateScenario(scenario)
+    return scenario
+
+
+def _first_line(e: BaseException) -> str:
+    text = str(e).strip()
+    return text.splitlines()[0] if text else type(e).__name__

@@ -1,0 +1,219 @@
+"""The main job: run scenarios, write metrics (JSON + Markdown), figures, diagram graphs and logs.
+
+``rrc-drake reproduce --out DIR`` runs the paper's three scenarios (examples/sim1a.yaml, sim1b.yaml,
+sim2.yaml), each with the proposed and the WP controller; ``rrc-drake simulate FILE --out DIR`` one file.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rrc_drake.diagrams.closed_loop import InitialConfiguration, MakeClosedLoop, RunResult, SimulateClosedLoop
+from rrc_drake.diagrams.plant import MakeControllerPlant
+from rrc_drake.diagrams.scenario import LoadScenario, Scenario
+from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.objectives import SerialChainKinematics, make_objective, max_manipulability_along
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+PAPER_SCENARIOS = ("sim1a", "sim1b", "sim2")
+
+#: Metrics after the first 0.1 s exclude the transient of the initial 10 N force error (SPEC §8).
+SETTLE_S = 0.1
+
+
+def _objective(scenario: Scenario):
+    """(SerialChainKinematics, objective, name) of the scenario's constrained controller, or None."""
+    configs = [c for c in scenario.controllers.values() if c.map == "constrained"]
+    if not configs:
+        return None
+    plant = MakeControllerPlant(scenario.plant)
+    kin = TaskKinematics(plant, scenario.plant.tip_frame, scenario.task_frame)
+    return kin, make_objective(configs[0].objective, kin), configs[0].objective
+
+
+def manipulability_series(scenario: Scenario, theta: np.ndarray) -> np.ndarray | None:
+    """w(θ(t)) with the scenario's objective (the constrained controller's), or None if it has none."""
+    found = _objective(scenario)
+    if found is None:
+        return None
+    kin, objective, _ = found
+    chain = SerialChainKinematics(kin)
+    return np.array([objective.evaluate(chain.evaluate(q), order=0).G for q in theta])
+
+
+#: w_max is computed at this many samples of x_d(t) (continuation + multi-start), not at every log row.
+WMAX_SAMPLES = 101
+
+
+def wmax_series(scenario: Scenario, run: RunResult, theta0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sample indices, w_max) along x_d(t) with the tip on the wall (SPEC §6, Figure 3d).
+
+    w_max(x) is the largest w over all θ with the tip at (x, wall): continuation of the optimum from θ(0)
+    along x, checked by multi-start at every tenth point (:func:`max_manipulability_along`).
+    """
+    kin, objective, _ = _objective(scenario)
+    frame = scenario.task_frame
+    idx = np.unique(np.linspace(0, len(run.t) - 1, WMAX_SAMPLES).astype(int))
+    p_wall = np.asarray(scenario.plant.wall.point, dtype=float)
+    z_surface = frame.R_CW[frame.l :] @ (p_wall - frame.p_WCo)
+    targets = np.hstack([run.signals["x_d"][idx], np.tile(z_surface, (len(idx), 1))])
+    profile = max_manipulability_along(kin, objective, targets, theta0, check_every=10)
+    return idx, profile.best_values
+
+
+def compute_metrics(run: RunResult, w: np.ndarray | None = None, wmax: np.ndarray | None = None) -> dict:
+    """The metrics of SPEC §8 / issue 5 for one run (units: m, N, N·m, rad/s, s)."""
+    s = run.signals
+    t = s["t"]
+    late = t >= SETTLE_S - 1e-12
+    Ep = np.abs(s["E_p"]).max(axis=1) if s["E_p"].ndim == 2 else np.abs(s["E_p"])
+    Ef = np.abs(s["E_f"]).max(axis=1)
+    Tn = np.linalg.norm(s["T"], axis=1)
+    out = {
+        "max_abs_Ep": float(Ep.max()),
+        "rms_Ep": float(np.sqrt(np.mean(s["E_p"] ** 2))),
+        "max_abs_Ef_after_0.1s": float(Ef[late].max()),
+        "rms_Ef_after_0.1s": float(np.sqrt(np.mean(s["E_f"][late] ** 2))),
+        "max_torque_norm": float(Tn.max()),
+        "max_torque_norm_after_0.1s": float(Tn[late].max()),
+        "min_P_after_0.1s": float(s["P"][late].min()),
+        "max_abs_thetadot": float(np.abs(s["thetadot"]).max()),
+        "theta0": [float(v) for v in run.theta0],
+        "sim_time_s": float(run.sim_time_s),
+        "wall_time_s": float(run.wall_time_s),
+    }
+    if w is not None and wmax is not None:
+        out["min_w_over_wmax"] = float(np.min(w / wmax))
+    if run.terminated_early:
+        out["terminated_early"] = run.terminated_early
+    return out
+
+
+def write_diagram(loop, folder: Path) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    name = loop.diagram.get_name()
+    dot = loop.diagram.GetGraphvizString(max_depth=1)
+    (folder / f"{name}.dot").write_text(dot)
+    if shutil.which("dot"):
+        subprocess.run(
+            ["dot", "-Tsvg", str(folder / f"{name}.dot"), "-o", str(folder / f"{name}.svg")],
+            check=False,
+            capture_output=True,
+        )
+
+
+def run_scenario(scenario: Scenario, out: Path, results: dict, animate: bool = False) -> dict[str, RunResult]:
+    """Runs every controller of ``scenario``; writes logs and diagrams; fills ``results`` with metrics."""
+    theta0 = InitialConfiguration(scenario)  # shared by all controllers of the scenario
+    runs: dict[str, RunResult] = {}
+    for name in scenario.controllers:
+        loop = MakeClosedLoop(scenario, name, theta0)
+        write_diagram(loop, out / "diagrams")
+        run = SimulateClosedLoop(loop, scenario)
+        runs[name] = run
+        print(
+            f"{scenario.name:>8s} {name:>9s}: simulated {run.sim_time_s:6.3f} s in {run.wall_time_s:6.2f} s "
+            f"wall ({run.sim_time_s / max(run.wall_time_s, 1e-9):5.2f}x real time)"
+            + (f"  TERMINATED: {run.terminated_early}" if run.terminated_early else ""),
+            flush=True,
+        )
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(out / "logs" / f"{scenario.name}_{name}.npz", **run.signals)
+    w_runs: dict[str, np.ndarray] = {}
+    wmax = None
+    first = next(iter(runs.values()))
+    if _objective(scenario) is not None:
+        idx, wmax = wmax_series(scenario, first, theta0)
+        for name, run in runs.items():
+            w = manipulability_series(scenario, run.signals["theta"])
+            run.signals["w"] = w
+            run.signals["w_max_t"] = run.t[idx]
+            run.signals["w_max"] = wmax
+            w_runs[name] = w[idx]
+    results[scenario.name] = {
+        name: compute_metrics(run, w_runs.get(name), wmax) for name, run in runs.items()
+    }
+    return runs
+
+
+def metrics_markdown(results: dict) -> str:
+    rows = [
+        ("max_abs_Ep", "max abs E_p [mm]", 1e3),
+        ("rms_Ep", "RMS E_p [mm]", 1e3),
+        ("max_abs_Ef_after_0.1s", "max abs E_f after 0.1 s [N]", 1.0),
+        ("rms_Ef_after_0.1s", "RMS E_f after 0.1 s [N]", 1.0),
+        ("max_torque_norm", "max ‖T‖ [N·m]", 1.0),
+        ("max_torque_norm_after_0.1s", "max ‖T‖ after 0.1 s [N·m]", 1.0),
+        ("min_P_after_0.1s", "min P after 0.1 s [N]", 1.0),
+        ("max_abs_thetadot", "max abs θ̇ [rad/s]", 1.0),
+        ("min_w_over_wmax", "min w/w_max", 1.0),
+        ("wall_time_s", "wall time [s]", 1.0),
+    ]
+    lines = []
+    for scenario, controllers in results.items():
+        names = list(controllers)
+        lines.append(f"### {scenario}\n")
+        lines.append("| metric | " + " | ".join(names) + " |")
+        lines.append("|---|" + "---:|" * len(names))
+        for key, label, scale in rows:
+            if not any(key in controllers[c] for c in names):
+                continue
+            cells = [f"{controllers[c][key] * scale:.4g}" if key in controllers[c] else "" for c in names]
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        if {"proposed", "wp"} <= set(names):
+            p, w = controllers["proposed"], controllers["wp"]
+            lines.append("")
+            keys = ("max_torque_norm_after_0.1s", "max_abs_Ep", "rms_Ef_after_0.1s")
+            ratio = {k: w[k] / p[k] for k in keys}
+            lines.append(
+                f"WP / proposed: max ‖T‖ after 0.1 s ×{ratio['max_torque_norm_after_0.1s']:.3g}, "
+                f"max abs E_p ×{ratio['max_abs_Ep']:.3g}, "
+                f"RMS E_f after 0.1 s ×{ratio['rms_Ef_after_0.1s']:.3g}."
+            )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_outputs(results: dict, out: Path) -> None:
+    (out / "metrics.json").write_text(json.dumps(results, indent=2))
+    (out / "metrics.md").write_text(metrics_markdown(results))
+
+
+def reproduce(out: Path, animate: bool = False) -> dict:
+    """All three paper scenarios, proposed and WP; figures and metrics into ``out``."""
+    from rrc_drake.figures import write_paper_figures
+
+    out.mkdir(parents=True, exist_ok=True)
+    results: dict = {}
+    all_runs = {}
+    start = time.perf_counter()
+    for name in PAPER_SCENARIOS:
+        scenario = LoadScenario(filename=EXAMPLES / f"{name}.yaml")
+        all_runs[name] = (scenario, run_scenario(scenario, out, results, animate))
+    write_outputs(results, out)
+    write_paper_figures(all_runs, out / "figures")
+    print(
+        f"wrote {out}/metrics.json, metrics.md, figures/, diagrams/, logs/ "
+        f"in {time.perf_counter() - start:.1f} s"
+    )
+    sys.stdout.flush()
+    return results
+
+
+def simulate(path: Path, out: Path, animate: bool = False) -> dict:
+    from rrc_drake.figures import write_scenario_figures
+
+    scenario = LoadScenario(filename=path)
+    out.mkdir(parents=True, exist_ok=True)
+    results: dict = {}
+    runs = run_scenario(scenario, out, results, animate)
+    write_outputs(results, out)
+    write_scenario_figures(scenario, runs, out / "figures")
+    return results
