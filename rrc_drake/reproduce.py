@@ -15,7 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rrc_drake.diagrams.closed_loop import InitialConfiguration, MakeClosedLoop, RunResult, SimulateClosedLoop
+from rrc_drake.diagrams.closed_loop import (
+    CheckScenario,
+    InitialConfiguration,
+    MakeClosedLoop,
+    RunResult,
+    SimulateClosedLoop,
+)
 from rrc_drake.diagrams.plant import MakeControllerPlant
 from rrc_drake.diagrams.scenario import LoadScenario, Scenario
 from rrc_drake.kinematics import TaskKinematics
@@ -96,6 +102,19 @@ def compute_metrics(run: RunResult, w: np.ndarray | None = None, wmax: np.ndarra
     return out
 
 
+_MESHCAT = None
+
+
+def _meshcat():
+    """One Meshcat server (on localhost) for all animations of this process."""
+    global _MESHCAT
+    if _MESHCAT is None:
+        from pydrake.geometry import StartMeshcat
+
+        _MESHCAT = StartMeshcat()
+    return _MESHCAT
+
+
 def write_diagram(loop, folder: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     name = loop.diagram.get_name()
@@ -113,11 +132,17 @@ def run_scenario(scenario: Scenario, out: Path, results: dict, animate: bool = F
     """Runs every controller of ``scenario``; writes logs and diagrams; fills ``results`` with metrics."""
     theta0 = InitialConfiguration(scenario)  # shared by all controllers of the scenario
     runs: dict[str, RunResult] = {}
+    meshcat = _meshcat() if animate else None
     for name in scenario.controllers:
-        loop = MakeClosedLoop(scenario, name, theta0)
+        loop = MakeClosedLoop(scenario, name, theta0, meshcat=meshcat)
         write_diagram(loop, out / "diagrams")
         run = SimulateClosedLoop(loop, scenario)
         runs[name] = run
+        if meshcat is not None:
+            (out / "animations").mkdir(parents=True, exist_ok=True)
+            (out / "animations" / f"{scenario.name}_{name}.html").write_text(meshcat.StaticHtml())
+            meshcat.Delete()
+            loop.visualizer.DeleteRecording()
         print(
             f"{scenario.name:>8s} {name:>9s}: simulated {run.sim_time_s:6.3f} s in {run.wall_time_s:6.2f} s "
             f"wall ({run.sim_time_s / max(run.wall_time_s, 1e-9):5.2f}x real time)"
@@ -194,8 +219,10 @@ def reproduce(out: Path, animate: bool = False) -> dict:
     results: dict = {}
     all_runs = {}
     start = time.perf_counter()
-    for name in PAPER_SCENARIOS:
-        scenario = LoadScenario(filename=EXAMPLES / f"{name}.yaml")
+    scenarios = [LoadScenario(filename=EXAMPLES / f"{name}.yaml") for name in PAPER_SCENARIOS]
+    for scenario in scenarios:
+        CheckScenario(scenario)
+    for name, scenario in zip(PAPER_SCENARIOS, scenarios, strict=True):
         all_runs[name] = (scenario, run_scenario(scenario, out, results, animate))
     write_outputs(results, out)
     write_paper_figures(all_runs, out / "figures")
@@ -211,6 +238,7 @@ def simulate(path: Path, out: Path, animate: bool = False) -> dict:
     from rrc_drake.figures import write_scenario_figures
 
     scenario = LoadScenario(filename=path)
+    CheckScenario(scenario)  # all bad input is reported before anything is written
     out.mkdir(parents=True, exist_ok=True)
     results: dict = {}
     runs = run_scenario(scenario, out, results, animate)

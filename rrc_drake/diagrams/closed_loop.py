@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import (
@@ -59,6 +60,7 @@ class ClosedLoop(NamedTuple):
     loggers: dict[str, VectorLogSink]
     theta0: np.ndarray
     controller_name: str
+    visualizer: MeshcatVisualizer | None = None
 
 
 @dataclass
@@ -96,16 +98,43 @@ def InitialConfiguration(scenario: Scenario) -> np.ndarray:
     return result.theta
 
 
-def MakeClosedLoop(scenario: Scenario, controller_name: str, theta0: np.ndarray | None = None) -> ClosedLoop:
+def CheckScenario(scenario: Scenario) -> int:
+    """Validates ``scenario`` completely, including sizes that need the model (θ(0) has n entries).
+
+    Returns:
+        n, the number of joints.
+
+    Raises:
+        ScenarioError: naming the field.
+    """
+    ValidateScenario(scenario)
+    try:
+        plant = MakeControllerPlant(scenario.plant)
+        builder = DiagramBuilder()
+        AddArmAndWall(builder, scenario.plant)  # the full model checks (tip frame, sphere, actuators)
+    except ValueError as e:
+        raise ScenarioError(f"plant: {e}") from e
+    n = plant.num_velocities()
+    ValidateScenario(scenario, num_joints=n)
+    return n
+
+
+def MakeClosedLoop(
+    scenario: Scenario,
+    controller_name: str,
+    theta0: np.ndarray | None = None,
+    meshcat: Meshcat | None = None,
+) -> ClosedLoop:
     """Builds the named Diagram for one controller of ``scenario``.
 
     Args:
         theta0: θ(0), if already known (saves recomputing "optimal" for each controller).
+        meshcat: if given, a MeshcatVisualizer of the arm and the wall is added.
 
     Raises:
         ScenarioError: naming the field, for anything the scenario gets wrong.
     """
-    ValidateScenario(scenario)
+    n = CheckScenario(scenario)
     if controller_name not in scenario.controllers:
         raise ScenarioError(
             f"controllers: no controller {controller_name!r}; "
@@ -113,12 +142,7 @@ def MakeClosedLoop(scenario: Scenario, controller_name: str, theta0: np.ndarray 
         )
     config: ControllerConfig = scenario.controllers[controller_name]
     builder = DiagramBuilder()
-    try:
-        arm = AddArmAndWall(builder, scenario.plant)
-    except ValueError as e:
-        raise ScenarioError(f"plant.{e}") from e
-    n = arm.plant.num_velocities()
-    ValidateScenario(scenario, num_joints=n)
+    arm = AddArmAndWall(builder, scenario.plant)
     theta0 = InitialConfiguration(scenario) if theta0 is None else np.asarray(theta0, dtype=float)
     sensors = AddSensors(builder, arm, scenario.task_frame)
     kin = sensors.kinematics  # shared with the maps: one kinematics evaluation per sample
@@ -210,9 +234,12 @@ def MakeClosedLoop(scenario: Scenario, controller_name: str, theta0: np.ndarray 
     log("x_d", trajectory.GetOutputPort("x_d"))
     log("P_d", trajectory.GetOutputPort("P_d"))
 
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
     diagram = builder.Build()
     diagram.set_name(f"{scenario.name}_{controller_name}")
-    return ClosedLoop(diagram, arm, sensors, loggers, theta0, controller_name)
+    return ClosedLoop(diagram, arm, sensors, loggers, theta0, controller_name, visualizer)
 
 
 def _finite_monitor(loop: ClosedLoop, max_speed: float = 1e3):
@@ -251,10 +278,14 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
         hold.GetMyMutableContextFromRoot(context), np.concatenate([loop.theta0, np.zeros(len(loop.theta0))])
     )
     simulator.set_monitor(_finite_monitor(loop))
+    if loop.visualizer is not None:
+        loop.visualizer.StartRecording()
     start = time.perf_counter()
     simulator.Initialize()
     status = simulator.AdvanceTo(scenario.duration)
     wall = time.perf_counter() - start
+    if loop.visualizer is not None:
+        loop.visualizer.PublishRecording()
     terminated = "" if status.reason() == status.ReturnReason.kReachedBoundaryTime else status.message()
     result = RunResult(
         scenario.name,

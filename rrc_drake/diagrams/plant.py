@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.geometry import (
     AddContactMaterial,
+    Box,
     HalfSpace,
     ProximityProperties,
     RoleAssign,
@@ -229,6 +230,15 @@ def AddArmAndWall(builder: DiagramBuilder, config: PlantConfig | None = None) ->
         HalfSpace(),
         "wall",
         _contact_material(k_each, config.time_step),
+    )
+    # A slab for visualizers (illustration role only; contact uses the half-space above).
+    X_WS = RigidTransform(HalfSpace.MakePose(n_W, np.asarray(config.wall.point, dtype=float)))
+    plant.RegisterVisualGeometry(
+        plant.world_body(),
+        X_WS.multiply(RigidTransform([1.5, 0.0, -0.025])),
+        Box(8.0, 1.0, 0.05),
+        "wall_visual",
+        np.array([0.55, 0.55, 0.55, 1.0]),
     )
     plant.mutable_gravity_field().set_gravity_vector(np.asarray(config.gravity, dtype=float))
     plant.Finalize()

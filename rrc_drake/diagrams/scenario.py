@@ -165,6 +165,11 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
         if c.map not in MAP_NAMES:
             raise ScenarioError(f"{where}.map: unknown map {c.map!r}; one of {', '.join(MAP_NAMES)}")
         _finite(f"{where}.rho", c.rho, nonnegative=True)
+        for law in ("position", "force", "constraint"):
+            try:
+                getattr(c, law).validate()
+            except (ValueError, TypeError) as e:
+                raise ScenarioError(f"{where}.{law}: {e}") from e
         _finite(f"{where}.period", c.period, positive=True)
         if c.map == "constrained":
             if c.objective not in OBJECTIVE_NAMES:
