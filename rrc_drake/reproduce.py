@@ -90,6 +90,8 @@ def compute_metrics(run: RunResult, w: np.ndarray | None = None, wmax: np.ndarra
         "max_torque_norm": float(Tn.max()),
         "max_torque_norm_after_0.1s": float(Tn[late].max()),
         "min_P_after_0.1s": float(s["P"][late].min()),
+        # Time the tip spent off the wall after 0.1 s: logged samples with no contact force × log period.
+        "contact_lost_s_after_0.1s": float(np.sum(s["P"][late].max(axis=1) <= 0.0) * np.median(np.diff(t))),
         "max_abs_thetadot": float(np.abs(s["thetadot"]).max()),
         "theta0": [float(v) for v in run.theta0],
         "sim_time_s": float(run.sim_time_s),
@@ -149,8 +151,6 @@ def run_scenario(scenario: Scenario, out: Path, results: dict, animate: bool = F
             + (f"  TERMINATED: {run.terminated_early}" if run.terminated_early else ""),
             flush=True,
         )
-        (out / "logs").mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(out / "logs" / f"{scenario.name}_{name}.npz", **run.signals)
     w_runs: dict[str, np.ndarray] = {}
     wmax = None
     first = next(iter(runs.values()))
@@ -162,6 +162,9 @@ def run_scenario(scenario: Scenario, out: Path, results: dict, animate: bool = F
             run.signals["w_max_t"] = run.t[idx]
             run.signals["w_max"] = wmax
             w_runs[name] = w[idx]
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    for name, run in runs.items():
+        np.savez_compressed(out / "logs" / f"{scenario.name}_{name}.npz", **run.signals)
     results[scenario.name] = {
         name: compute_metrics(run, w_runs.get(name), wmax) for name, run in runs.items()
     }
@@ -177,6 +180,7 @@ def metrics_markdown(results: dict) -> str:
         ("max_torque_norm", "max ‖T‖ [N·m]", 1.0),
         ("max_torque_norm_after_0.1s", "max ‖T‖ after 0.1 s [N·m]", 1.0),
         ("min_P_after_0.1s", "min P after 0.1 s [N]", 1.0),
+        ("contact_lost_s_after_0.1s", "time off the wall after 0.1 s [s]", 1.0),
         ("max_abs_thetadot", "max abs θ̇ [rad/s]", 1.0),
         ("min_w_over_wmax", "min w/w_max", 1.0),
         ("wall_time_s", "wall time [s]", 1.0),
