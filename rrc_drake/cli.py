@@ -26,10 +26,20 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("scenario", type=Path, help="scenario YAML file (see examples/)")
     sim.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
     sim.add_argument("--animate", action="store_true", help="also write Meshcat HTML animations")
+    sub.add_parser(
+        "bench",
+        help="update cost, real-time factors, scaling, profile (see rrc-drake bench --help)",
+        add_help=False,
+    )
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["bench"]:  # the benchmark has its own options (rrc-drake bench --help)
+        from rrc_drake.bench import main as bench_main
+
+        return bench_main(argv[1:])
     args = _parser().parse_args(argv)
     from rrc_drake.diagrams.scenario import ScenarioError
 
@@ -42,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
             from rrc_drake.reproduce import simulate
 
             simulate(args.scenario, args.out, animate=args.animate)
+
     except ScenarioError as e:
         print(f"rrc-drake: error: {e}", file=sys.stderr)
         return 2

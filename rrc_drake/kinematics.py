@@ -13,6 +13,7 @@ the wall.
 """
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
@@ -68,12 +69,39 @@ class TaskFrameConfig:
         return self.m - self.num_position
 
 
+class KinematicsSample(NamedTuple):
+    """The tip kinematics at one θ, from one plant evaluation (:meth:`TaskKinematics.evaluate`).
+
+    The arrays are the memoized values shared by every caller at this θ: read them, never modify them in
+    place (:meth:`TaskKinematics.position` and :meth:`TaskKinematics.jacobian` return copies).
+
+    Attributes:
+        q: θ (n,) [rad].
+        y: y_C = f(θ) (m,) [m], eq (1).
+        J: J_C = R_CW Jv_WE (m×n) [m/rad], eq (2).
+        p_WE: the tip point in world (3,) [m].
+        Jv_WE: the tip's translational Jacobian in world (3×n) [m/rad].
+        Jw_WE: the tip's angular-velocity Jacobian in world (3×n) [1]; for revolute joints its columns are
+            the world joint axes a_i.
+    """
+
+    q: np.ndarray
+    y: np.ndarray
+    J: np.ndarray
+    p_WE: np.ndarray  # noqa: N815 (monogram notation)
+    Jv_WE: np.ndarray
+    Jw_WE: np.ndarray
+
+
 class TaskKinematics:
     """y_C, J_C and J̇_C θ̇ of a serial arm's tip frame, from a private context of a MultibodyPlant.
 
     The plant must hold only the arm (a welded base and n one-dof joints); it may be the simulated plant
     (only a private context is created, the simulation's context is never touched) or a separate one.
-    Results for the last θ are memoized, so several output ports of one sensor share one evaluation.
+    One evaluation is one ``SetPositions`` + ``CalcJacobianSpatialVelocity`` + ``CalcPointsPositions``
+    (:meth:`evaluate`), memoized for the last θ (compared bitwise), so every system that reads θ_k's
+    kinematics in one controller sample (the sensor's ports, the F→T map, the kinematic constraint through
+    :class:`~rrc_drake.objectives.SerialChainKinematics`) shares one evaluation.
     """
 
     def __init__(self, plant: MultibodyPlant, tip_frame: str | Frame, task_frame: TaskFrameConfig) -> None:
@@ -93,47 +121,53 @@ class TaskKinematics:
         self.j = task_frame.j
         self._R_CW = task_frame.R_CW
         self._p_WCo = task_frame.p_WCo
+        self._origin_is_zero = not np.any(self._p_WCo)  # then p_WE − p_WCo = p_WE exactly
         self._context = plant.CreateDefaultContext()
         self._W = plant.world_frame()
         self._zero3 = np.zeros(3)
-        self._q: np.ndarray | None = None
-        self._y = np.zeros(self.m)
-        self._J = np.zeros((self.m, self.n))
+        self._shape = (self.n,)
+        self._key: bytes | None = None  # θ of the memoized sample, as bytes
+        self._sample: KinematicsSample | None = None
         self._revolute = [
             plant.get_joint(i)
             for i in plant.GetJointIndices()
             if isinstance(plant.get_joint(i), RevoluteJoint)
         ]
 
-    def _set(self, q: np.ndarray) -> None:
-        if self._q is not None and np.array_equal(q, self._q):
-            return
-        q = np.array(q, dtype=float)
-        if q.shape != (self.n,):
+    def evaluate(self, q: np.ndarray) -> KinematicsSample:
+        """The tip kinematics at θ = q [rad], memoized on the last q (shared arrays: do not modify them)."""
+        q = np.asarray(q, dtype=float)
+        key = q.tobytes()
+        if key == self._key and q.shape == self._shape:
+            return self._sample  # type: ignore[return-value]
+        if q.shape != self._shape:
             raise ValueError(f"joint positions must have size {self.n}, got shape {q.shape}")
-        self.plant.SetPositions(self._context, q)
-        p_WE = self.plant.CalcPointsPositions(self._context, self.tip, self._zero3, self._W)[:, 0]
-        Jv_WE = self.plant.CalcJacobianTranslationalVelocity(
-            self._context, JacobianWrtVariable.kV, self.tip, self._zero3, self._W, self._W
-        )
-        self._y = self._R_CW @ (p_WE - self._p_WCo)
-        self._J = self._R_CW @ Jv_WE
-        self._q = q
+        plant, ctx, tip, W, zero = self.plant, self._context, self.tip, self._W, self._zero3
+        plant.SetPositions(ctx, q)
+        Js = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tip, zero, W, W)
+        p_WE = plant.CalcPointsPositions(ctx, tip, zero, W)[:, 0]
+        Jv_WE = Js[3:]
+        y = self._R_CW @ (p_WE if self._origin_is_zero else p_WE - self._p_WCo)
+        self._sample = KinematicsSample(q.copy(), y, self._R_CW @ Jv_WE, p_WE, Jv_WE, Js[:3])
+        self._key = key
+        return self._sample
+
+    def _set(self, q: np.ndarray) -> None:
+        """Positions the private context at θ = q (through :meth:`evaluate`, so it is memoized)."""
+        self.evaluate(q)
 
     def position(self, q: np.ndarray) -> np.ndarray:
         """y_C = f(θ), eq (1) [m]."""
-        self._set(q)
-        return self._y.copy()
+        return self.evaluate(q).y.copy()
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """J_C(θ) = ∂f/∂θ (m×n), eq (2)."""
-        self._set(q)
-        return self._J.copy()
+        return self.evaluate(q).J.copy()
 
     def position_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(y_C, J_C) from one kinematics evaluation."""
-        self._set(q)
-        return self._y.copy(), self._J.copy()
+        s = self.evaluate(q)
+        return s.y.copy(), s.J.copy()
 
     def bias_acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """J̇_C θ̇ [m/s²], the velocity-product term of ÿ = J θ̈ + J̇ θ̇ (paper eq (3b))."""

@@ -62,7 +62,7 @@ from functools import lru_cache
 from typing import Literal
 
 import numpy as np
-from pydrake.multibody.tree import JacobianWrtVariable, RevoluteJoint
+from pydrake.multibody.tree import RevoluteJoint
 
 from rrc_drake.kinematics import TaskKinematics
 
@@ -273,14 +273,20 @@ class ChainState:
     __slots__ = ("J", "J_W", "R_CW", "_C", "_d2J", "_d2J_W", "_dJ", "_dJ_W", "_skew_a", "a", "q", "y")
 
     def __init__(
-        self, q: np.ndarray, y: np.ndarray, J_W: np.ndarray, a: np.ndarray, R_CW: np.ndarray
+        self,
+        q: np.ndarray,
+        y: np.ndarray,
+        J_W: np.ndarray,
+        a: np.ndarray,
+        R_CW: np.ndarray,
+        J: np.ndarray | None = None,
     ) -> None:
         self.q = q
         self.y = y
         self.J_W = J_W
         self.a = a
         self.R_CW = R_CW
-        self.J = R_CW @ J_W
+        self.J = R_CW @ J_W if J is None else J
         self._dJ_W: np.ndarray | None = None
         self._skew_a: np.ndarray | None = None
         self._C: np.ndarray | None = None
@@ -351,10 +357,11 @@ class SerialChainKinematics:
     """Exact θ-derivatives of a serial revolute arm's tip kinematics in the constraint frame.
 
     Wraps a :class:`~rrc_drake.kinematics.TaskKinematics` (its plant, tip frame and constraint frame) and
-    keeps its own private plant context. One evaluation is one ``SetPositions`` +
-    ``CalcJacobianSpatialVelocity`` + ``CalcPointsPositions``: the angular rows of the tip's spatial Jacobian
-    are the world joint axes a_i, the translational rows are J_W, and every derivative tensor follows from
-    them (module docstring). The result for the last θ is memoized.
+    reads its evaluation (:meth:`~rrc_drake.kinematics.TaskKinematics.evaluate`, one ``SetPositions`` +
+    ``CalcJacobianSpatialVelocity`` + ``CalcPointsPositions``, memoized there), so a sensor, an F→T map and
+    a kinematic constraint built on one TaskKinematics share θ_k's plant evaluation. The angular rows of the
+    tip's spatial Jacobian are the world joint axes a_i, the translational rows are J_W, and every derivative
+    tensor follows from them (module docstring). The ChainState for the last θ is memoized.
 
     Raises:
         ValueError: if the arm's joints are not n revolute joints forming a chain from the base to the tip
@@ -390,29 +397,22 @@ class SerialChainKinematics:
                 "SerialChainKinematics needs the tip frame on the last link "
                 f"({joints[-1].child_body().name()!r}), got a frame on {self.tip.body().name()!r}"
             )
-        self._context = plant.CreateDefaultContext()
-        self._W = plant.world_frame()
-        self._zero3 = np.zeros(3)
         self._last: ChainState | None = None
 
     def evaluate(self, q: np.ndarray) -> ChainState:
         """The :class:`ChainState` at θ = q (memoized on the last q)."""
+        q = np.asarray(q, dtype=float)
         last = self._last
-        if last is not None and np.array_equal(q, last.q):
+        if last is not None and q.shape == last.q.shape and q.tobytes() == last.q.tobytes():
             return last
-        q = np.array(q, dtype=float)
         if q.shape != (self.n,):
             raise ValueError(f"joint positions θ must have size {self.n}, got shape {q.shape}")
-        if not np.all(np.isfinite(q)):
+        if not np.isfinite(q).all():
             raise ValueError(f"joint positions θ must be finite, got {q}")
-        plant, ctx = self.plant, self._context
-        plant.SetPositions(ctx, q)
-        Js = plant.CalcJacobianSpatialVelocity(
-            ctx, JacobianWrtVariable.kV, self.tip, self._zero3, self._W, self._W
-        )
-        p_WE = plant.CalcPointsPositions(ctx, self.tip, self._zero3, self._W)[:, 0]
-        y = self.R_CW @ (p_WE - self.p_WCo)
-        state = ChainState(q, y, Js[3:], Js[:3].T.copy(), self.R_CW)
+        # The shared TaskKinematics evaluation (memoized there too): the sensor and the F→T map read the
+        # same θ_k, so one plant evaluation serves them all.
+        s = self.kinematics.evaluate(q)
+        state = ChainState(s.q, s.y, s.Jv_WE, s.Jw_WE.T.copy(), self.R_CW, J=s.J)
         self._last = state
         return state
 

@@ -296,7 +296,7 @@ class IntegralProportionalLaw:
         self, size: int, gains: Sequence[tuple[str, AdaptiveGain, int]], period: float, owner: str = ""
     ):
         self.size = _check_size("size", size)
-        self.h = h = _check_period(period)
+        self.h = _check_period(period)
         self.names: tuple[str, ...] = tuple(name for name, _, _ in gains)
         self.widths: tuple[int, ...] = tuple(width for _, _, width in gains)
         blocks, k1, k2 = [], [], []
@@ -315,33 +315,39 @@ class IntegralProportionalLaw:
         self.p: int = self.G0.shape[1]
         self.n: int = self.size * self.p
         """Number of entries of G (and of I); the state block has 2n."""
-        # [I_{k+1}; G_k] = c0 + cI ⊙ I_k + cR ⊙ vec(r σᵀ), rows over the flattened (row-major) matrices.
-        k1_flat, k2_flat = np.tile(self.k1, self.size), np.tile(self.k2, self.size)
-        self._c0 = np.stack((np.zeros(self.n), self.G0.ravel()))
-        self._cI = np.stack((np.ones(self.n), k1_flat))
-        self._cR = np.stack((np.full(self.n, h), k2_flat))
+        # The rates and G(0) over the flattened (row-major) matrices.
+        self._k1_flat = np.tile(self.k1, self.size)
+        self._k2_flat = np.tile(self.k2, self.size)
+        self._G0_flat = self.G0.ravel().copy()
 
     @property
     def initial_state(self) -> np.ndarray:
         """The block [I_0 | G(0)] = [0 | G(0)] (2n)."""
-        return self._c0.ravel().copy()
+        return np.concatenate((np.zeros(self.n), self._G0_flat))
 
     def step(self, block: np.ndarray, r: np.ndarray, sigma: np.ndarray, block_new: np.ndarray) -> np.ndarray:
         """One sample: reads I_k from ``block``, writes [I_{k+1} | G_k] into ``block_new``, returns u_k.
 
         Args:
             block: the state block [I_k | G_{k−1}] (2n), read only.
-            r: the filtered error r_k (size).
+            r: the filtered error r_k (size; a float when size is 1).
             sigma: the stacked regressor σ_k (p).
             block_new: the state block to write (2n).
 
         Returns:
             u_k = G_k σ_k (size).
         """
-        rs = (r[:, None] * sigma).ravel()
-        Z = self._c0 + self._cI * block[: self.n] + self._cR * rs
-        block_new[:] = Z.ravel()
-        return Z[1].reshape(self.size, self.p).dot(sigma)
+        # With R = vec(r σᵀ): G_k = (G(0) + k1 ⊙ I_k) + k2 ⊙ R, then I_{k+1} = I_k + h R, written in place (in
+        # this order, so ``block_new`` may even be ``block``).
+        n = self.n
+        R = r * sigma if self.size == 1 else np.multiply.outer(r, sigma).ravel()
+        I = block[:n]
+        G = block_new[n:]
+        np.multiply(self._k1_flat, I, out=G)
+        np.add(self._G0_flat, G, out=G)
+        G += self._k2_flat * R
+        np.add(I, R * self.h, out=block_new[:n])
+        return G.reshape(self.size, self.p).dot(sigma)
 
     def column_slices(self) -> dict[str, slice]:
         """The columns of G holding each named gain."""
@@ -388,6 +394,9 @@ class _TrackingLaw:
         self.matrix_offset = 0
         """Offset of [I | G] in this law's block."""
         self._one = np.ones(1)
+        self._step = self.law.step
+        if size == 1:  # fewer numpy calls for scalar signals; bitwise the same results
+            self.update = self._update_scalar
 
     def update(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
         """Reads the inputs at t_k and the block z; writes the new block into z_new; returns u_k."""
@@ -396,7 +405,15 @@ class _TrackingLaw:
         Edot = ydot_d - ydot
         r = self.W_p * E + self.W_v * Edot
         sigma = np.concatenate((self._one, E, Edot, y_d, ydot_d, yddot_d))
-        return self.law.step(z, r, sigma, z_new)
+        return self._step(z, r, sigma, z_new)
+
+    def _update_scalar(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
+        """:meth:`update` for size 1 (l = 1, the paper's): the same operations on Python floats."""
+        y_d, ydot_d, yddot_d, y, ydot = [v.item() for v in inputs]
+        E = y_d - y
+        Edot = ydot_d - ydot
+        r = self.W_p * E + self.W_v * Edot
+        return self._step(z, r, np.array((1.0, E, Edot, y_d, ydot_d, yddot_d)), z_new)
 
     def vectors(self) -> list[tuple[str, int, int]]:
         """(name, offset, size) of the plain vectors in this law's block."""
@@ -434,6 +451,9 @@ class _ForceLaw:
         self.initial_state = np.concatenate((np.zeros(size), self.law.initial_state))
         self.matrix_offset = size
         self._one = np.ones(1)
+        self._step = self.law.step
+        if size == 1:  # fewer numpy calls for scalar signals; bitwise the same results
+            self.update = self._update_scalar
 
     def update(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
         """Reads the inputs at t_k and the block z; writes the new block into z_new; returns u_k."""
@@ -444,7 +464,16 @@ class _ForceLaw:
         r = self.W_pf * E + self.W_If * X
         sigma = np.concatenate((self._one, X, E, -zdot))
         z_new[:j] = X + self.h * E
-        return self.law.step(z[j:], r, sigma, z_new[j:]) + P_d
+        return self._step(z[j:], r, sigma, z_new[j:]) + P_d
+
+    def _update_scalar(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
+        """:meth:`update` for size 1 (j = 1, the paper's): the same operations on Python floats."""
+        P_d, P, zdot = [v.item() for v in inputs]
+        X = z[0].item()
+        E = P_d - P
+        r = self.W_pf * E + self.W_If * X
+        z_new[0] = X + self.h * E
+        return self._step(z[1:], r, np.array((1.0, X, E, -zdot)), z_new[1:]) + P_d
 
     def vectors(self) -> list[tuple[str, int, int]]:
         """(name, offset, size) of the plain vectors in this law's block."""
@@ -509,7 +538,13 @@ class _AdaptiveLawSystem(LeafSystem):
         self._n_state = x0.size
         self._state_index: DiscreteStateIndex = self.DeclareDiscreteState(BasicVector(x0))
         self._update_plan = tuple(
-            zip(self._laws, self._law_ports, self._u_slices, self._z_slices, strict=True)
+            zip(
+                [law.update for law in self._laws],
+                self._law_ports,
+                self._u_slices,
+                self._z_slices,
+                strict=True,
+            )
         )
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec=self._h, offset_sec=0.0, update=self._Update)
         # The same update on demand (CalcForcedDiscreteVariableUpdate), e.g. to step a controller by hand.
@@ -547,8 +582,8 @@ class _AdaptiveLawSystem(LeafSystem):
     def _Update(self, context: Context, discrete_state: DiscreteValues) -> None:
         x = context.get_discrete_state(0).get_value()
         x_new = discrete_state.get_mutable_vector(0).get_mutable_value()
-        for law, ports, u_sl, z_sl in self._update_plan:
-            x_new[u_sl] = law.update([p.Eval(context) for p in ports], x[z_sl], x_new[z_sl])
+        for update, ports, u_sl, z_sl in self._update_plan:
+            x_new[u_sl] = update([p.Eval(context) for p in ports], x[z_sl], x_new[z_sl])
 
     def UnpackAdaptiveState(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Splits a discrete-state vector (n,), or a log of them (n, N), into named arrays.

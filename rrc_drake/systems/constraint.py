@@ -9,7 +9,11 @@ Inputs: ``joint_state`` (2n, [θ; θ̇] [rad, rad/s]). Outputs:
   :class:`~rrc_drake.objectives.OptimalityConstraint`)
 
 Model-free (kinematics only, SPEC §3). g and ∂g/∂θ come from one kinematics evaluation per change of the
-input: a cache entry that depends on the ``joint_state`` port only, from which all three outputs are read.
+input: :class:`ConstraintSignals` computes [ψ; ψ̇; vec ∂g/∂θ] in one Python output that depends on the
+``joint_state`` port only, and :class:`KinematicConstraint` is a small Diagram that cuts it into the three
+outputs with a C++ Selector (so reading all three costs one Python callback per sample). The θ-kinematics
+come from the :class:`~rrc_drake.kinematics.TaskKinematics` it is given, memoized there, so with the sensor's
+kinematics object θ_k is evaluated once per sample for the sensor, the map and the constraint together.
 """
 
 from __future__ import annotations
@@ -17,15 +21,45 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
+from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
 
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import KinematicObjective, NullspaceBasis, OptimalityConstraint
+from rrc_drake.systems.sensors import ExportSplit
 
 
-class KinematicConstraint(LeafSystem):
+class ConstraintSignals(LeafSystem):
+    """joint_state [θ; θ̇] (2n) → ``signals`` = [ψ (r); ψ̇ (r); vec ∂g/∂θ (r·n)], one evaluation per change.
+
+    The computing part of :class:`KinematicConstraint` (see there for the arguments).
+    """
+
+    def __init__(self, constraint: OptimalityConstraint) -> None:
+        super().__init__()
+        self.constraint = constraint
+        self.n = constraint.n
+        self.r = constraint.r
+        self._joint_state = self.DeclareVectorInputPort(name="joint_state", size=2 * self.n)
+        self.DeclareVectorOutputPort(
+            name="signals",
+            size=self.r * (2 + self.n),
+            calc=self._calc_signals,
+            prerequisites_of_calc={self._joint_state.ticket()},
+        )
+
+    def _calc_signals(self, context: Context, output: BasicVector) -> None:
+        x = self._joint_state.Eval(context)
+        if not np.isfinite(x).all():
+            raise ValueError(f"{self.get_name()}: input 'joint_state' must be finite, got {x}")
+        n = self.n
+        g, dg = self.constraint(x[:n])
+        output.SetFromVector(np.concatenate((g, dg @ x[n:], dg.ravel())))
+
+
+class KinematicConstraint(Diagram):
     """ψ = g(θ) = A(θ) ∂G/∂θ (17), (23), its rate (∂g/∂θ) θ̇ and its Jacobian ∂g/∂θ.
+
+    Ports: input ``joint_state`` (2n); outputs ``psi`` (r), ``psidot`` (r), ``dg_dtheta`` (r·n, row-major).
 
     Args:
         kinematics: the arm's task kinematics (constraint frame).
@@ -46,46 +80,9 @@ class KinematicConstraint(LeafSystem):
         self.constraint = OptimalityConstraint(kinematics, objective, null_space, reference)
         self.n = self.constraint.n
         self.r = self.constraint.r
-        self._joint_state = self.DeclareVectorInputPort(name="joint_state", size=2 * self.n)
-        self._cache = self.DeclareCacheEntry(
-            description="g and ∂g/∂θ",
-            value_producer=ValueProducer(
-                allocate=lambda: AbstractValue.Make((np.zeros(self.r), np.zeros((self.r, self.n)))),
-                calc=self._calc_constraint,
-            ),
-            prerequisites_of_calc={self.input_port_ticket(self._joint_state.get_index())},
-        )
-        deps = {self._cache.ticket()}
-        self.DeclareVectorOutputPort(name="psi", size=self.r, calc=self._calc_psi, prerequisites_of_calc=deps)
-        self.DeclareVectorOutputPort(
-            name="psidot",
-            size=self.r,
-            calc=self._calc_psidot,
-            prerequisites_of_calc={
-                self._cache.ticket(),
-                self.input_port_ticket(self._joint_state.get_index()),
-            },
-        )
-        self.DeclareVectorOutputPort(
-            name="dg_dtheta", size=self.r * self.n, calc=self._calc_dg, prerequisites_of_calc=deps
-        )
-
-    def _state(self, context: Context) -> np.ndarray:
-        x = self._joint_state.Eval(context)
-        if not np.all(np.isfinite(x)):
-            raise ValueError(f"{self.get_name()}: input 'joint_state' must be finite, got {x}")
-        return x
-
-    def _calc_constraint(self, context: Context, value: AbstractValue) -> None:
-        g, dg = self.constraint(self._state(context)[: self.n])
-        value.set_value((g, dg))
-
-    def _calc_psi(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._cache.Eval(context)[0])
-
-    def _calc_psidot(self, context: Context, output: BasicVector) -> None:
-        dg = self._cache.Eval(context)[1]
-        output.SetFromVector(dg @ self._joint_state.Eval(context)[self.n :])
-
-    def _calc_dg(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._cache.Eval(context)[1].ravel())
+        builder = DiagramBuilder()
+        leaf = builder.AddNamedSystem("constraint_signals", ConstraintSignals(self.constraint))
+        builder.ExportInput(leaf.get_input_port(), "joint_state")
+        r, n = self.r, self.n
+        ExportSplit(builder, leaf.get_output_port(), (("psi", r), ("psidot", r), ("dg_dtheta", r * n)))
+        builder.BuildInto(self)

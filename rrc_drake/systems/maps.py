@@ -33,6 +33,8 @@ plane; a controller plant left at Drake's default gravity (−z, in the plane) g
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem
@@ -42,6 +44,15 @@ from rrc_drake.kinematics import TaskKinematics
 # ---------------------------------------------------------------------------------------------------------
 # Input checks.
 # ---------------------------------------------------------------------------------------------------------
+
+
+def _all_finite(x: np.ndarray) -> bool:
+    """Whether every entry of the vector x is finite.
+
+    x·x is one cheap call and is finite when every entry is (a non-finite entry makes it NaN or inf); the
+    exact entry-wise test runs only when it is not (also when x·x merely overflows, so the answer is exact).
+    """
+    return math.isfinite(x.dot(x)) or bool(np.isfinite(x).all())
 
 
 def _vector(name: str, x: np.ndarray, size: int | None = None) -> np.ndarray:
@@ -241,8 +252,7 @@ class ControllerModel:
     def terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(H (n×n), V_cc (n,), V_f (n,), G (n,)) at θ = q, θ̇ = v."""
         plant, ctx = self.plant, self._context
-        plant.SetPositions(ctx, q)
-        plant.SetVelocities(ctx, v)
+        plant.SetPositionsAndVelocities(ctx, np.concatenate((q, v)))
         H = plant.CalcMassMatrix(ctx)
         V_cc = plant.CalcBiasTerm(ctx)
         G = -plant.CalcGravityGeneralizedForces(ctx)
@@ -276,7 +286,7 @@ class FTMapSystem(LeafSystem):
 
     def _read(self, port: InputPort, name: str, context: Context) -> np.ndarray:
         x = port.Eval(context)
-        if not np.all(np.isfinite(x)):
+        if not _all_finite(x):
             raise ValueError(f"{self.get_name()}: input {name!r} must be finite, got {x}")
         return x
 
@@ -285,7 +295,7 @@ class FTMapSystem(LeafSystem):
         x = self._read(self._joint_state, "joint_state", context)
         n = self.n
         q, v = x[:n], x[n:]
-        J = self.kinematics.jacobian(q)
+        J = self.kinematics.evaluate(q).J  # shared with the sensor at θ_k (memoized): read only
         output.SetFromVector(self._torque(context, J, F, q, v))
 
     def _torque(

@@ -1,7 +1,9 @@
-"""Sensing LeafSystems: what a real robot measures, expressed in the constraint frame C.
+"""Sensing systems: what a real robot measures, expressed in the constraint frame C.
 
 - :class:`TaskSpaceSensor`: y_C = f(θ) (1) and ẏ_C = J_C θ̇ (2) from the measured joint state, by kinematics
-  only (no numerical differentiation), split into the position subspace x (l) and force subspace z (j).
+  only (no numerical differentiation), split into the position subspace x (l) and force subspace z (j). A
+  small Diagram: one Python system computes [y_C; ẏ_C] and C++ Selectors slice it, so the controller's
+  reads of x, ẋ, ż (and a logger's of y) cost one Python callback per sample.
 - :class:`ContactForceSensor`: the contact force P (j) that the tip exerts on the environment, resolved on
   C's force axes, read from the plant's contact-results port. For the paper's frictionless wall this is the
   normal force, P = k·max(0, −z_tip) ≥ 0 (SPEC §2): a positive P means the tip pushes into the wall.
@@ -9,50 +11,117 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
 from pydrake.multibody.tree import Body
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem, OutputPort
+from pydrake.systems.primitives import Selector, SelectorParams
 
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 
 
-class TaskSpaceSensor(LeafSystem):
+def SliceSelector(size: int, parts: Sequence[tuple[str, int]]) -> Selector:
+    """A C++ :class:`~pydrake.systems.primitives.Selector` with one input ``u`` (``size``) whose outputs,
+    named and sized by ``parts``, are its consecutive slices (exact copies; a part may be empty).
+
+    Unlike Drake's Demultiplexer, whose outputs depend on every source of the context (so anything
+    downstream is recomputed whenever the time or the state changes), a Selector's outputs depend on its
+    input only: the narrow prerequisites of the Python system upstream carry through.
+    """
+    if sum(s for _, s in parts) != size or any(s < 0 for _, s in parts):
+        raise ValueError(f"slices of sizes {[s for _, s in parts]} do not add up to the input's size {size}")
+    params = SelectorParams()
+    port = SelectorParams.InputPortParams()
+    port.name, port.size = "u", size
+    params.inputs = [port]
+    outputs, start = [], 0
+    for name, part in parts:
+        out = SelectorParams.OutputPortParams()
+        out.name = name
+        selections = []
+        for offset in range(start, start + part):
+            selection = SelectorParams.OutputSelection()
+            selection.input_port_index, selection.input_offset = 0, offset
+            selections.append(selection)
+        out.selections = selections
+        outputs.append(out)
+        start += part
+    params.outputs = outputs
+    return Selector(params)
+
+
+def ExportSplit(
+    builder: DiagramBuilder, port: OutputPort, parts: Sequence[tuple[str, int]], prefix: str = "split"
+) -> None:
+    """Exports consecutive slices of the vector ``port`` as outputs named ``parts``' names, cut in C++.
+
+    Reading a slice then costs no Python callback (:func:`SliceSelector`).
+
+    Args:
+        builder: the builder of the Diagram that exports the slices.
+        port: a vector output port of a system in ``builder``.
+        parts: (name, size) of each slice, in order; the sizes add up to the port's size.
+        prefix: name of the Selector in ``builder``.
+    """
+    selector = builder.AddNamedSystem(prefix, SliceSelector(port.size(), parts))
+    builder.Connect(port, selector.get_input_port())
+    for name, _ in parts:
+        builder.ExportOutput(selector.GetOutputPort(name), name)
+
+
+class TaskSpaceKinematics(LeafSystem):
+    """Joint state [θ; θ̇] (2n) → [y_C; ẏ_C] (2m), y_C = f(θ) (1), ẏ_C = J_C θ̇ (2), by kinematics only.
+
+    The computing part of :class:`TaskSpaceSensor`: one output, ``y_ydot``, that depends on the input
+    ``joint_state`` only, so each change of the joint state costs one kinematics evaluation.
+    """
+
+    def __init__(self, kinematics: TaskKinematics) -> None:
+        super().__init__()
+        self._kin = kinematics
+        self._n, self._m = kinematics.n, kinematics.m
+        self._joint_state = self.DeclareVectorInputPort(name="joint_state", size=2 * self._n)
+        self.DeclareVectorOutputPort(
+            "y_ydot", 2 * self._m, self._calc, prerequisites_of_calc={self._joint_state.ticket()}
+        )
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        s = self._joint_state.Eval(context)
+        n = self._n
+        k = self._kin.evaluate(s[:n])
+        output.SetFromVector(np.concatenate((k.y, k.J @ s[n:])))
+
+
+class TaskSpaceSensor(Diagram):
     """Joint state [θ; θ̇] (2n) → y_C, ẏ_C and their subspace parts, by kinematics only.
 
     Ports:
         input ``joint_state`` (2n): [θ (rad); θ̇ (rad/s)], e.g. the plant's state output.
         outputs ``y``, ``ydot`` (m) [m, m/s]; ``x``, ``xdot`` (l), the position subspace;
         ``z``, ``zdot`` (j), the force subspace (z_C is the penetration for the paper's wall).
+
+    A Diagram of one Python system, :class:`TaskSpaceKinematics` ([y_C; ẏ_C] from one kinematics
+    evaluation per change of the joint state), and C++ Selectors that cut it into the six outputs:
+    reading any number of the outputs costs one Python callback per sample.
     """
 
     def __init__(self, kinematics: TaskKinematics) -> None:
         super().__init__()
         self._kin = kinematics
-        n, m, l = kinematics.n, kinematics.m, kinematics.l
-        self._n, self._l = n, l
-        self._joint_state = self.DeclareVectorInputPort(name="joint_state", size=2 * n)
-        deps = {self._joint_state.ticket()}
-        # One kinematics evaluation serves all six ports: TaskKinematics memoizes on θ.
-        self.DeclareVectorOutputPort("y", m, self._calc_y, prerequisites_of_calc=deps)
-        self.DeclareVectorOutputPort("ydot", m, self._calc_ydot, prerequisites_of_calc=deps)
-        self.DeclareVectorOutputPort("x", l, lambda c, o: o.SetFromVector(self._y(c)[:l]), deps)
-        self.DeclareVectorOutputPort("xdot", l, lambda c, o: o.SetFromVector(self._ydot(c)[:l]), deps)
-        self.DeclareVectorOutputPort("z", m - l, lambda c, o: o.SetFromVector(self._y(c)[l:]), deps)
-        self.DeclareVectorOutputPort("zdot", m - l, lambda c, o: o.SetFromVector(self._ydot(c)[l:]), deps)
+        m, l = kinematics.m, kinematics.l
+        builder = DiagramBuilder()
+        leaf = builder.AddNamedSystem("task_kinematics", TaskSpaceKinematics(kinematics))
+        builder.ExportInput(leaf.get_input_port(), "joint_state")
+        both = leaf.get_output_port()
+        ExportSplit(builder, both, (("y", m), ("ydot", m)), prefix="split_y")
+        ExportSplit(builder, both, (("x", l), ("z", m - l), ("xdot", l), ("zdot", m - l)), prefix="split_xz")
+        builder.BuildInto(self)
 
-    def _y(self, context: Context) -> np.ndarray:
-        return self._kin.position(self._joint_state.Eval(context)[: self._n])
-
-    def _ydot(self, context: Context) -> np.ndarray:
-        s = self._joint_state.Eval(context)
-        return self._kin.jacobian(s[: self._n]) @ s[self._n :]
-
-    def _calc_y(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._y(context))
-
-    def _calc_ydot(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._ydot(context))
+    @property
+    def kinematics(self) -> TaskKinematics:
+        return self._kin
 
 
 def force_on_body(contact_results: ContactResults, body: Body) -> np.ndarray:
@@ -89,6 +158,9 @@ class ContactForceSensor(LeafSystem):
             raise ValueError("ContactForceSensor needs a force subspace: TaskFrameConfig.num_position < m")
         self._body = tip_body
         self._R_f = task_frame.R_CW[task_frame.l :]
+        self._index = tip_body.index()
+        self._minus_R_f = -self._R_f  # P = R_f (−f_W) = (−R_f) f_W, exactly
+        self._zero = np.zeros(task_frame.j)
         self._contact_results = self.DeclareAbstractInputPort(
             name="contact_results", model_value=plant.get_contact_results_output_port().Allocate()
         )
@@ -97,5 +169,18 @@ class ContactForceSensor(LeafSystem):
         )
 
     def _calc_P(self, context: Context, output: BasicVector) -> None:
-        f_W = force_on_body(self._contact_results.Eval(context), self._body)
-        output.SetFromVector(self._R_f @ (-f_W))
+        contact_results = self._contact_results.Eval(context)
+        count = contact_results.num_point_pair_contacts()
+        if count == 1:  # the tip on the wall: the usual case, without the general loop
+            info = contact_results.point_pair_contact_info(0)
+            if info.bodyB_index() == self._index:  # f_W = +f_Bc_W
+                output.SetFromVector(self._minus_R_f @ info.contact_force())
+                return
+            if info.bodyA_index() == self._index:  # f_W = −f_Bc_W, P = R_f f_Bc_W
+                output.SetFromVector(self._R_f @ info.contact_force())
+                return
+            count = 0
+        if count == 0:  # out of contact: P = 0
+            output.SetFromVector(self._zero)
+            return
+        output.SetFromVector(self._minus_R_f @ force_on_body(contact_results, self._body))

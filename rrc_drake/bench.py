@@ -1,0 +1,704 @@
+"""Benchmark: the cost of one controller update, real-time factors of whole runs, and where the time goes.
+
+``rrc-drake bench --out DIR`` (or ``python -m rrc_drake.bench --out DIR``) writes ``DIR/bench.json`` and
+prints a table. Every number is wall time on this machine (the targets of issue 6 are for 2 cores).
+
+**update_us** — one controller update on the accurate continuous plant, for the proposed map (16) (sim1b),
+WP (27) (sim1b) and the constrained map (18) with the absolute-angle manipulability objective (sim2). One
+update is everything the control subsystem does at a sample t_k: the periodic discrete update of every
+adaptive controller (which pulls its inputs through the ports: the desired trajectory, the task-space and
+force sensors, the kinematic constraint, and so the plant's contact results), the zero-order holds'
+sampling of the joint state (and of ∂g/∂θ), and the F→T map's output T that the plant then reads. Method:
+
+1. simulate the scenario once with its own (reference-accuracy) simulator settings, logging the plant state
+   x(t_k) at every sample;
+2. on a fresh context of the same diagram, for every sample k in order: set t_k and x(t_k) (this
+   invalidates every cache, as an integration step does), then time
+   ``diagram.CalcForcedDiscreteVariableUpdate`` (the controllers declare their periodic update also as a
+   forced update: the same callback) + the ∂g/∂θ hold's sampling (map (18)) + ``context.SetDiscreteState``
+   + ``T.Eval``. The joint-state hold is set to x(t_k) with the sample, untimed (the simulator's
+   ZeroOrderHold update is a C++ copy of that same vector). The discrete state is carried from sample to
+   sample, so the controllers' adaptive states follow the reference run exactly.
+3. median and 95th percentile over the samples (the first ``WARMUP`` are dropped); the pass with the smallest
+   median of ``repeats`` passes is reported (the others were disturbed by other load).
+
+Python drives the state application here (and the ∂g/∂θ hold's sampling), which the simulator does in C++,
+so the numbers slightly overstate the cost inside a simulation.
+
+**realtime_factor** — simulated time / wall time of whole runs (:func:`SimulateClosedLoop`, as ``reproduce``
+runs them, loggers and all) of sim1b proposed, sim1b WP and sim2 proposed, with the fast simulator settings
+:data:`FAST_SIMULATOR` (best of ``repeats``).
+
+**scaling** — the update cost of generated planar n-link arms (:func:`~rrc_drake.models.write_planar_arm_urdf`
+with the paper's link parameters: 1 m, 10 kg, damping 40 N·m·s) on sim1b's tip-tracking task (x_d from 2 m,
+A0 = 0.8 m, ω = 1.25 rad/s, P_d = 10 N) for ``scaling_duration`` seconds, from the folded pose
+θ(0) = [α, −2α, 2α, −2α, …] with cos α = 2/n (absolute link angles ±α, tip at (2, 0) on the wall; for n = 4
+the paper's pose). The constrained controller (ρ = 0.1, absolute-angle manipulability, basis (24)) starts at
+the optimal configuration (29) at the start of the task, found from the folded pose (as Simulation 2 does),
+or at the folded pose where that search does not get ‖g‖ below 1e-6.
+
+**profile** — for each of the three updates: the median cost of each stage, timed separately on the same
+samples (reference signals, task-space sensing, force sensing, kinematic constraint, adaptive laws, holds,
+map), the stage that dominates, and the top cProfile entries per update; for each timed run, the split of its
+wall time into plant integration (a C++-only diagram: the same plant driven by the run's logged torques
+through a ZeroOrderHold at the controller period, same integrator settings), controller updates (samples ×
+median update) and the rest (loggers, event dispatch, the simulator monitor); the cost of the Python
+simulator monitor per step; and the real-time factors at the reference settings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import cProfile
+import importlib.metadata
+import io
+import json
+import math
+import os
+import platform
+import pstats
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import TrajectorySource, ZeroOrderHold
+from pydrake.trajectories import PiecewisePolynomial
+
+from rrc_drake.diagrams.closed_loop import (
+    ClosedLoop,
+    InitialConfiguration,
+    MakeClosedLoop,
+    SimulateClosedLoop,
+)
+from rrc_drake.diagrams.plant import AddArmAndWall, MakeControllerPlant, PlantConfig
+from rrc_drake.diagrams.scenario import (
+    ControllerConfig,
+    LoadScenario,
+    Scenario,
+    SimulatorSettings,
+)
+from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.models import write_planar_arm_urdf
+from rrc_drake.objectives import make_objective, optimal_configuration
+from rrc_drake.systems.trajectory import DesiredTrajectoryParams
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+#: The fast simulator settings: RK3 with error control loose enough that every controller period is one
+#: integration step (3 derivative evaluations per ms); the metrics of the six paper runs stay within 0.02 %
+#: of the reference-accuracy runs (runge_kutta3, 1e-6 or 1e-8; see the report of issue 6).
+FAST_SIMULATOR = SimulatorSettings(integrator="runge_kutta3", accuracy=1e-4, max_step=1e-2)
+
+#: The issue's targets (2-core machine): update medians [µs] and real-time factors.
+UPDATE_TARGET_US = {"proposed": 50.0, "wp": 100.0, "constrained": 150.0}
+RTF_TARGET = {"sim1b_proposed": 10.0, "sim2_proposed": 5.0}
+SCALING_TARGET = 2.0  # proposed update at n = 32 ≤ 2× its cost at n = 4
+
+#: (name in bench.json, scenario file, controller) of the timed updates.
+UPDATE_CASES = (("proposed", "sim1b", "proposed"), ("wp", "sim1b", "wp"), ("constrained", "sim2", "proposed"))
+#: (name in bench.json, scenario file, controller) of the timed runs.
+RUN_CASES = (
+    ("sim1b_proposed", "sim1b", "proposed"),
+    ("sim1b_wp", "sim1b", "wp"),
+    ("sim2_proposed", "sim2", "proposed"),
+)
+SCALING_N = (4, 8, 16, 32)
+WARMUP = 5
+
+#: Stages of one update: the input ports of the controllers that belong to each, by name.
+STAGES: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("reference signals", ("x_d", "xdot_d", "xddot_d", "P_d", "psi_d", "psidot_d", "psiddot_d")),
+    ("task-space sensing", ("x", "xdot", "zdot")),
+    ("force sensing", ("P",)),
+    ("kinematic constraint", ("psi", "psidot")),
+)
+CONTROLLERS = ("cartesian_controller", "constraint_controller")
+HOLDS = ("sample_and_hold", "sample_and_hold_dg")
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Timing one update.
+# ----------------------------------------------------------------------------------------------------------
+
+
+class UpdateTimer:
+    """Replays a reference run's plant states through a fresh context of the same diagram (module docstring).
+
+    Args:
+        loop: the closed loop.
+        times: the sample instants t_k [s].
+        states: the plant state x(t_k) at each (N × 2n).
+    """
+
+    def __init__(self, loop: ClosedLoop, times: np.ndarray, states: np.ndarray) -> None:
+        self.loop = loop
+        self.times = np.asarray(times, dtype=float)
+        self.states = np.asarray(states, dtype=float)
+        d = loop.diagram
+        self._diagram = d
+        self._plant = loop.arm.plant
+        self._ctx = d.CreateDefaultContext()
+        self._plant_ctx = self._plant.GetMyMutableContextFromRoot(self._ctx)
+        self._dv = d.AllocateDiscreteVariables()
+        # The joint-state hold samples the plant state x(t_k), which is set with the sample (untimed: the
+        # simulator's ZeroOrderHold update is a C++ copy); the other holds (∂g/∂θ) are sampled in the timed
+        # update, since what they sample is computed there.
+        hold = d.GetSubsystemByName(HOLDS[0])
+        self._joint_hold_ctx = hold.GetMyMutableContextFromRoot(self._ctx)
+        self._holds = []
+        for name in HOLDS[1:]:
+            if d.HasSubsystemNamed(name):
+                hold = d.GetSubsystemByName(name)
+                hctx = hold.GetMyMutableContextFromRoot(self._ctx)
+                self._holds.append((hold.get_input_port(), hctx))
+        ftot = d.GetSubsystemByName("ftot_map")
+        self._T = ftot.GetOutputPort("T")
+        self._map_ctx = ftot.GetMyContextFromRoot(self._ctx)
+        # The controllers' input ports, per stage (for the breakdown).
+        self._stage_ports: list[tuple[str, list]] = []
+        for stage, names in STAGES:
+            ports = []
+            for cname in CONTROLLERS:
+                if not d.HasSubsystemNamed(cname):
+                    continue
+                c = d.GetSubsystemByName(cname)
+                cctx = c.GetMyContextFromRoot(self._ctx)
+                ports += [(c.GetInputPort(n), cctx) for n in names if c.HasInputPort(n)]
+            if ports:
+                self._stage_ports.append((stage, ports))
+
+    def _reset(self) -> None:
+        self._ctx.SetDiscreteState(self._diagram.CreateDefaultContext().get_discrete_state())
+
+    def _set_sample(self, k: int) -> None:
+        self._ctx.SetTime(self.times[k])
+        self._plant.SetPositionsAndVelocities(self._plant_ctx, self.states[k])
+        self._joint_hold_ctx.SetDiscreteState(self.states[k])
+
+    def _update(self) -> None:
+        """One whole update: controllers (pulling their inputs), holds, apply, T."""
+        self._diagram.CalcForcedDiscreteVariableUpdate(self._ctx, self._dv)
+        sampled = [(port.Eval(hctx), hctx) for port, hctx in self._holds]
+        self._ctx.SetDiscreteState(self._dv)
+        for value, hctx in sampled:
+            hctx.SetDiscreteState(value)
+        self._T.Eval(self._map_ctx)
+
+    def time_updates(self, repeats: int = 3, samples: int | None = None) -> np.ndarray:
+        """Per-sample wall times [µs] of the pass with the smallest median (after WARMUP samples)."""
+        best: np.ndarray | None = None
+        count = len(self.times) if samples is None else min(samples, len(self.times))
+        clock = time.perf_counter_ns
+        for _ in range(max(1, repeats)):
+            self._reset()
+            out = np.empty(count)
+            for k in range(count):
+                self._set_sample(k)
+                t0 = clock()
+                self._update()
+                out[k] = clock() - t0
+            us = out[min(WARMUP, count - 1) :] * 1e-3
+            if best is None or np.median(us) < np.median(best):
+                best = us
+        return best  # type: ignore[return-value]
+
+    def time_stages(self, samples: int | None = None) -> dict[str, float]:
+        """Median wall time [µs] of each stage of the update, timed separately in the update's order."""
+        count = len(self.times) if samples is None else min(samples, len(self.times))
+        names = [s for s, _ in self._stage_ports] + ["adaptive laws", "holds + apply", "F→T map"]
+        out = np.empty((count, len(names)))
+        clock = time.perf_counter_ns
+        self._reset()
+        d, ctx, dv = self._diagram, self._ctx, self._dv
+        for k in range(count):
+            self._set_sample(k)
+            marks = [clock()]
+            for _, ports in self._stage_ports:
+                for port, cctx in ports:
+                    port.Eval(cctx)
+                marks.append(clock())
+            d.CalcForcedDiscreteVariableUpdate(ctx, dv)  # its inputs are cached now: the laws alone
+            marks.append(clock())
+            sampled = [(port.Eval(hctx), hctx) for port, hctx in self._holds]
+            ctx.SetDiscreteState(dv)
+            for value, hctx in sampled:
+                hctx.SetDiscreteState(value)
+            marks.append(clock())
+            self._T.Eval(self._map_ctx)
+            marks.append(clock())
+            out[k] = np.diff(marks)
+        med = np.median(out[min(WARMUP, count - 1) :], axis=0) * 1e-3
+        return {name: float(v) for name, v in zip(names, med, strict=True)}
+
+    def cprofile(self, samples: int = 500, top: int = 12) -> list[dict]:
+        """The top ``top`` functions by own time over ``samples`` updates, per update [µs]."""
+        count = min(samples, len(self.times))
+        self._reset()
+        profiler = cProfile.Profile()
+        for k in range(count):
+            self._set_sample(k)
+            profiler.enable()
+            self._update()
+            profiler.disable()
+        stats = pstats.Stats(profiler, stream=io.StringIO())
+        rows = []
+        for (filename, line, func), (_, nc, tt, ct, _) in stats.stats.items():  # type: ignore[attr-defined]
+            where = func if filename == "~" else f"{Path(filename).name}:{line}({func})"
+            rows.append(
+                {
+                    "function": where,
+                    "calls_per_update": nc / count,
+                    "own_us_per_update": 1e6 * tt / count,
+                    "cumulative_us_per_update": 1e6 * ct / count,
+                }
+            )
+        rows.sort(key=lambda r: -r["own_us_per_update"])
+        return rows[:top]
+
+
+def _drake_version() -> str:
+    try:
+        return importlib.metadata.version("drake")
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover (a source build)
+        return "unknown"
+
+
+def _stats(us: np.ndarray) -> dict[str, float]:
+    return {"median": float(np.median(us)), "p95": float(np.percentile(us, 95))}
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Runs.
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _with_simulator(scenario: Scenario, settings: SimulatorSettings, duration: float | None) -> Scenario:
+    s = copy.deepcopy(scenario)
+    s.simulator = replace(settings, log_period=scenario.simulator.log_period)
+    if duration is not None:
+        s.duration = min(s.duration, duration)
+    return s
+
+
+def _plant_only_wall_time(loop: ClosedLoop, scenario: Scenario, t: np.ndarray, T: np.ndarray) -> float:
+    """Wall time [s] of integrating the same plant, driven by the logged torques, with no Python system.
+
+    The torques are held over [t_k, t_{k+1}) by a ZeroOrderHold at the controller period (so the integrator
+    meets the same 1 ms event grid as the closed loop); same integrator settings as ``scenario``.
+    """
+    config = next(iter(scenario.controllers.values()))
+    builder = DiagramBuilder()
+    arm = AddArmAndWall(builder, scenario.plant)
+    if len(t) > 1:
+        source = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(t, T.T)))
+    else:
+        source = builder.AddSystem(TrajectorySource(PiecewisePolynomial(T.T[:, :1])))
+    hold = builder.AddSystem(ZeroOrderHold(config.period, T.shape[1]))
+    builder.Connect(source.get_output_port(), hold.get_input_port())
+    builder.Connect(hold.get_output_port(), arm.plant.get_actuation_input_port(arm.model_instance))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    settings = scenario.simulator
+    ResetIntegratorFromFlags(simulator, settings.integrator, settings.max_step)
+    if settings.integrator not in ("explicit_euler", "runge_kutta2", "semi_explicit_euler"):
+        simulator.get_mutable_integrator().set_target_accuracy(settings.accuracy)
+    context = simulator.get_mutable_context()
+    plant_context = arm.plant.GetMyMutableContextFromRoot(context)
+    arm.plant.SetPositions(plant_context, arm.model_instance, loop.theta0)
+    hold.SetVectorState(hold.GetMyMutableContextFromRoot(context), T[0])
+    start = time.perf_counter()
+    simulator.Initialize()
+    simulator.AdvanceTo(float(t[-1]) if len(t) else 0.0)
+    return time.perf_counter() - start
+
+
+def _monitor_cost(loop: ClosedLoop, scenario: Scenario, repeats: int) -> dict | None:
+    """The in-simulation cost of the closed loop's Python simulator monitor (``_finite_monitor``, called
+    after every integration step): the same run with and without it, best of ``repeats`` each.
+
+    Returns None if the closed loop has no such monitor. The runs are set up as :func:`SimulateClosedLoop`
+    sets them up (θ(0) at rest, the joint-state hold at the initial state), without the loggers' read-out.
+    """
+    from rrc_drake.diagrams import closed_loop
+
+    make = getattr(closed_loop, "_finite_monitor", None)
+    if make is None:
+        return None
+    walls = {True: math.inf, False: math.inf}
+    steps = 0
+    for _ in range(max(1, repeats)):
+        for with_monitor in (True, False):
+            simulator = Simulator(loop.diagram)
+            settings = scenario.simulator
+            ResetIntegratorFromFlags(simulator, settings.integrator, settings.max_step)
+            if settings.integrator not in ("explicit_euler", "runge_kutta2", "semi_explicit_euler"):
+                simulator.get_mutable_integrator().set_target_accuracy(settings.accuracy)
+            context = simulator.get_mutable_context()
+            plant = loop.arm.plant
+            plant_context = plant.GetMyMutableContextFromRoot(context)
+            n = len(loop.theta0)
+            plant.SetPositions(plant_context, loop.arm.model_instance, loop.theta0)
+            plant.SetVelocities(plant_context, loop.arm.model_instance, np.zeros(n))
+            hold = loop.diagram.GetSubsystemByName(HOLDS[0])
+            hold.SetVectorState(
+                hold.GetMyMutableContextFromRoot(context), np.concatenate([loop.theta0, np.zeros(n)])
+            )
+            if with_monitor:
+                simulator.set_monitor(make(loop))
+            start = time.perf_counter()
+            simulator.Initialize()
+            simulator.AdvanceTo(scenario.duration)
+            walls[with_monitor] = min(walls[with_monitor], time.perf_counter() - start)
+            steps = simulator.get_integrator().get_num_steps_taken()
+    cost = walls[True] - walls[False]
+    return {
+        "with_s": walls[True],
+        "without_s": walls[False],
+        "steps": int(steps),
+        "monitor_s": cost,
+        "us_per_step": 1e6 * cost / max(steps, 1),
+    }
+
+
+def _timed_run(scenario: Scenario, controller: str, theta0: np.ndarray, repeats: int):
+    """(loop, run) of the fastest of ``repeats`` runs."""
+    best = None
+    for _ in range(max(1, repeats)):
+        loop = MakeClosedLoop(scenario, controller, theta0)
+        run = SimulateClosedLoop(loop, scenario)
+        if best is None or run.wall_time_s < best[1].wall_time_s:
+            best = (loop, run)
+    return best
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Scaling.
+# ----------------------------------------------------------------------------------------------------------
+
+
+def folded_pose(n: int, x0: float = 2.0, link_length: float = 1.0) -> np.ndarray:
+    """θ = [α, −2α, 2α, −2α, …] with cos α = x0/(n l): for even n the tip is at (x0, 0) [rad]."""
+    if n % 2 or not 0 < x0 < n * link_length:
+        raise ValueError(f"the folded pose needs an even n and 0 < x0 < n·l, got n = {n}, x0 = {x0}")
+    alpha = math.acos(x0 / (n * link_length))
+    return np.array([alpha] + [(-2.0 if i % 2 else 2.0) * alpha for i in range(1, n)])
+
+
+def scaling_scenario(n: int, model_dir: Path, duration: float) -> Scenario:
+    """The tip-tracking task of the scaling row on a generated planar n-link arm (module docstring)."""
+    urdf = write_planar_arm_urdf(n, model_dir / f"planar_{n}_link.urdf")
+    theta0 = [float(v) for v in folded_pose(n)]
+    return Scenario(
+        name=f"planar_{n}",
+        duration=duration,
+        theta0=theta0,
+        theta0_start=theta0,
+        plant=PlantConfig(model_file=str(urdf)),
+        trajectory=DesiredTrajectoryParams(x0=[2.0], A0=[0.8], omega=[1.25], P_d=[10.0]),
+        controllers={
+            "proposed": ControllerConfig(map="jacobian_transpose"),
+            "wp": ControllerConfig(map="weighted_pseudoinverse"),
+            "constrained": ControllerConfig(
+                map="constrained", rho=0.1, objective="manipulability_absolute", null_space="partitioned"
+            ),
+        },
+    )
+
+
+def optimal_pose(scenario: Scenario, start: np.ndarray) -> np.ndarray:
+    """θ*(0) of (29) for the scenario's constrained controller at the task's start, from ``start``; ``start``
+    itself if the search does not get ‖g‖ below 1e-6."""
+    plant = MakeControllerPlant(scenario.plant)
+    kin = TaskKinematics(plant, scenario.plant.tip_frame, scenario.task_frame)
+    config = next(c for c in scenario.controllers.values() if c.map == "constrained")
+    objective = make_objective(config.objective, kin)
+    frame = scenario.task_frame
+    y0 = np.concatenate([scenario.trajectory.vectors(frame.l, frame.j)["x0"], np.zeros(frame.j)])
+    try:
+        result = optimal_configuration(kin, objective, y0, start, raise_on_failure=False)
+    except ValueError:  # a singular pose on the way
+        return start
+    return result.theta if result.g_norm < 1e-6 and result.tip_error < 1e-6 else start
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The benchmark.
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _update_case(scenario: Scenario, controller: str, theta0: np.ndarray) -> UpdateTimer:
+    loop = MakeClosedLoop(scenario, controller, theta0)
+    run = SimulateClosedLoop(loop, scenario)
+    if run.terminated_early:
+        print(f"  note: the reference run of {scenario.name} {controller} stopped: {run.terminated_early}")
+    return UpdateTimer(loop, run.t, run.signals["state"])  # a fresh context of the same diagram
+
+
+def run_benchmark(
+    out: Path,
+    *,
+    repeats: int = 3,
+    update_samples: int | None = None,
+    run_duration: float | None = None,
+    scaling_n: Sequence[int] = SCALING_N,
+    scaling_duration: float = 0.3,
+    profile_samples: int = 500,
+    reference_runs: bool = True,
+    log: Callable[[str], None] = print,
+) -> dict:
+    """Runs the benchmark (module docstring), writes ``out/bench.json``, prints the table; returns the dict.
+
+    Args:
+        out: output folder (created).
+        repeats: passes per update timing and runs per real-time factor (the best is kept).
+        update_samples: samples per update timing (default: every sample of the scenario, 2514).
+        run_duration: cut every simulated scenario (reference, timed runs) to this many seconds.
+        scaling_n: the arm sizes of the scaling row.
+        scaling_duration: simulated seconds of each scaling arm's reference run.
+        profile_samples: samples of the stage breakdown and of cProfile.
+        reference_runs: also time whole runs at the reference settings (for the profile).
+        log: where the table goes.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    scenarios = {name: LoadScenario(filename=EXAMPLES / f"{name}.yaml") for name in ("sim1b", "sim2")}
+    if run_duration is not None:
+        for s in scenarios.values():
+            s.duration = min(s.duration, run_duration)
+    theta0 = {name: InitialConfiguration(s) for name, s in scenarios.items()}
+
+    result: dict = {"update_us": {}, "realtime_factor": {}, "scaling": {}, "profile": {}}
+    profile = result["profile"]
+    profile["method"] = (
+        "update: diagram.CalcForcedDiscreteVariableUpdate + hold sampling + SetDiscreteState + T.Eval on a "
+        "fresh context replaying the reference run's plant states (see rrc_drake/bench.py)"
+    )
+    profile["machine"] = {
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "drake": _drake_version(),
+    }
+    profile["fast_simulator"] = {
+        "integrator": FAST_SIMULATOR.integrator,
+        "accuracy": FAST_SIMULATOR.accuracy,
+        "max_step": FAST_SIMULATOR.max_step,
+    }
+    profile["stages_us"] = {}
+    profile["dominant_stage"] = {}
+    profile["cprofile_top"] = {}
+
+    # 1. One update.
+    for key, scen, controller in UPDATE_CASES:
+        timer = _update_case(scenarios[scen], controller, theta0[scen])
+        result["update_us"][key] = _stats(timer.time_updates(repeats, update_samples))
+        stages = timer.time_stages(profile_samples)
+        profile["stages_us"][key] = stages
+        profile["dominant_stage"][key] = max(stages, key=stages.get)  # type: ignore[arg-type]
+        profile["cprofile_top"][key] = timer.cprofile(profile_samples)
+
+    # 2. Whole runs, fast settings; the split of their wall time.
+    profile["runs"] = {}
+    for key, scen, controller in RUN_CASES:
+        s = _with_simulator(scenarios[scen], FAST_SIMULATOR, run_duration)
+        loop, run = _timed_run(s, controller, theta0[scen], repeats)
+        rtf = run.sim_time_s / max(run.wall_time_s, 1e-12)
+        result["realtime_factor"][key] = float(rtf)
+        samples = len(run.t)
+        update_key = next((u for u, sc, c in UPDATE_CASES if sc == scen and c == controller), None)
+        update_s = (
+            samples * 1e-6 * result["update_us"][update_key]["median"] if update_key is not None else None
+        )
+        plant_s = _plant_only_wall_time(loop, s, run.t, run.signals["T"])
+        monitor = _monitor_cost(loop, s, repeats)
+        monitor_s = monitor["monitor_s"] if monitor is not None else 0.0
+        entry = {
+            "wall_s": float(run.wall_time_s),
+            "sim_s": float(run.sim_time_s),
+            "plant_integration_s": float(plant_s),
+            "controller_updates_s": None if update_s is None else float(update_s),
+            "monitor_s": None if monitor is None else float(monitor_s),
+            "monitor_us_per_step": None if monitor is None else float(monitor["us_per_step"]),
+            "other_s": None if update_s is None else float(run.wall_time_s - plant_s - update_s - monitor_s),
+        }
+        if run.terminated_early:
+            entry["terminated_early"] = run.terminated_early
+        profile["runs"][key] = entry
+    if reference_runs:
+        profile["realtime_factor_reference"] = {}
+        for key, scen, controller in RUN_CASES:
+            _, run = _timed_run(scenarios[scen], controller, theta0[scen], 1)
+            profile["realtime_factor_reference"][key] = float(run.sim_time_s / max(run.wall_time_s, 1e-12))
+
+    # 3. Scaling with n.
+    scaling: dict = {"n": [], "proposed_us": [], "wp_us": [], "constrained_us": []}
+    for n in scaling_n:
+        s = scaling_scenario(n, out / "models", scaling_duration)
+        folded = np.asarray(s.theta0, dtype=float)
+        scaling["n"].append(int(n))
+        for controller in ("proposed", "wp", "constrained"):
+            try:
+                q0 = optimal_pose(s, folded) if controller == "constrained" else folded
+                timer = _update_case(s, controller, q0)
+                value = _stats(timer.time_updates(repeats, update_samples))["median"]
+            except Exception as e:  # a size that fails must not lose the rest of the benchmark
+                log(f"  scaling n = {n} {controller}: failed: {type(e).__name__}: {e}")
+                value = float("nan")
+            scaling[f"{controller}_us"].append(value)
+    result["scaling"] = scaling
+    profile["scaling_pose"] = (
+        "folded: θ = [α, −2α, 2α, …], cos α = 2/n, tip at (2, 0) (all three controllers)"
+    )
+    profile["bench_wall_s"] = time.perf_counter() - start
+
+    (out / "bench.json").write_text(json.dumps(_finite_json(result), indent=2))
+    log(format_table(result))
+    return result
+
+
+def _finite_json(x):
+    """NaN/inf → None, so the file is strict JSON."""
+    if isinstance(x, dict):
+        return {k: _finite_json(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite_json(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def format_table(result: dict) -> str:
+    """The printed report: updates, real-time factors, scaling, profile, and what dominates where a target is
+    not met."""
+    lines = ["", "controller update [µs]        median      p95   target"]
+    labels = {"proposed": "proposed (16)", "wp": "WP (27)", "constrained": "constrained (18)"}
+    profile = result.get("profile", {})
+    for key, stats in result["update_us"].items():
+        target = UPDATE_TARGET_US[key]
+        ok = stats["median"] <= target
+        lines.append(
+            f"  {labels[key]:<24s} {stats['median']:8.1f} {stats['p95']:8.1f}   ≤ {target:.0f}  "
+            + ("met" if ok else "NOT MET")
+        )
+    lines.append("")
+    lines.append("real-time factor (fast settings)   ×      target")
+    for key, rtf in result["realtime_factor"].items():
+        target = RTF_TARGET.get(key)
+        verdict = "" if target is None else (f"≥ {target:.0f}  " + ("met" if rtf >= target else "NOT MET"))
+        lines.append(f"  {key:<30s} {rtf:6.2f}   {verdict}")
+    ref = profile.get("realtime_factor_reference")
+    if ref:
+        lines.append("  (reference settings: " + ", ".join(f"{k} {v:.2f}×" for k, v in ref.items()) + ")")
+    sc = result["scaling"]
+    if sc.get("n"):
+        lines.append("")
+        lines.append("scaling: update median [µs] on planar n-link arms")
+        lines.append("  n            " + "".join(f"{n:>9d}" for n in sc["n"]))
+        for key in ("proposed", "wp", "constrained"):
+            lines.append(f"  {key:<12s} " + "".join(f"{v:9.1f}" for v in sc[f"{key}_us"]))
+        prop = sc["proposed_us"]
+        if len(prop) > 1 and math.isfinite(prop[0]) and math.isfinite(prop[-1]) and prop[0] > 0:
+            ratio = prop[-1] / prop[0]
+            verdict = "met" if ratio <= SCALING_TARGET else "NOT MET"
+            lines.append(
+                f"  proposed n = {sc['n'][-1]} / n = {sc['n'][0]}: {ratio:.2f}× "
+                f"(target ≤ {SCALING_TARGET:.0f}×: {verdict})"
+            )
+    stages = profile.get("stages_us", {})
+    if stages:
+        lines.append("")
+        lines.append("profile: median cost of each stage of one update [µs]")
+        names = list(dict.fromkeys(n for st in stages.values() for n in st))
+        lines.append("  stage                    " + "".join(f"{k:>13s}" for k in stages))
+        for name in names:
+            cells = "".join(f"{stages[k][name]:13.1f}" if name in stages[k] else f"{'':>13s}" for k in stages)
+            lines.append(f"  {name:<24s} {cells}")
+    for key, stats in result["update_us"].items():
+        if stats["median"] > UPDATE_TARGET_US[key] and key in stages:
+            st = stages[key]
+            order = sorted(st, key=st.get, reverse=True)  # type: ignore[arg-type]
+            lines.append(
+                f"  {labels[key]} misses its target; dominated by: "
+                + ", ".join(f"{n} {st[n]:.1f} µs" for n in order[:3])
+            )
+    runs = profile.get("runs", {})
+    if runs:
+        lines.append("")
+        lines.append("profile: where a whole run's wall time goes [s] (fast settings)")
+        lines.append("                        wall     plant   updates   monitor     other (loggers, events)")
+
+        def cell(x: float | None) -> str:
+            return f"{x:10.3f}" if x is not None else f"{'n/a':>10s}"
+
+        for key, r in runs.items():
+            lines.append(
+                f"  {key:<16s}"
+                + "".join(
+                    cell(r[k])
+                    for k in ("wall_s", "plant_integration_s", "controller_updates_s", "monitor_s", "other_s")
+                )
+            )
+        for key, target in RTF_TARGET.items():
+            rtf = result["realtime_factor"].get(key)
+            r = runs.get(key)
+            if rtf is not None and rtf < target and r and r["controller_updates_s"] is not None:
+                parts = {
+                    "plant integration": r["plant_integration_s"],
+                    "controller updates": r["controller_updates_s"],
+                    "the Python simulator monitor": r["monitor_s"] or 0.0,
+                    "loggers/events": r["other_s"],
+                }
+                top = max(parts, key=parts.get)  # type: ignore[arg-type]
+                lines.append(
+                    f"  {key} misses ≥ {target:.0f}×; dominated by {top} "
+                    f"({parts[top] / r['wall_s']:.0%} of the wall time)"
+                )
+        per_step = [r["monitor_us_per_step"] for r in runs.values() if r.get("monitor_us_per_step")]
+        if per_step:
+            lines.append(
+                f"  the Python simulator monitor costs {np.median(per_step):.1f} µs per integration step "
+                "inside the simulation"
+            )
+    top = profile.get("cprofile_top", {})
+    for key, rows in top.items():
+        lines.append("")
+        lines.append(f"cProfile, {labels[key]}: top functions by own time [µs per update]")
+        for row in rows[:8]:
+            lines.append(
+                f"  {row['own_us_per_update']:7.2f} own {row['cumulative_us_per_update']:8.2f} cum "
+                f"{row['calls_per_update']:5.1f}×  {row['function']}"
+            )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="rrc-drake bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
+    parser.add_argument("--repeats", type=int, default=3, help="passes per timing (best kept)")
+    parser.add_argument("--quick", action="store_true", help="tiny sample counts (a smoke test)")
+    args = parser.parse_args(argv)
+    if args.quick:
+        run_benchmark(
+            args.out,
+            repeats=1,
+            update_samples=30,
+            run_duration=0.05,
+            scaling_n=(4, 8),
+            scaling_duration=0.03,
+            profile_samples=20,
+            reference_runs=False,
+        )
+    else:
+        run_benchmark(args.out, repeats=args.repeats)
+    sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
