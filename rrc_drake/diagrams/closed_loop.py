@@ -28,11 +28,9 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
-    Adder,
     ConstantVectorSource,
-    Gain,
     LogVectorOutput,
     VectorLogSink,
     ZeroOrderHold,
@@ -45,6 +43,7 @@ from rrc_drake.objectives import make_objective, optimal_configuration
 from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
 from rrc_drake.systems.constraint import KinematicConstraint
 from rrc_drake.systems.maps import make_map
+from rrc_drake.systems.sensors import SliceSelector
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
 #: Signals that are held between samples and logged one period late (see the module docstring).
@@ -177,7 +176,10 @@ def MakeClosedLoop(
         "ftot_map",
         make_map(config.map, kin, controller_plant=controller_plant, rho=config.rho),
     )
-    builder.Connect(controller.GetOutputPort("F"), ftot.GetInputPort("F"))
+    # F = the first m entries of the controller's state (its documented layout), cut in C++ (a Python
+    # output port would cost a Python callback for the map and another for the logger at every sample).
+    F_port = _StatePrefix(builder, controller, l + j, "F")
+    builder.Connect(F_port, ftot.GetInputPort("F"))
     builder.Connect(hold.get_output_port(), ftot.GetInputPort("joint_state"))
     builder.Connect(ftot.GetOutputPort("T"), arm.plant.get_actuation_input_port(arm.model_instance))
 
@@ -203,31 +205,20 @@ def MakeClosedLoop(
             builder.Connect(zero.get_output_port(), constraint_controller.GetInputPort(name))
         builder.Connect(constraint.GetOutputPort("psi"), constraint_controller.GetInputPort("psi"))
         builder.Connect(constraint.GetOutputPort("psidot"), constraint_controller.GetInputPort("psidot"))
-        builder.Connect(constraint_controller.GetOutputPort("F_c"), ftot.GetInputPort("F_c"))
+        F_c_port = _StatePrefix(builder, constraint_controller, r, "F_c")
+        builder.Connect(F_c_port, ftot.GetInputPort("F_c"))
         # ∂g/∂θ at θ_k, held like the joint state (it is sampled at t_k from the continuous state, and the
         # constraint controller's update reads ψ at the same θ_k, so g is evaluated once per sample).
         hold_dg = builder.AddNamedSystem("sample_and_hold_dg", ZeroOrderHold(period, r * n))
         builder.Connect(constraint.GetOutputPort("dg_dtheta"), hold_dg.get_input_port())
         builder.Connect(hold_dg.get_output_port(), ftot.GetInputPort("dg_dtheta"))
-        log("F_c", constraint_controller.GetOutputPort("F_c"))
+        log("F_c", F_c_port)
         log("psi", constraint.GetOutputPort("psi"))
         log("constraint_state", constraint_controller.GetOutputPort("adaptive_state"))
 
-    # Tracking errors E_p = x_d − x, E_f = P_d − P as diagram signals (Drake primitives).
-    for err, desired, measured, size in (
-        ("E_p", trajectory.GetOutputPort("x_d"), sensors.task.GetOutputPort("x"), l),
-        ("E_f", trajectory.GetOutputPort("P_d"), sensors.force.GetOutputPort("P"), j),
-    ):
-        negate = builder.AddNamedSystem(f"negate_{err}", Gain(-1.0, size))
-        adder = builder.AddNamedSystem(err, Adder(2, size))
-        builder.Connect(measured, negate.get_input_port())
-        builder.Connect(desired, adder.get_input_port(0))
-        builder.Connect(negate.get_output_port(), adder.get_input_port(1))
-        log(err, adder.get_output_port())
-
     log("state", state_port)
     log("T", ftot.GetOutputPort("T"))
-    log("F", controller.GetOutputPort("F"))
+    log("F", F_port)
     log("adaptive_state", controller.GetOutputPort("adaptive_state"))
     log("P", sensors.force.GetOutputPort("P"))
     log("y", sensors.task.GetOutputPort("y"))
@@ -242,18 +233,28 @@ def MakeClosedLoop(
     return ClosedLoop(diagram, arm, sensors, loggers, theta0, controller_name, visualizer)
 
 
-def _finite_monitor(loop: ClosedLoop, max_speed: float = 1e3):
-    plant = loop.arm.plant
+#: Joint speeds beyond this [rad/s] end a run (it went bad).
+MAX_JOINT_SPEED = 1e3
+#: A run is advanced this many controller periods at a time; the joint speeds are checked in between. (A
+#: Python simulator monitor after every integration step cost ~20-27 µs a step, 12 % of a fast run; chunk
+#: ends on the controller's sample instants k·h leave the integration unchanged, bit for bit.)
+CHECK_EVERY_PERIODS = 100
 
-    def monitor(root_context) -> EventStatus:
-        v = plant.GetVelocities(plant.GetMyContextFromRoot(root_context))
-        if not np.all(np.isfinite(v)) or np.abs(v).max() > max_speed:
-            return EventStatus.ReachedTermination(
-                plant, f"joint speed left [-{max_speed}, {max_speed}] rad/s"
-            )
-        return EventStatus.Succeeded()
 
-    return monitor
+def _joint_speed_problem(v: np.ndarray, max_speed: float = MAX_JOINT_SPEED) -> str:
+    if not np.abs(v).max() <= max_speed:  # also true for NaN
+        return f"joint speed left [-{max_speed}, {max_speed}] rad/s"
+    return ""
+
+
+def _StatePrefix(builder: DiagramBuilder, controller, size: int, name: str):
+    """The first ``size`` entries of ``controller``'s "adaptive_state" port (its held outputs), cut in C++."""
+    state = controller.GetOutputPort("adaptive_state")
+    split = builder.AddNamedSystem(
+        f"{name}_from_state", SliceSelector(state.size(), [(name, size), ("rest", state.size() - size)])
+    )
+    builder.Connect(state, split.get_input_port())
+    return split.GetOutputPort(name)
 
 
 def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
@@ -277,16 +278,27 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
     hold.SetVectorState(
         hold.GetMyMutableContextFromRoot(context), np.concatenate([loop.theta0, np.zeros(len(loop.theta0))])
     )
-    simulator.set_monitor(_finite_monitor(loop))
     if loop.visualizer is not None:
         loop.visualizer.StartRecording()
+    period = scenario.controllers[loop.controller_name].period
+    terminated = ""
     start = time.perf_counter()
     simulator.Initialize()
-    status = simulator.AdvanceTo(scenario.duration)
+    periods = 0
+    while not terminated and context.get_time() < scenario.duration:
+        periods += CHECK_EVERY_PERIODS
+        try:
+            status = simulator.AdvanceTo(min(periods * period, scenario.duration))  # a sample instant k·h
+        except (RuntimeError, ValueError) as e:  # e.g. a map refusing a non-finite input
+            terminated = f"stopped at t = {context.get_time():.6g} s: {str(e).strip().splitlines()[0]}"
+            break
+        if status.reason() != status.ReturnReason.kReachedBoundaryTime:
+            terminated = status.message()
+        else:
+            terminated = _joint_speed_problem(plant.GetVelocities(plant_context))
     wall = time.perf_counter() - start
     if loop.visualizer is not None:
         loop.visualizer.PublishRecording()
-    terminated = "" if status.reason() == status.ReturnReason.kReachedBoundaryTime else status.message()
     result = RunResult(
         scenario.name,
         loop.controller_name,
@@ -306,6 +318,11 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
             # was never logged, so the final row repeats the one before it.
             data = np.vstack([data[1:], data[-1:]]) if len(data) > 1 else data
         result.signals[name] = data[:k]
+    # Tracking errors E_p = x_d − x, E_f = P_d − P from the logged signals (the same numbers as Adder/Gain
+    # signals in the diagram, x_d + (−x) = x_d − x exactly, without two more systems and loggers per sample).
+    l = loop.sensors.task.GetOutputPort("x").size()
+    result.signals["E_p"] = result.signals["x_d"] - result.signals["y"][:, :l]
+    result.signals["E_f"] = result.signals["P_d"] - result.signals["P"]
     n = len(loop.theta0)
     result.signals["theta"] = result.signals["state"][:, :n]
     result.signals["thetadot"] = result.signals["state"][:, n:]
