@@ -22,10 +22,21 @@ def _parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
     rep.add_argument("--animate", action="store_true", help="also write Meshcat HTML animations")
+    rep.add_argument(
+        "--reference-accuracy",
+        action="store_true",
+        help="run the reference configuration (one Drake system per signal, RK3 at 1e-6) instead of the fast "
+        "one (fused control system, RK3 at 1e-4); the metrics agree within 0.02 %%",
+    )
     sim = sub.add_parser("simulate", help="one scenario YAML file: same outputs for it")
     sim.add_argument("scenario", type=Path, help="scenario YAML file (see examples/)")
     sim.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
     sim.add_argument("--animate", action="store_true", help="also write Meshcat HTML animations")
+    sim.add_argument(
+        "--reference-accuracy",
+        action="store_true",
+        help="the modular diagram with the scenario's own simulator settings (default: fast configuration)",
+    )
     sub.add_parser(
         "bench",
         help="update cost, real-time factors, scaling, profile (see rrc-drake bench --help)",
@@ -47,11 +58,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "reproduce":
             from rrc_drake.reproduce import reproduce
 
-            reproduce(args.out, animate=args.animate)
+            reproduce(args.out, animate=args.animate, reference=args.reference_accuracy)
         elif args.command == "simulate":
             from rrc_drake.reproduce import simulate
 
-            simulate(args.scenario, args.out, animate=args.animate)
+            simulate(args.scenario, args.out, animate=args.animate, reference=args.reference_accuracy)
 
     except ScenarioError as e:
         print(f"rrc-drake: error: {e}", file=sys.stderr)

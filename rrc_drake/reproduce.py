@@ -6,6 +6,7 @@ sim2.yaml), each with the proposed and the WP controller; ``rrc-drake simulate F
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import subprocess
@@ -23,7 +24,7 @@ from rrc_drake.diagrams.closed_loop import (
     SimulateClosedLoop,
 )
 from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import LoadScenario, Scenario
+from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario, Scenario
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import SerialChainKinematics, make_objective, max_manipulability_along
 
@@ -130,14 +131,36 @@ def write_diagram(loop, folder: Path) -> None:
         )
 
 
-def run_scenario(scenario: Scenario, out: Path, results: dict, animate: bool = False) -> dict[str, RunResult]:
-    """Runs every controller of ``scenario``; writes logs and diagrams; fills ``results`` with metrics."""
+#: What each configuration runs (README, "Fast and reference configurations").
+CONFIGURATIONS = {
+    "fast": "fused control system (one update per sample), runge_kutta3, accuracy 1e-4, max_step 1e-2",
+    "reference": "one Drake system per signal, the scenario's simulator settings (default runge_kutta3, "
+    "accuracy 1e-6, max_step 1e-3)",
+}
+
+
+def run_scenario(
+    scenario: Scenario, out: Path, results: dict, animate: bool = False, reference: bool = False
+) -> dict[str, RunResult]:
+    """Runs every controller of ``scenario``; writes logs and diagrams; fills ``results`` with metrics.
+
+    Args:
+        reference: the reference-accuracy configuration (modular diagram, the scenario's own simulator
+            settings) instead of the fast one (fused control system, :data:`FAST_SIMULATOR`).
+    """
+    configuration = "reference" if reference else "fast"
+    if not reference:
+        scenario = dataclasses.replace(scenario, simulator=FAST_SIMULATOR)
     theta0 = InitialConfiguration(scenario)  # shared by all controllers of the scenario
     runs: dict[str, RunResult] = {}
     meshcat = _meshcat() if animate else None
     for name in scenario.controllers:
-        loop = MakeClosedLoop(scenario, name, theta0, meshcat=meshcat)
-        write_diagram(loop, out / "diagrams")
+        # The modular diagram's graph is written in both configurations: it shows the data flow.
+        modular = MakeClosedLoop(scenario, name, theta0, meshcat=meshcat if reference else None)
+        write_diagram(modular, out / "diagrams")
+        loop = modular if reference else MakeClosedLoop(scenario, name, theta0, meshcat=meshcat, fused=True)
+        if not reference:
+            write_diagram(loop, out / "diagrams")
         run = SimulateClosedLoop(loop, scenario)
         runs[name] = run
         if meshcat is not None:
@@ -166,7 +189,8 @@ def run_scenario(scenario: Scenario, out: Path, results: dict, animate: bool = F
     for name, run in runs.items():
         np.savez_compressed(out / "logs" / f"{scenario.name}_{name}.npz", **run.signals)
     results[scenario.name] = {
-        name: compute_metrics(run, w_runs.get(name), wmax) for name, run in runs.items()
+        name: {**compute_metrics(run, w_runs.get(name), wmax), "configuration": configuration}
+        for name, run in runs.items()
     }
     return runs
 
@@ -186,6 +210,9 @@ def metrics_markdown(results: dict) -> str:
         ("wall_time_s", "wall time [s]", 1.0),
     ]
     lines = []
+    configurations = {c.get("configuration") for cs in results.values() for c in cs.values()}
+    for configuration in sorted(configurations - {None}):
+        lines.append(f"Configuration: {configuration}: {CONFIGURATIONS[configuration]}.\n")
     for scenario, controllers in results.items():
         names = list(controllers)
         lines.append(f"### {scenario}\n")
@@ -215,7 +242,7 @@ def write_outputs(results: dict, out: Path) -> None:
     (out / "metrics.md").write_text(metrics_markdown(results))
 
 
-def reproduce(out: Path, animate: bool = False) -> dict:
+def reproduce(out: Path, animate: bool = False, reference: bool = False) -> dict:
     """All three paper scenarios, proposed and WP; figures and metrics into ``out``."""
     from rrc_drake.figures import write_paper_figures
 
@@ -227,7 +254,7 @@ def reproduce(out: Path, animate: bool = False) -> dict:
     for scenario in scenarios:
         CheckScenario(scenario)
     for name, scenario in zip(PAPER_SCENARIOS, scenarios, strict=True):
-        all_runs[name] = (scenario, run_scenario(scenario, out, results, animate))
+        all_runs[name] = (scenario, run_scenario(scenario, out, results, animate, reference))
     write_outputs(results, out)
     write_paper_figures(all_runs, out / "figures")
     print(
@@ -238,14 +265,14 @@ def reproduce(out: Path, animate: bool = False) -> dict:
     return results
 
 
-def simulate(path: Path, out: Path, animate: bool = False) -> dict:
+def simulate(path: Path, out: Path, animate: bool = False, reference: bool = False) -> dict:
     from rrc_drake.figures import write_scenario_figures
 
     scenario = LoadScenario(filename=path)
     CheckScenario(scenario)  # all bad input is reported before anything is written
     out.mkdir(parents=True, exist_ok=True)
     results: dict = {}
-    runs = run_scenario(scenario, out, results, animate)
+    runs = run_scenario(scenario, out, results, animate, reference)
     write_outputs(results, out)
     write_scenario_figures(scenario, runs, out / "figures")
     return results

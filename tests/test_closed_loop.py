@@ -132,3 +132,30 @@ def test_bad_scenarios_name_the_field():
         LoadScenario(data=text + "plant: {wall: {stiffness: 0.0}}\n")
     with pytest.raises(ScenarioError, match="controllers"):
         MakeClosedLoop(LoadScenario(data=text), "nope")
+
+
+@pytest.mark.parametrize("case", [("sim1b", "proposed"), ("sim1b", "wp"), ("sim2", "proposed")])
+def test_fused_configuration_equals_the_modular_diagram(short_runs, case):
+    """The fast configuration's one-system controller computes exactly what the diagram of systems does."""
+    scenario, _, modular = short_runs[case]
+    loop = MakeClosedLoop(scenario, case[1], modular.theta0, fused=True)
+    dot = loop.diagram.GetGraphvizString(max_depth=1)
+    assert "fused_control" in dot and "ftot_map" not in dot
+    fused = SimulateClosedLoop(loop, scenario)
+    for key in ("t", "state", "T", "F", "y", "P", "E_p", "E_f", "adaptive_state"):
+        np.testing.assert_array_equal(fused.signals[key], modular.signals[key], err_msg=key)
+    if case[0] == "sim2":
+        for key in ("psi", "F_c", "constraint_state"):
+            np.testing.assert_array_equal(fused.signals[key], modular.signals[key], err_msg=key)
+
+
+@pytest.mark.parametrize("map_name", ["min_torque", "min_kinetic_energy"])
+def test_other_model_based_maps_close_the_loop(map_name):
+    """Maps (8) and (15) in the closed loop of sim1b (first 0.2 s): MT = F holds, so the task is tracked."""
+    scenario = LoadScenario(filename=EXAMPLES / "sim1b.yaml")
+    scenario.duration = 0.2
+    scenario.controllers["wp"].map = map_name
+    run = SimulateClosedLoop(MakeClosedLoop(scenario, "wp"), scenario)
+    assert not run.terminated_early
+    assert np.abs(run.signals["E_p"]).max() < 1e-3
+    assert abs(run.signals["E_f"][-1, 0]) < 1.5

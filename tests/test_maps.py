@@ -259,8 +259,8 @@ def test_map_system_recomputes_only_on_input_change() -> None:
     arm = Arm(None, SPEC_GRAVITY)
     system = WeightedPseudoinverseMap(arm.kin, _plant())
     calls = []
-    inner = system._torque
-    system._torque = lambda *a: calls.append(1) or inner(*a)
+    inner = system.torque
+    system.torque = lambda *a, **k: calls.append(1) or inner(*a, **k)
     context = system.CreateDefaultContext()
     system.GetInputPort("F").FixValue(context, [1.0, 2.0])
     system.GetInputPort("joint_state").FixValue(context, np.r_[0.3, 0.4, -0.5, 0.6, np.ones(4)])

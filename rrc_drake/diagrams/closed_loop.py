@@ -39,15 +39,16 @@ from pydrake.systems.primitives import (
 from rrc_drake.diagrams.plant import AddArmAndWall, AddSensors, ArmAndWall, MakeControllerPlant, Sensors
 from rrc_drake.diagrams.scenario import ControllerConfig, Scenario, ScenarioError, ValidateScenario
 from rrc_drake.kinematics import TaskKinematics
-from rrc_drake.objectives import make_objective, optimal_configuration
+from rrc_drake.objectives import OptimalityConstraint, make_objective, optimal_configuration
 from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
 from rrc_drake.systems.constraint import KinematicConstraint
+from rrc_drake.systems.fused import FusedControlSystem
 from rrc_drake.systems.maps import make_map
-from rrc_drake.systems.sensors import SliceSelector
+from rrc_drake.systems.sensors import ContactForceSensor, SliceSelector
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
 #: Signals that are held between samples and logged one period late (see the module docstring).
-HELD_SIGNALS = ("T", "F", "F_c", "adaptive_state", "constraint_state")
+HELD_SIGNALS = ("T", "F", "F_c", "adaptive_state", "constraint_state", "control_state")
 
 
 class ClosedLoop(NamedTuple):
@@ -55,11 +56,12 @@ class ClosedLoop(NamedTuple):
 
     diagram: Diagram
     arm: ArmAndWall
-    sensors: Sensors
+    sensors: Sensors | None  # None in the fused configuration
     loggers: dict[str, VectorLogSink]
     theta0: np.ndarray
     controller_name: str
     visualizer: MeshcatVisualizer | None = None
+    fused: FusedControlSystem | None = None
 
 
 @dataclass
@@ -123,12 +125,16 @@ def MakeClosedLoop(
     controller_name: str,
     theta0: np.ndarray | None = None,
     meshcat: Meshcat | None = None,
+    fused: bool = False,
 ) -> ClosedLoop:
     """Builds the named Diagram for one controller of ``scenario``.
 
     Args:
         theta0: θ(0), if already known (saves recomputing "optimal" for each controller).
         meshcat: if given, a MeshcatVisualizer of the arm and the wall is added.
+        fused: the fast configuration: the whole control subsystem as one
+            :class:`~rrc_drake.systems.fused.FusedControlSystem` (the same objects and math, one Python
+            callback per sample) instead of one system per signal.
 
     Raises:
         ScenarioError: naming the field, for anything the scenario gets wrong.
@@ -143,6 +149,8 @@ def MakeClosedLoop(
     builder = DiagramBuilder()
     arm = AddArmAndWall(builder, scenario.plant)
     theta0 = InitialConfiguration(scenario) if theta0 is None else np.asarray(theta0, dtype=float)
+    if fused:
+        return _MakeFusedClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat)
     sensors = AddSensors(builder, arm, scenario.task_frame)
     kin = sensors.kinematics  # shared with the maps: one kinematics evaluation per sample
     frame = scenario.task_frame
@@ -233,6 +241,57 @@ def MakeClosedLoop(
     return ClosedLoop(diagram, arm, sensors, loggers, theta0, controller_name, visualizer)
 
 
+def _MakeFusedClosedLoop(
+    scenario: Scenario,
+    controller_name: str,
+    builder: DiagramBuilder,
+    arm: ArmAndWall,
+    theta0: np.ndarray,
+    meshcat: Meshcat | None,
+) -> ClosedLoop:
+    """The fast configuration of :func:`MakeClosedLoop`: plant + one FusedControlSystem + two loggers."""
+    config = scenario.controllers[controller_name]
+    frame = scenario.task_frame
+    l, j = frame.l, frame.j
+    kin = TaskKinematics(arm.plant, arm.tip_frame, frame)
+    controller_plant = None
+    if config.map in ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse"):
+        controller_plant = MakeControllerPlant(scenario.plant)  # model-based maps only
+    constraint = constraint_controller = None
+    if config.map == "constrained":
+        objective = make_objective(config.objective, kin)
+        constraint = OptimalityConstraint(kin, objective, null_space=config.null_space, reference=theta0)
+        constraint_controller = AdaptiveConstraintController(constraint.r, config.constraint, config.period)
+    control = builder.AddNamedSystem(
+        "fused_control",
+        FusedControlSystem(
+            kin,
+            arm.plant,
+            ContactForceSensor(arm.plant, arm.tip_body, frame),
+            DesiredTrajectory(l, j, scenario.trajectory),
+            AdaptiveCartesianController(l, j, config.position, config.force, config.period),
+            make_map(config.map, kin, controller_plant=controller_plant, rho=config.rho),
+            constraint,
+            constraint_controller,
+        ),
+    )
+    state_port = arm.plant.get_state_output_port(arm.model_instance)
+    builder.Connect(state_port, control.GetInputPort("joint_state"))
+    builder.Connect(arm.plant.get_contact_results_output_port(), control.GetInputPort("contact_results"))
+    builder.Connect(control.GetOutputPort("T"), arm.plant.get_actuation_input_port(arm.model_instance))
+    log_period = scenario.simulator.log_period
+    loggers = {
+        "state": LogVectorOutput(state_port, builder, log_period),
+        "control_state": LogVectorOutput(control.GetOutputPort("control_state"), builder, log_period),
+    }
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
+    diagram = builder.Build()
+    diagram.set_name(f"{scenario.name}_{controller_name}_fused")
+    return ClosedLoop(diagram, arm, None, loggers, theta0, controller_name, visualizer, control)
+
+
 #: Joint speeds beyond this [rad/s] end a run (it went bad).
 MAX_JOINT_SPEED = 1e3
 #: A run is advanced this many controller periods at a time; the joint speeds are checked in between. (A
@@ -274,10 +333,12 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
     plant.SetPositions(plant_context, loop.arm.model_instance, loop.theta0)
     plant.SetVelocities(plant_context, loop.arm.model_instance, np.zeros(len(loop.theta0)))
     # The joint-state hold starts at the initial state (its default, θ = 0, is a singular pose).
-    hold = loop.diagram.GetSubsystemByName("sample_and_hold")
-    hold.SetVectorState(
-        hold.GetMyMutableContextFromRoot(context), np.concatenate([loop.theta0, np.zeros(len(loop.theta0))])
-    )
+    if loop.fused is None:
+        hold = loop.diagram.GetSubsystemByName("sample_and_hold")
+        hold.SetVectorState(
+            hold.GetMyMutableContextFromRoot(context),
+            np.concatenate([loop.theta0, np.zeros(len(loop.theta0))]),
+        )
     if loop.visualizer is not None:
         loop.visualizer.StartRecording()
     period = scenario.controllers[loop.controller_name].period
@@ -313,14 +374,31 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
     result.signals["t"] = t
     for name, lg in logs.items():
         data = lg.data().T
-        if name in HELD_SIGNALS:
-            # Row k+1 holds what was computed at t_k (see the module docstring); the last sample's value
-            # was never logged, so the final row repeats the one before it.
-            data = np.vstack([data[1:], data[-1:]]) if len(data) > 1 else data
+        if name in HELD_SIGNALS and len(data) > 1:
+            # Row k+1 holds what was computed at t_k (see the module docstring). The value computed at the
+            # last log time was never logged: if the run went past it, that sample's update happened and its
+            # value is held now; if the run ended on it, the update did not happen and the row repeats.
+            last = data[-1:]
+            if context.get_time() > t[-1]:
+                sink = loop.loggers[name]
+                last = sink.get_input_port().Eval(sink.GetMyContextFromRoot(context))[None, :]
+            data = np.vstack([data[1:], last])
         result.signals[name] = data[:k]
     # Tracking errors E_p = x_d − x, E_f = P_d − P from the logged signals (the same numbers as Adder/Gain
     # signals in the diagram, x_d + (−x) = x_d − x exactly, without two more systems and loggers per sample).
-    l = loop.sensors.task.GetOutputPort("x").size()
+    if loop.fused is not None:
+        # The fused system logs its samples (y_k, P_k, F_k, T_k …) in one state vector; x_d, P_d are the
+        # trajectory's functions of time, evaluated at the log times.
+        result.signals.update(loop.fused.Unpack(result.signals.pop("control_state")))
+        # The last row of a held signal repeats the one before (module docstring); the measured y, P, ψ
+        # at the final time are those of the final state, as a sensor on the plant would log them.
+        if len(t) > 1 and context.get_time() == t[-1]:  # else the update at t[-1] gave them
+            for key, value in loop.fused.Measure(loop.fused.GetMyContextFromRoot(context)).items():
+                result.signals[key][-1] = value
+        traj = loop.fused.trajectory
+        result.signals["x_d"] = np.array([traj.x_d(ti) for ti in t])
+        result.signals["P_d"] = np.array([traj.P_d(ti) for ti in t])
+    l = scenario.task_frame.l
     result.signals["E_p"] = result.signals["x_d"] - result.signals["y"][:, :l]
     result.signals["E_f"] = result.signals["P_d"] - result.signals["P"]
     n = len(loop.theta0)

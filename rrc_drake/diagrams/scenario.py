@@ -78,6 +78,12 @@ class SimulatorSettings:
     log_period: float = 1e-3
 
 
+#: The fast configuration's integration: RK3 with error control loose enough that every 1 ms controller
+#: period is one step. The metrics of the six paper runs stay within 0.02 % of the reference settings
+#: (:class:`SimulatorSettings` defaults; which in turn are within 1e-4 of RK5 at 1e-10), see the README.
+FAST_SIMULATOR = SimulatorSettings(integrator="runge_kutta3", accuracy=1e-4, max_step=1e-2)
+
+
 @dataclass
 class Scenario:
     """One plant, one task, named controllers.

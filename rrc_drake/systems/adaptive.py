@@ -536,6 +536,7 @@ class _AdaptiveLawSystem(LeafSystem):
             c += law.state_size
         x0 = np.concatenate([np.zeros(self._m), *[law.initial_state for law in self._laws]])
         self._n_state = x0.size
+        self._x0 = x0
         self._state_index: DiscreteStateIndex = self.DeclareDiscreteState(BasicVector(x0))
         self._update_plan = tuple(
             zip(
@@ -579,11 +580,25 @@ class _AdaptiveLawSystem(LeafSystem):
 
         return calc
 
+    @property
+    def initial_state(self) -> np.ndarray:
+        """The discrete state before the first sample: held outputs 0, integrals 0, gains G(0)."""
+        return self._x0.copy()
+
     def _Update(self, context: Context, discrete_state: DiscreteValues) -> None:
         x = context.get_discrete_state(0).get_value()
         x_new = discrete_state.get_mutable_vector(0).get_mutable_value()
         for update, ports, u_sl, z_sl in self._update_plan:
             x_new[u_sl] = update([p.Eval(context) for p in ports], x[z_sl], x_new[z_sl])
+
+    def StepLaws(self, inputs: Sequence[Sequence[np.ndarray]], x: np.ndarray, x_new: np.ndarray) -> None:
+        """The periodic update without ports: ``inputs`` per law, in the order of its input port names.
+
+        Reads the state ``x`` (this system's layout) and writes the next state into ``x_new``, exactly as the
+        periodic discrete update does with the port values; used by systems that own the laws' signals.
+        """
+        for (update, _, u_sl, z_sl), values in zip(self._update_plan, inputs, strict=True):
+            x_new[u_sl] = update(values, x[z_sl], x_new[z_sl])
 
     def UnpackAdaptiveState(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Splits a discrete-state vector (n,), or a log of them (n, N), into named arrays.

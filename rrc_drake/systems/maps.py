@@ -263,7 +263,8 @@ class FTMapSystem(LeafSystem):
     """Base of the F→T map systems: inputs ``F`` (m), ``joint_state`` (2n, [θ; θ̇]); output ``T`` (n) [N·m].
 
     T depends on the input ports only (``prerequisites_of_calc={all_input_ports_ticket()}``), so it is
-    recomputed only when an input changes. Subclasses implement :meth:`_torque`.
+    recomputed only when an input changes. Subclasses implement :meth:`torque`, which the output port calls
+    with the port values and which other systems (e.g. the fused control system) may call directly.
     """
 
     def __init__(self, kinematics: TaskKinematics) -> None:
@@ -296,20 +297,20 @@ class FTMapSystem(LeafSystem):
         n = self.n
         q, v = x[:n], x[n:]
         J = self.kinematics.evaluate(q).J  # shared with the sensor at θ_k (memoized): read only
-        output.SetFromVector(self._torque(context, J, F, q, v))
+        output.SetFromVector(self.torque(J, F, q, v, **self._extra_inputs(context)))
 
-    def _torque(
-        self, context: Context, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray
-    ) -> np.ndarray:
+    def _extra_inputs(self, context: Context) -> dict[str, np.ndarray]:
+        """Hook: the values of the extra input ports, as keyword arguments of :meth:`torque`."""
+        return {}
+
+    def torque(self, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
 
 class JacobianTransposeMap(FTMapSystem):
     """(16) T = JᵀF. Model-free (kinematics only): the paper's proposed map."""
 
-    def _torque(
-        self, context: Context, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray
-    ) -> np.ndarray:
+    def torque(self, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return J.T @ F
 
 
@@ -339,12 +340,23 @@ class ConstrainedMap(FTMapSystem):
         self._F_c = self.DeclareVectorInputPort(name="F_c", size=self.r)
         self._dg = self.DeclareVectorInputPort(name="dg_dtheta", size=self.r * self.n)
 
-    def _torque(
-        self, context: Context, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray
+    def _extra_inputs(self, context: Context) -> dict[str, np.ndarray]:
+        return {
+            "F_c": self._read(self._F_c, "F_c", context),
+            "dg_dtheta": self._read(self._dg, "dg_dtheta", context).reshape(self.r, self.n),
+        }
+
+    def torque(  # type: ignore[override]
+        self,
+        J: np.ndarray,
+        F: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray,
+        F_c: np.ndarray | None = None,
+        dg_dtheta: np.ndarray | None = None,
     ) -> np.ndarray:
-        F_c = self._read(self._F_c, "F_c", context)
-        dg = self._read(self._dg, "dg_dtheta", context).reshape(self.r, self.n)
-        return J.T @ F + self.rho * (F_c @ dg)
+        """(18) with ∂g/∂θ (r×n) and F_c (r) at the same sample."""
+        return J.T @ F + self.rho * (F_c @ dg_dtheta)
 
 
 class _ModelBasedMap(FTMapSystem):
@@ -358,9 +370,7 @@ class _ModelBasedMap(FTMapSystem):
             )
         super().__init__(kinematics)
 
-    def _torque(
-        self, context: Context, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray
-    ) -> np.ndarray:
+    def torque(self, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         H, V_cc, V_f, G = self.model.terms(q, v)
         X, Linv = _X_and_Linv(J, H)
         return self._map(J, F, X, Linv, V_cc, V_f, G)

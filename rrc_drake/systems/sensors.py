@@ -169,18 +169,18 @@ class ContactForceSensor(LeafSystem):
         )
 
     def _calc_P(self, context: Context, output: BasicVector) -> None:
-        contact_results = self._contact_results.Eval(context)
+        output.SetFromVector(self.measure(self._contact_results.Eval(context)))
+
+    def measure(self, contact_results: ContactResults) -> np.ndarray:
+        """P (j) [N] from one set of contact results (the port's computation, callable without ports)."""
         count = contact_results.num_point_pair_contacts()
         if count == 1:  # the tip on the wall: the usual case, without the general loop
             info = contact_results.point_pair_contact_info(0)
             if info.bodyB_index() == self._index:  # f_W = +f_Bc_W
-                output.SetFromVector(self._minus_R_f @ info.contact_force())
-                return
+                return self._minus_R_f @ info.contact_force()
             if info.bodyA_index() == self._index:  # f_W = −f_Bc_W, P = R_f f_Bc_W
-                output.SetFromVector(self._R_f @ info.contact_force())
-                return
+                return self._R_f @ info.contact_force()
             count = 0
         if count == 0:  # out of contact: P = 0
-            output.SetFromVector(self._zero)
-            return
-        output.SetFromVector(self._minus_R_f @ force_on_body(contact_results, self._body))
+            return self._zero.copy()
+        return self._minus_R_f @ force_on_body(contact_results, self._body)

@@ -1,0 +1,172 @@
+"""The whole digital control subsystem in ONE LeafSystem: the fast configuration of the closed loop.
+
+The modular diagram (rrc_drake.diagrams.closed_loop) wires one Drake system per signal: sensors, trajectory,
+the adaptive controllers, the holds and the F→T map. In Python every one of them costs a callback and port
+crossings per sample (about 75 µs a sample for the proposed controller, see ``rrc-drake bench``).
+:class:`FusedControlSystem` runs the *same objects* — the :class:`~rrc_drake.kinematics.TaskKinematics`,
+the :class:`~rrc_drake.systems.sensors.ContactForceSensor`'s measurement, the
+:class:`~rrc_drake.systems.trajectory.DesiredTrajectory`'s profile, the adaptive laws of an
+:class:`~rrc_drake.systems.adaptive.AdaptiveCartesianController` (and of an
+:class:`~rrc_drake.systems.adaptive.AdaptiveConstraintController`), the
+:class:`~rrc_drake.objectives.OptimalityConstraint` and the map system's :meth:`torque` — in one periodic
+discrete update, in the order the diagram's data flow implies. Nothing is recomputed or re-derived here: the
+math lives in those modules, so both configurations give the same numbers (a test compares them).
+
+At each sample t_k (period h) the update reads the plant state x(t_k) and contact results, computes
+
+    y_k = f(θ_k), ẏ_k = J θ̇_k, P_k, x_d(t_k) …, F_k (laws (4)-(6)), [ψ_k, ∂g/∂θ, F_c,k (19)], T_k (map)
+
+and stores T_k with the samples in its discrete state; the output ``T`` is held until t_{k+1}.
+
+State layout (``control_state`` port): [T (n) | y (m) | ẏ (m) | P (j) | ψ (r) | Cartesian controller state
+(its held F first) | constraint controller state (held F_c first)], r = 0 without a constraint.
+"""
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.objectives import OptimalityConstraint
+from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
+from rrc_drake.systems.maps import ConstrainedMap, FTMapSystem
+from rrc_drake.systems.sensors import ContactForceSensor
+from rrc_drake.systems.trajectory import DesiredTrajectory
+
+
+class FusedControlSystem(LeafSystem):
+    """Sensing, trajectory, adaptive laws (4)-(6) [and (19)] and one F→T map in one 1 ms discrete update.
+
+    Ports:
+        inputs ``joint_state`` (2n): the plant's state [θ; θ̇]; ``contact_results``: the plant's contact
+            results (abstract).
+        outputs ``T`` (n) [N·m], held between samples; ``control_state`` (the discrete state, for loggers).
+
+    Args:
+        kinematics: the task kinematics (constraint frame).
+        force_sensor: its :meth:`~ContactForceSensor.measure` gives P (the system is not added to a diagram).
+        trajectory: x_d(t), ẋ_d(t), ẍ_d(t), P_d(t) (not added to a diagram).
+        controller: the Cartesian controller whose laws and state layout are used (not added to a diagram).
+        ftot_map: the F→T map whose :meth:`torque` is used (not added to a diagram).
+        constraint: for map (18): (ψ, ∂g/∂θ) = constraint(θ), with ``constraint_controller`` for (19).
+    """
+
+    def __init__(
+        self,
+        kinematics: TaskKinematics,
+        plant: MultibodyPlant,
+        force_sensor: ContactForceSensor,
+        trajectory: DesiredTrajectory,
+        controller: AdaptiveCartesianController,
+        ftot_map: FTMapSystem,
+        constraint: OptimalityConstraint | None = None,
+        constraint_controller: AdaptiveConstraintController | None = None,
+    ) -> None:
+        super().__init__()
+        if (constraint is None) != (constraint_controller is None):
+            raise ValueError("constraint and constraint_controller go together (map (18) needs both)")
+        if isinstance(ftot_map, ConstrainedMap) != (constraint is not None):
+            raise ValueError("the constrained map (18) needs a constraint, and only it uses one")
+        if constraint_controller is not None and constraint_controller.period != controller.period:
+            raise ValueError("the constraint controller must sample with the Cartesian controller's period")
+        self._kin, self._sensor, self._traj = kinematics, force_sensor, trajectory
+        self._controller, self._map = controller, ftot_map
+        self._constraint, self._constraint_controller = constraint, constraint_controller
+        n, m, l, j = kinematics.n, kinematics.m, kinematics.l, kinematics.j
+        r = constraint.r if constraint is not None else 0
+        self.n, self.m, self.l, self.j, self.r = n, m, l, j, r
+        self.period = controller.period
+        sizes = {"T": n, "y": m, "ydot": m, "P": j, "psi": r}
+        self.slices: dict[str, slice] = {}
+        c = 0
+        for name, size in sizes.items():
+            self.slices[name] = slice(c, c + size)
+            c += size
+        x_cart = controller.initial_state
+        self.slices["controller"] = slice(c, c + x_cart.size)
+        c += x_cart.size
+        parts = [np.zeros(sum(sizes.values())), x_cart]
+        if constraint_controller is not None:
+            x_con = constraint_controller.initial_state
+            self.slices["constraint_controller"] = slice(c, c + x_con.size)
+            c += x_con.size
+            parts.append(x_con)
+        self._x0 = np.concatenate(parts)
+        self._state = self.DeclareDiscreteState(BasicVector(self._x0))
+        self._joint_state = self.DeclareVectorInputPort(name="joint_state", size=2 * n)
+        self._contact_results = self.DeclareAbstractInputPort(
+            name="contact_results", model_value=plant.get_contact_results_output_port().Allocate()
+        )
+        self.DeclarePeriodicDiscreteUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._Update)
+        self.DeclareForcedDiscreteUpdateEvent(self._Update)
+        T_slice = self.slices["T"]
+        self.DeclareVectorOutputPort(
+            "T",
+            n,
+            lambda context, out: out.SetFromVector(context.get_discrete_state(0).get_value()[T_slice]),
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+        self.DeclareStateOutputPort("control_state", self._state)
+        self._zeros_r = np.zeros(r)
+
+    @property
+    def trajectory(self) -> DesiredTrajectory:
+        return self._traj
+
+    def _Update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        s = self._joint_state.Eval(context)
+        if not np.isfinite(s).all():
+            raise ValueError(f"{self.get_name()}: input 'joint_state' must be finite, got {s}")
+        n, l, sl = self.n, self.l, self.slices
+        q, v = s[:n], s[n:]
+        sample = self._kin.evaluate(q)
+        y = sample.y
+        ydot = sample.J @ v
+        P = self._sensor.measure(self._contact_results.Eval(context))
+        t = context.get_time()
+        traj = self._traj
+        x = context.get_discrete_state(0).get_value()
+        x_new = discrete_state.get_mutable_vector(0).get_mutable_value()
+        xc, xc_new = x[sl["controller"]], x_new[sl["controller"]]
+        self._controller.StepLaws(
+            [[traj.x_d(t), traj.xdot_d(t), traj.xddot_d(t), y[:l], ydot[:l]], [traj.P_d(t), P, ydot[l:]]],
+            xc,
+            xc_new,
+        )
+        F = xc_new[: self.m]
+        if self._constraint is None:
+            T = self._map.torque(sample.J, F, q, v)
+        else:
+            g, dg = self._constraint(q)
+            zeros = self._zeros_r  # ψ_d = 0 (23)
+            xk, xk_new = x[sl["constraint_controller"]], x_new[sl["constraint_controller"]]
+            self._constraint_controller.StepLaws([[zeros, zeros, zeros, g, dg @ v]], xk, xk_new)
+            T = self._map.torque(sample.J, F, q, v, F_c=xk_new[: self.r], dg_dtheta=dg)
+            x_new[sl["psi"]] = g
+        x_new[sl["T"]] = T
+        x_new[sl["y"]] = y
+        x_new[sl["ydot"]] = ydot
+        x_new[sl["P"]] = P
+
+    def Measure(self, context: Context) -> dict[str, np.ndarray]:
+        """y, P (and ψ) from this system's inputs in ``context`` now: the sample the next update takes."""
+        q = self._joint_state.Eval(context)[: self.n]
+        out = {
+            "y": self._kin.evaluate(q).y.copy(),
+            "P": self._sensor.measure(self._contact_results.Eval(context)),
+        }
+        if self._constraint is not None:
+            out["psi"] = self._constraint(q)[0]
+        return out
+
+    def Unpack(self, data: np.ndarray) -> dict[str, np.ndarray]:
+        """Named signals from a log of ``control_state`` (rows: samples), in the diagram's logger names."""
+        sl = self.slices
+        out = {name: data[:, sl[name]] for name in ("T", "y", "P")}
+        out["F"] = data[:, sl["controller"]][:, : self.m]
+        out["adaptive_state"] = data[:, sl["controller"]]
+        if self._constraint is not None:
+            out["psi"] = data[:, sl["psi"]]
+            out["constraint_state"] = data[:, sl["constraint_controller"]]
+            out["F_c"] = out["constraint_state"][:, : self.r]
+        return out
