@@ -237,9 +237,50 @@ def metrics_markdown(results: dict) -> str:
     return "\n".join(lines)
 
 
+def claims_markdown(results: dict) -> str:
+    """The paper's claims (section 5), each checked against the measured metrics (not asserted)."""
+
+    def verdict(ok: bool) -> str:
+        return "holds" if ok else "does NOT hold"
+
+    lines = ["## The paper's claims, checked\n"]
+    if "sim1a" in results:
+        p, w = results["sim1a"]["proposed"], results["sim1a"]["wp"]
+        ep = max(p["max_abs_Ep"], w["max_abs_Ep"])
+        ef = max(p["max_abs_Ef_after_0.1s"], w["max_abs_Ef_after_0.1s"])
+        lines.append(
+            f"- sim1a, both controllers track (|E_p| < 1 mm, |E_f| < 1 N after 0.1 s): "
+            f"{verdict(ep < 1e-3 and ef < 1.0)} (worst |E_p| {ep * 1e3:.3g} mm, |E_f| {ef:.3g} N)."
+        )
+    for name in ("sim1b", "sim2"):
+        if name not in results:
+            continue
+        p, w = results[name]["proposed"], results[name]["wp"]
+        torque = w["max_torque_norm_after_0.1s"] / p["max_torque_norm_after_0.1s"]
+        track = w["max_abs_Ep"] / p["max_abs_Ep"]
+        force = w["rms_Ef_after_0.1s"] / p["rms_Ef_after_0.1s"]
+        lines.append(
+            f"- {name}, WP needs much larger torque and tracks worse: {verdict(torque > 2 and track > 1)} "
+            f"(WP/proposed: max ‖T‖ after 0.1 s ×{torque:.3g}, max |E_p| ×{track:.3g}, "
+            f"RMS E_f after 0.1 s ×{force:.3g}; WP off the wall for {w['contact_lost_s_after_0.1s']:.3g} s)."
+        )
+    if "sim2" in results and "min_w_over_wmax" in results["sim2"]["proposed"]:
+        ratio = results["sim2"]["proposed"]["min_w_over_wmax"]
+        lines.append(
+            f"- sim2, w stays very nearly at w_max (proposed, absolute-angle measure): min w/w_max = "
+            f"{ratio:.4f} ({verdict(ratio > 0.95)} at a 5 % margin)."
+        )
+    return "\n".join(lines) + "\n"
+
+
 def write_outputs(results: dict, out: Path) -> None:
     (out / "metrics.json").write_text(json.dumps(results, indent=2))
-    (out / "metrics.md").write_text(metrics_markdown(results))
+    text = metrics_markdown(results)
+    if {"sim1a", "sim1b", "sim2"} & set(results) and all(
+        "wp" in c and "proposed" in c for c in results.values()
+    ):
+        text = claims_markdown(results) + "\n" + text
+    (out / "metrics.md").write_text(text)
 
 
 def reproduce(out: Path, animate: bool = False, reference: bool = False) -> dict:

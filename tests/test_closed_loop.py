@@ -159,3 +159,21 @@ def test_other_model_based_maps_close_the_loop(map_name):
     assert not run.terminated_early
     assert np.abs(run.signals["E_p"]).max() < 1e-3
     assert abs(run.signals["E_f"][-1, 0]) < 1.5
+
+
+@pytest.mark.parametrize("controller", ["proposed", "wp"])
+def test_fast_configuration_metrics_match_the_reference(controller):
+    """Full sim1b: fused system + loose RK3 (the fast default) vs the diagram at the reference accuracy."""
+    import dataclasses
+
+    from rrc_drake.diagrams.scenario import FAST_SIMULATOR
+    from rrc_drake.reproduce import compute_metrics
+
+    scenario = LoadScenario(filename=EXAMPLES / "sim1b.yaml")
+    reference = compute_metrics(SimulateClosedLoop(MakeClosedLoop(scenario, controller), scenario))
+    fast_scenario = dataclasses.replace(scenario, simulator=FAST_SIMULATOR)
+    loop = MakeClosedLoop(fast_scenario, controller, fused=True)
+    fast = compute_metrics(SimulateClosedLoop(loop, fast_scenario))
+    for key, value in reference.items():
+        if isinstance(value, float) and "time" not in key:
+            assert fast[key] == pytest.approx(value, rel=1e-3, abs=1e-9), key
