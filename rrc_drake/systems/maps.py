@@ -155,6 +155,22 @@ def constrained_map(
     return J.T @ F + rho * (dg.T @ F_c)
 
 
+# Unchecked kernels of (8), (15), (27), shared by the plain functions and the map systems. Arguments:
+# J (m×n), F (m), X = H⁻¹Jᵀ, Linv = J H⁻¹ Jᵀ, and the model's V_cc, V_f, G (n).
+
+
+def _min_torque_kernel(J, F, X, Linv, V_cc, V_f, G) -> np.ndarray:  # (8)
+    return X @ _solve_m(X.T @ X, Linv @ F, "J H⁻² Jᵀ")
+
+
+def _min_kinetic_energy_kernel(J, F, X, Linv, V_cc, V_f, G) -> np.ndarray:  # (15)
+    return J.T @ F + _null_projection(J, X, Linv, V_f + G)
+
+
+def _weighted_pseudoinverse_kernel(J, F, X, Linv, V_cc, V_f, G) -> np.ndarray:  # (27)
+    return J.T @ F + _null_projection(J, X, Linv, V_cc + V_f + G)
+
+
 def min_torque_map(J: np.ndarray, H: np.ndarray, F: np.ndarray) -> np.ndarray:
     """(8) T = H⁻¹Jᵀ (J H⁻² Jᵀ)⁻¹ J H⁻¹ Jᵀ F [N·m], the minimum-norm T with M T = F (= M⁺F). Model-based (H).
 
@@ -162,7 +178,7 @@ def min_torque_map(J: np.ndarray, H: np.ndarray, F: np.ndarray) -> np.ndarray:
     """
     J, H, F = _inputs(J, H, F)
     X, Linv = _X_and_Linv(J, H)
-    return X @ _solve_m(X.T @ X, Linv @ F, "J H⁻² Jᵀ")
+    return _min_torque_kernel(J, F, X, Linv, None, None, None)
 
 
 def _null_projection(J: np.ndarray, X: np.ndarray, Linv: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -176,9 +192,8 @@ def min_kinetic_energy_map(
     """(15) T = JᵀF + [I − JᵀΛJH⁻¹](V_f + G) [N·m], exact minimum kinetic energy. Model-based (H, V_f, G)."""
     J, H, F = _inputs(J, H, F)
     n = J.shape[1]
-    v = _vector("V_f", V_f, n) + _vector("G", G, n)
     X, Linv = _X_and_Linv(J, H)
-    return J.T @ F + _null_projection(J, X, Linv, v)
+    return _min_kinetic_energy_kernel(J, F, X, Linv, None, _vector("V_f", V_f, n), _vector("G", G, n))
 
 
 def weighted_pseudoinverse_map(
@@ -198,11 +213,9 @@ def weighted_pseudoinverse_map(
     """
     J, H, F = _inputs(J, H, F)
     n = J.shape[1]
-    v = _vector("V_cc", V_cc, n) + _vector("V_f", V_f, n)
-    if G is not None:
-        v = v + _vector("G", G, n)
+    G = np.zeros(n) if G is None else _vector("G", G, n)
     X, Linv = _X_and_Linv(J, H)
-    return J.T @ F + _null_projection(J, X, Linv, v)
+    return _weighted_pseudoinverse_kernel(J, F, X, Linv, _vector("V_cc", V_cc, n), _vector("V_f", V_f, n), G)
 
 
 def weighted_pseudoinverse_acceleration(
@@ -373,51 +386,22 @@ class _ModelBasedMap(FTMapSystem):
     def torque(self, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         H, V_cc, V_f, G = self.model.terms(q, v)
         X, Linv = _X_and_Linv(J, H)
-        return self._map(J, F, X, Linv, V_cc, V_f, G)
+        return self._kernel(J, F, X, Linv, V_cc, V_f, G)
 
-    def _map(
-        self,
-        J: np.ndarray,
-        F: np.ndarray,
-        X: np.ndarray,
-        Linv: np.ndarray,
-        V_cc: np.ndarray,
-        V_f: np.ndarray,
-        G: np.ndarray,
-    ) -> np.ndarray:
-        raise NotImplementedError
+    #: The equation's kernel (module level, shared with the plain function).
+    _kernel = None
 
 
 class MinTorqueMap(_ModelBasedMap):
     """(8) T = H⁻¹Jᵀ(JH⁻²Jᵀ)⁻¹JH⁻¹JᵀF, minimum ‖T‖. Model-based: uses H from the controller plant."""
 
-    def _map(
-        self,
-        J: np.ndarray,
-        F: np.ndarray,
-        X: np.ndarray,
-        Linv: np.ndarray,
-        V_cc: np.ndarray,
-        V_f: np.ndarray,
-        G: np.ndarray,
-    ) -> np.ndarray:
-        return X @ _solve_m(X.T @ X, Linv @ F, "J H⁻² Jᵀ")
+    _kernel = staticmethod(_min_torque_kernel)
 
 
 class MinKineticEnergyMap(_ModelBasedMap):
     """(15) T = JᵀF + [I − JᵀΛJH⁻¹](V_f + G). Model-based: uses H, V_f, G from the controller plant."""
 
-    def _map(
-        self,
-        J: np.ndarray,
-        F: np.ndarray,
-        X: np.ndarray,
-        Linv: np.ndarray,
-        V_cc: np.ndarray,
-        V_f: np.ndarray,
-        G: np.ndarray,
-    ) -> np.ndarray:
-        return J.T @ F + _null_projection(J, X, Linv, V_f + G)
+    _kernel = staticmethod(_min_kinetic_energy_kernel)
 
 
 class WeightedPseudoinverseMap(_ModelBasedMap):
@@ -427,17 +411,7 @@ class WeightedPseudoinverseMap(_ModelBasedMap):
     controller plant gives G = 0 and the two agree.
     """
 
-    def _map(
-        self,
-        J: np.ndarray,
-        F: np.ndarray,
-        X: np.ndarray,
-        Linv: np.ndarray,
-        V_cc: np.ndarray,
-        V_f: np.ndarray,
-        G: np.ndarray,
-    ) -> np.ndarray:
-        return J.T @ F + _null_projection(J, X, Linv, V_cc + V_f + G)
+    _kernel = staticmethod(_weighted_pseudoinverse_kernel)
 
 
 #: The map systems by name (:func:`make_map`).
