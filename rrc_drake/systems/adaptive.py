@@ -158,6 +158,18 @@ class AdaptiveGain:
         )
 
 
+def _validate_law(params: object, strict_weight: str, weight: str, gains: tuple[str, ...]) -> None:
+    """A law's parameters: the error weight > 0, the other weight ≥ 0, every gain an AdaptiveGain."""
+    cls = type(params).__name__
+    _check_number(f"{cls}.{strict_weight}", getattr(params, strict_weight), minimum=0.0, strict=True)
+    _check_number(f"{cls}.{weight}", getattr(params, weight), minimum=0.0)
+    for name in gains:
+        gain = getattr(params, name)
+        if not isinstance(gain, AdaptiveGain):
+            raise ValueError(f"{cls}.{name} = {gain!r} is not an AdaptiveGain")
+        gain.validate(f"{cls}.{name}")
+
+
 @dataclasses.dataclass
 class PositionLawParams:
     """Parameters of the position law (4) (defaults: SPEC §4, row "position").
@@ -192,14 +204,7 @@ class PositionLawParams:
 
     def validate(self) -> None:
         """Raises ValueError naming the offending field and its value."""
-        cls = type(self).__name__
-        _check_number(f"{cls}.W_p", self.W_p, minimum=0.0, strict=True)
-        _check_number(f"{cls}.W_v", self.W_v, minimum=0.0)
-        for name in ("d_p", "K_pp", "K_vp", "C", "B", "A"):
-            gain = getattr(self, name)
-            if not isinstance(gain, AdaptiveGain):
-                raise ValueError(f"{cls}.{name} = {gain!r} is not an AdaptiveGain")
-            gain.validate(f"{cls}.{name}")
+        _validate_law(self, "W_p", "W_v", ("d_p", "K_pp", "K_vp", "C", "B", "A"))
 
     def __post_init__(self) -> None:
         self.validate()
@@ -250,14 +255,7 @@ class ForceLawParams:
 
     def validate(self) -> None:
         """Raises ValueError naming the offending field and its value."""
-        cls = type(self).__name__
-        _check_number(f"{cls}.W_pf", self.W_pf, minimum=0.0, strict=True)
-        _check_number(f"{cls}.W_If", self.W_If, minimum=0.0)
-        for name in ("d_f", "K_I", "K_pf", "K_vf"):
-            gain = getattr(self, name)
-            if not isinstance(gain, AdaptiveGain):
-                raise ValueError(f"{cls}.{name} = {gain!r} is not an AdaptiveGain")
-            gain.validate(f"{cls}.{name}")
+        _validate_law(self, "W_pf", "W_If", ("d_f", "K_I", "K_pf", "K_vf"))
 
     def __post_init__(self) -> None:
         self.validate()
