@@ -103,6 +103,7 @@ from rrc_drake.diagrams.closed_loop import (
     SimulateClosedLoop,
 )
 from rrc_drake.diagrams.plant import AddArmAndWall, MakeControllerPlant, PlantConfig
+from rrc_drake.diagrams.scenario import FAST_SIMULATOR as _FAST_SIMULATOR
 from rrc_drake.diagrams.scenario import (
     ControllerConfig,
     LoadScenario,
@@ -120,7 +121,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 #: The fast simulator settings: RK3 with error control loose enough that every controller period is one
 #: integration step (3 derivative evaluations per ms); the metrics of the six paper runs stay within 0.02 %
 #: of the reference-accuracy runs (runge_kutta3, 1e-6 or 1e-8; see the report of issue 6).
-FAST_SIMULATOR = SimulatorSettings(integrator="runge_kutta3", accuracy=1e-4, max_step=1e-2)
+FAST_SIMULATOR = _FAST_SIMULATOR  # the fast configuration (rrc_drake.diagrams.scenario)
 
 #: The issue's targets (2-core machine), for the fast configuration: update medians [µs], real-time factors.
 UPDATE_TARGET_US = {"proposed": 50.0, "wp": 100.0, "constrained": 150.0}

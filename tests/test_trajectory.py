@@ -82,3 +82,14 @@ def test_yaml_load():
         schema=DesiredTrajectoryParams, data="x0: [1.7320508]\nA0: [0.8]\nomega: [1.25]\n"
     )
     assert params.x0 == [1.7320508] and params.P_d == [10.0] and params.Pdot_d == [0.0]
+
+
+def test_sample_equals_the_separate_profiles():
+    """DesiredTrajectory.sample (one cos, one sin) gives bit-identical values to the four methods."""
+    traj = DesiredTrajectory(2, 1, DesiredTrajectoryParams(x0=[1.0, 2.0], A0=[0.5, 0.8], omega=[0.25, 1.25]))
+    for t in (0.0, 0.37, 1.9, 12.0):
+        x_d, xdot_d, xddot_d, P_d = traj.sample(t)
+        np.testing.assert_array_equal(x_d, traj.x_d(t))
+        np.testing.assert_array_equal(xdot_d, traj.xdot_d(t))
+        np.testing.assert_array_equal(xddot_d, traj.xddot_d(t))
+        np.testing.assert_array_equal(P_d, traj.P_d(t))

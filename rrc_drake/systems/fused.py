@@ -123,13 +123,12 @@ class FusedControlSystem(LeafSystem):
         y = sample.y
         ydot = sample.J @ v
         P = self._sensor.measure(self._contact_results.Eval(context))
-        t = context.get_time()
-        traj = self._traj
+        x_d, xdot_d, xddot_d, P_d = self._traj.sample(context.get_time())
         x = context.get_discrete_state(0).get_value()
         x_new = discrete_state.get_mutable_vector(0).get_mutable_value()
         xc, xc_new = x[sl["controller"]], x_new[sl["controller"]]
         self._controller.StepLaws(
-            [[traj.x_d(t), traj.xdot_d(t), traj.xddot_d(t), y[:l], ydot[:l]], [traj.P_d(t), P, ydot[l:]]],
+            [[x_d, xdot_d, xddot_d, y[:l], ydot[:l]], [P_d, P, ydot[l:]]],
             xc,
             xc_new,
         )

@@ -115,6 +115,12 @@ class DesiredTrajectory(LeafSystem):
         """ẍ_d(t) [m/s²]."""
         return self._A0w2 * np.cos(self._omega * t)
 
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(x_d, ẋ_d, ẍ_d, P_d) at t, with one cos and one sin evaluation (the same values as the methods)."""
+        wt = self._omega * t
+        c = np.cos(wt)
+        return self._x0 + self._A0 - self._A0 * c, self._A0w * np.sin(wt), self._A0w2 * c, self.P_d(t)
+
     def P_d(self, t: float) -> np.ndarray:
         """P_d(t) [N]."""
         return self._P_d0 + self._Pdot_d * t
