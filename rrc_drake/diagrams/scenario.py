@@ -16,25 +16,13 @@ from pydrake.common.yaml import yaml_load_typed
 
 from rrc_drake.diagrams.plant import PlantConfig
 from rrc_drake.kinematics import TaskFrameConfig
+from rrc_drake.objectives import NULL_SPACE_NAMES, OBJECTIVE_NAMES
 from rrc_drake.systems.adaptive import ConstraintLawParams, ForceLawParams, PositionLawParams
+from rrc_drake.systems.maps import MAP_SYSTEMS
 from rrc_drake.systems.trajectory import DesiredTrajectoryParams
 
-#: F→T maps by name, with the paper's equation numbers.
-MAP_NAMES: dict[str, str] = {
-    "jacobian_transpose": "(16) T = JᵀF, model-free",
-    "constrained": "(18) T = JᵀF + ρ(∂g/∂θ)ᵀF_c, model-free",
-    "min_torque": "(8) minimum ‖T‖ with MT = F, model-based",
-    "min_kinetic_energy": "(15) exact minimum kinetic energy, model-based",
-    "weighted_pseudoinverse": "(27) inertia-weighted pseudoinverse (WP), model-based",
-}
-
-#: Kinematic objectives G(θ) for the constrained map (18).
-OBJECTIVE_NAMES: dict[str, str] = {
-    "manipulability_absolute": "w = √det(J_φ J_φᵀ), J_φ = J S⁻¹ (absolute link angles; the paper's Sim. 2)",
-    "manipulability_joint": "w = √det(J Jᵀ) (joint-angle Jacobian)",
-}
-
-NULL_SPACE_NAMES = ("partitioned", "projected")
+#: F→T maps by name: the first line of each map system's docstring (its equation, model-free or not).
+MAP_NAMES: dict[str, str] = {name: cls.__doc__.strip().splitlines()[0] for name, cls in MAP_SYSTEMS.items()}
 
 
 @dataclass
