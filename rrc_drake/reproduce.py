@@ -83,16 +83,22 @@ def compute_metrics(run: RunResult, w: np.ndarray | None = None, wmax: np.ndarra
     Ep = np.abs(s["E_p"]).max(axis=1) if s["E_p"].ndim == 2 else np.abs(s["E_p"])
     Ef = np.abs(s["E_f"]).max(axis=1)
     Tn = np.linalg.norm(s["T"], axis=1)
+
+    log_dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+
+    def after(fn, x):  # a metric after the first 0.1 s; None (JSON null) for a run that ends sooner
+        return float(fn(x[late])) if late.any() else None
+
     out = {
         "max_abs_Ep": float(Ep.max()),
         "rms_Ep": float(np.sqrt(np.mean(s["E_p"] ** 2))),
-        "max_abs_Ef_after_0.1s": float(Ef[late].max()),
-        "rms_Ef_after_0.1s": float(np.sqrt(np.mean(s["E_f"][late] ** 2))),
+        "max_abs_Ef_after_0.1s": after(np.max, Ef),
+        "rms_Ef_after_0.1s": after(lambda e: np.sqrt(np.mean(e**2)), s["E_f"]),
         "max_torque_norm": float(Tn.max()),
-        "max_torque_norm_after_0.1s": float(Tn[late].max()),
-        "min_P_after_0.1s": float(s["P"][late].min()),
+        "max_torque_norm_after_0.1s": after(np.max, Tn),
+        "min_P_after_0.1s": after(np.min, s["P"]),
         # Time the tip spent off the wall after 0.1 s: logged samples with no contact force × log period.
-        "contact_lost_s_after_0.1s": float(np.sum(s["P"][late].max(axis=1) <= 0.0) * np.median(np.diff(t))),
+        "contact_lost_s_after_0.1s": after(lambda P: np.sum(P.max(axis=1) <= 0.0) * log_dt, s["P"]),
         "max_abs_thetadot": float(np.abs(s["thetadot"]).max()),
         "theta0": [float(v) for v in run.theta0],
         "sim_time_s": float(run.sim_time_s),
@@ -140,7 +146,12 @@ CONFIGURATIONS = {
 
 
 def run_scenario(
-    scenario: Scenario, out: Path, results: dict, animate: bool = False, reference: bool = False
+    scenario: Scenario,
+    out: Path,
+    results: dict,
+    animate: bool = False,
+    reference: bool = False,
+    theta0: np.ndarray | None = None,
 ) -> dict[str, RunResult]:
     """Runs every controller of ``scenario``; writes logs and diagrams; fills ``results`` with metrics.
 
@@ -149,9 +160,11 @@ def run_scenario(
             settings) instead of the fast one (fused control system, :data:`FAST_SIMULATOR`).
     """
     configuration = "reference" if reference else "fast"
-    if not reference:
-        scenario = dataclasses.replace(scenario, simulator=FAST_SIMULATOR)
-    theta0 = InitialConfiguration(scenario)  # shared by all controllers of the scenario
+    if not reference:  # the fast integration; the logs keep the scenario's period
+        fast = dataclasses.replace(FAST_SIMULATOR, log_period=scenario.simulator.log_period)
+        scenario = dataclasses.replace(scenario, simulator=fast)
+    if theta0 is None:
+        theta0 = InitialConfiguration(scenario)  # shared by all controllers of the scenario
     runs: dict[str, RunResult] = {}
     meshcat = _meshcat() if animate else None
     for name in scenario.controllers:
@@ -221,7 +234,10 @@ def metrics_markdown(results: dict) -> str:
         for key, label, scale in rows:
             if not any(key in controllers[c] for c in names):
                 continue
-            cells = [f"{controllers[c][key] * scale:.4g}" if key in controllers[c] else "" for c in names]
+            cells = [
+                f"{controllers[c][key] * scale:.4g}" if controllers[c].get(key) is not None else "n/a"
+                for c in names
+            ]
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
         if {"proposed", "wp"} <= set(names):
             p, w = controllers["proposed"], controllers["wp"]
@@ -287,15 +303,17 @@ def reproduce(out: Path, animate: bool = False, reference: bool = False) -> dict
     """All three paper scenarios, proposed and WP; figures and metrics into ``out``."""
     from rrc_drake.figures import write_paper_figures
 
-    out.mkdir(parents=True, exist_ok=True)
     results: dict = {}
     all_runs = {}
     start = time.perf_counter()
     scenarios = [LoadScenario(filename=EXAMPLES / f"{name}.yaml") for name in PAPER_SCENARIOS]
-    for scenario in scenarios:
+    theta0s = []
+    for scenario in scenarios:  # everything that can fail on input, before anything is written
         CheckScenario(scenario)
-    for name, scenario in zip(PAPER_SCENARIOS, scenarios, strict=True):
-        all_runs[name] = (scenario, run_scenario(scenario, out, results, animate, reference))
+        theta0s.append(InitialConfiguration(scenario))
+    out.mkdir(parents=True, exist_ok=True)
+    for name, scenario, theta0 in zip(PAPER_SCENARIOS, scenarios, theta0s, strict=True):
+        all_runs[name] = (scenario, run_scenario(scenario, out, results, animate, reference, theta0))
     write_outputs(results, out)
     write_paper_figures(all_runs, out / "figures")
     print(
@@ -311,9 +329,10 @@ def simulate(path: Path, out: Path, animate: bool = False, reference: bool = Fal
 
     scenario = LoadScenario(filename=path)
     CheckScenario(scenario)  # all bad input is reported before anything is written
+    theta0 = InitialConfiguration(scenario)
     out.mkdir(parents=True, exist_ok=True)
     results: dict = {}
-    runs = run_scenario(scenario, out, results, animate, reference)
+    runs = run_scenario(scenario, out, results, animate, reference, theta0)
     write_outputs(results, out)
     write_scenario_figures(scenario, runs, out / "figures")
     return results

@@ -45,7 +45,7 @@ def test_simulate_writes_metrics_figures_diagrams_logs(tmp_path, capsys):
     for m in metrics["short"].values():
         assert keys <= set(m)
         assert m["sim_time_s"] == pytest.approx(0.2)
-        assert 0.5 < m["min_w_over_wmax"] <= 1.0 + 1e-6
+        assert 0.99 < m["min_w_over_wmax"] <= 1.0 + 1e-6  # the first 0.2 s: w ≈ w_max = 2 for both
     assert "| max ‖T‖ [N·m] |" in (out / "metrics.md").read_text()
     for kind in ("configurations", "force_error", "torque_norm", "position_error", "manipulability"):
         png = out / "figures" / f"short_{kind}.png"
@@ -75,6 +75,18 @@ BAD = {
         "controllers.wp.position: PositionLawParams.K_pp.k1",
     ),
     "model file": (SIM2 + "plant: {model_file: /no/such/arm.urdf}\n", "model_file"),
+    "empty file": ("\n", "empty"),
+    "name as a path": (SIM2.replace("name: sim2", "name: ../../escape"), "name"),
+    "integrator": (SIM2 + "simulator: {integrator: warp_drive}\n", "simulator.integrator"),
+    "log period": (SIM2 + "simulator: {log_period: 0.002}\n", "simulator.log_period"),
+    "gain size": (SIM2 + "    position: {K_pp: {initial_values: [1.0, 2.0, 3.0]}}\n", "initial_values"),
+    "optimal from a singular pose": (
+        SIM2.replace("theta0_start: [", "theta0_start: [0.0, 0.0, 0.0, 0.0]  # [").replace(
+            '  # the "arch"', "  #"
+        ),
+        "theta0: 'optimal'",
+    ),
+    "too long": (_short(SIM2, duration=1e9), "duration"),
 }
 
 

@@ -39,7 +39,12 @@ from pydrake.systems.primitives import (
 from rrc_drake.diagrams.plant import AddArmAndWall, AddSensors, ArmAndWall, MakeControllerPlant, Sensors
 from rrc_drake.diagrams.scenario import ControllerConfig, Scenario, ScenarioError, ValidateScenario
 from rrc_drake.kinematics import TaskKinematics
-from rrc_drake.objectives import OptimalityConstraint, make_objective, optimal_configuration
+from rrc_drake.objectives import (
+    DidNotConvergeError,
+    OptimalityConstraint,
+    make_objective,
+    optimal_configuration,
+)
 from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
 from rrc_drake.systems.constraint import KinematicConstraint
 from rrc_drake.systems.fused import FusedControlSystem
@@ -82,7 +87,18 @@ class RunResult:
 
 
 def InitialConfiguration(scenario: Scenario) -> np.ndarray:
-    """θ(0): the scenario's vector, or (for "optimal") the maximizer of (29) at the trajectory's start."""
+    """θ(0): the scenario's vector, or (for "optimal") the maximizer of (29) at the trajectory's start.
+
+    Raises:
+        ScenarioError: if (29) cannot be solved from ``theta0_start`` (singular pose, no convergence).
+    """
+    try:
+        return _initial_configuration(scenario)
+    except (ValueError, np.linalg.LinAlgError, DidNotConvergeError) as e:
+        raise ScenarioError(f"theta0: 'optimal' from theta0_start: {str(e).strip().splitlines()[0]}") from e
+
+
+def _initial_configuration(scenario: Scenario) -> np.ndarray:
     if not isinstance(scenario.theta0, str):
         return np.asarray(scenario.theta0, dtype=float)
     plant = MakeControllerPlant(scenario.plant)
@@ -117,6 +133,14 @@ def CheckScenario(scenario: Scenario) -> int:
         raise ScenarioError(f"plant: {e}") from e
     n = plant.num_velocities()
     ValidateScenario(scenario, num_joints=n)
+    frame = scenario.task_frame
+    for name, c in scenario.controllers.items():  # sizes of the gains (e.g. initial_values) need l, j, r
+        try:
+            AdaptiveCartesianController(frame.l, frame.j, c.position, c.force, c.period)
+            if c.map == "constrained":
+                AdaptiveConstraintController(n - frame.m, c.constraint, c.period)
+        except (ValueError, TypeError) as e:
+            raise ScenarioError(f"controllers.{name}: {e}") from e
     return n
 
 

@@ -8,11 +8,13 @@ The paper's three scenarios (section 5, SPEC §7) are `examples/sim1a.yaml`, `si
 """
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
+from pydrake.systems.analysis import GetIntegrationSchemes
 
 from rrc_drake.diagrams.plant import PlantConfig
 from rrc_drake.kinematics import TaskFrameConfig
@@ -104,6 +106,10 @@ class Scenario:
     simulator: SimulatorSettings = field(default_factory=SimulatorSettings)
 
 
+#: The longest run a scenario may ask for [s]: at a 1 ms log period its logs take about 1 GB.
+MAX_DURATION_S = 3600.0
+
+
 class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names the field."""
 
@@ -133,7 +139,13 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
         num_joints: n, if known, to check θ(0)'s size.
     """
     s = scenario
+    if not isinstance(s.name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", s.name):
+        raise ScenarioError(f"name must be a plain file name (letters, digits, _ . -), got {s.name!r}")
     _finite("duration", s.duration, positive=True)
+    if s.duration > MAX_DURATION_S:
+        raise ScenarioError(
+            f"duration must be at most {MAX_DURATION_S:g} s (the logs are kept in memory), got {s.duration!r}"
+        )
     try:
         s.plant.__post_init__()
         s.plant.wall.__post_init__()
@@ -181,6 +193,24 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
     _finite("simulator.accuracy", s.simulator.accuracy, positive=True)
     _finite("simulator.max_step", s.simulator.max_step, positive=True)
     _finite("simulator.log_period", s.simulator.log_period, positive=True)
+    if s.simulator.integrator not in GetIntegrationSchemes():
+        raise ScenarioError(
+            f"simulator.integrator: unknown scheme {s.simulator.integrator!r}; "
+            f"one of {', '.join(GetIntegrationSchemes())}"
+        )
+    for name, c in s.controllers.items():
+        # The logs are aligned sample by sample (closed_loop's module docstring).
+        if not math.isclose(c.period, s.simulator.log_period, rel_tol=1e-12):
+            raise ScenarioError(
+                f"simulator.log_period ({s.simulator.log_period!r} s) must equal controllers.{name}.period "
+                f"({c.period!r} s): the held signals are aligned to their samples"
+            )
+    frame, wall = s.task_frame, s.plant.wall
+    if frame.j == 1 and not np.allclose(frame.R_CW[frame.l], -wall.unit_normal, atol=1e-9):
+        raise ScenarioError(
+            f"task_frame.axes: the force axis {frame.axes[frame.l]!r} must point into the wall, "
+            f"i.e. equal −plant.wall.normal = {(-wall.unit_normal).tolist()!r}"
+        )
 
 
 def LoadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:
@@ -196,6 +226,8 @@ def LoadScenario(*, filename: str | Path | None = None, data: str | None = None)
         if not path.is_file():
             raise ScenarioError(f"scenario file: no such file {str(filename)!r}")
         data = path.read_text()
+    if not data or not data.strip():
+        raise ScenarioError("scenario: the YAML is empty")
     try:
         scenario = yaml_load_typed(schema=Scenario, data=data)
     except (RuntimeError, ValueError, TypeError) as e:
