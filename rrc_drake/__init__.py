@@ -9,5 +9,18 @@ from pathlib import Path
 
 __version__ = "0.1.0"
 
-#: The four-link arm of the paper's section 5 (SPEC §2).
-FOUR_LINK_URDF: Path = Path(__file__).resolve().parent.parent / "models" / "four_link.urdf"
+
+def _data_dir(name: str) -> Path:
+    """models/ or examples/: in a source checkout (editable install) the top-level folder; in a regular
+    install the package data rrc_drake/data/<name> (pyproject.toml maps the folders there)."""
+    root = Path(__file__).resolve().parent.parent
+    if (root / "pyproject.toml").is_file() and (root / name).is_dir():
+        return root / name
+    return Path(__file__).resolve().parent / "data" / name
+
+
+#: The four-link arm of the paper's section 5 (SPEC §2): models/four_link.urdf.
+FOUR_LINK_URDF: Path = _data_dir("models") / "four_link.urdf"
+
+#: The paper's scenarios: examples/sim1a.yaml, sim1b.yaml, sim2.yaml.
+EXAMPLES_DIR: Path = _data_dir("examples")

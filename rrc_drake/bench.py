@@ -95,6 +95,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource, ZeroOrderHold
 from pydrake.trajectories import PiecewisePolynomial
 
+from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import (
     ClosedLoop,
     InitialConfiguration,
@@ -116,7 +117,7 @@ from rrc_drake.objectives import make_objective, optimal_configuration
 from rrc_drake.reproduce import compute_metrics
 from rrc_drake.systems.trajectory import DesiredTrajectoryParams
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+EXAMPLES = EXAMPLES_DIR
 
 #: The fast simulator settings: RK3 with error control loose enough that every controller period is one
 #: integration step (3 derivative evaluations per ms); the metrics of the six paper runs stay within 0.02 %

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import (
     CheckScenario,
     InitialConfiguration,
@@ -28,7 +29,7 @@ from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario, Scenario
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import SerialChainKinematics, make_objective, max_manipulability_along
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+EXAMPLES = EXAMPLES_DIR
 PAPER_SCENARIOS = ("sim1a", "sim1b", "sim2")
 
 #: Metrics after the first 0.1 s exclude the transient of the initial 10 N force error (SPEC §8).
