@@ -54,6 +54,7 @@ The constraint (23), g = A ∂G/∂θ [units of G per rad], and its exact Jacobi
 from __future__ import annotations
 
 import abc
+import functools
 import itertools
 import math
 from collections.abc import Sequence
@@ -234,8 +235,12 @@ def _eye(n: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=64)
 def absolute_angle_transform(n: int) -> np.ndarray:
-    """S⁻¹ (n×n): θ = S⁻¹φ for absolute link angles φ = Sθ (S lower-triangular ones); J_φ = J S⁻¹."""
+    """S⁻¹ (n×n): θ = S⁻¹φ for absolute link angles φ = Sθ (S lower-triangular ones); J_φ = J S⁻¹.
+
+    Cached per n (read-only), since the constraint evaluates it at every controller sample.
+    """
     L = np.eye(n) - np.eye(n, k=-1)
     L.setflags(write=False)
     return L
