@@ -29,7 +29,7 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Leaf
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
 from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
-from rrc_drake.systems.maps import ConstrainedMap, FTMapSystem
+from rrc_drake.systems.maps import ConstrainedMap, FTMapSystem, all_finite
 from rrc_drake.systems.sensors import ContactForceSensor
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
@@ -115,7 +115,7 @@ class FusedControlSystem(LeafSystem):
 
     def _Update(self, context: Context, discrete_state: DiscreteValues) -> None:
         s = self._joint_state.Eval(context)
-        if not np.isfinite(s).all():
+        if not all_finite(s):
             raise ValueError(f"{self.get_name()}: input 'joint_state' must be finite, got {s}")
         n, l, sl = self.n, self.l, self.slices
         q, v = s[:n], s[n:]

@@ -46,7 +46,7 @@ from rrc_drake.kinematics import TaskKinematics
 # ---------------------------------------------------------------------------------------------------------
 
 
-def _all_finite(x: np.ndarray) -> bool:
+def all_finite(x: np.ndarray) -> bool:
     """Whether every entry of the vector x is finite.
 
     x·x is one cheap call and is finite when every entry is (a non-finite entry makes it NaN or inf); the
@@ -300,7 +300,7 @@ class FTMapSystem(LeafSystem):
 
     def _read(self, port: InputPort, name: str, context: Context) -> np.ndarray:
         x = port.Eval(context)
-        if not _all_finite(x):
+        if not all_finite(x):
             raise ValueError(f"{self.get_name()}: input {name!r} must be finite, got {x}")
         return x
 
