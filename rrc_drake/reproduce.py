@@ -240,10 +240,12 @@ def metrics_markdown(results: dict) -> str:
                 for c in names
             ]
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
-        if {"proposed", "wp"} <= set(names):
+        keys = ("max_torque_norm_after_0.1s", "max_abs_Ep", "rms_Ef_after_0.1s")
+        if {"proposed", "wp"} <= set(names) and all(
+            controllers[c].get(k) for c in ("proposed", "wp") for k in keys
+        ):
             p, w = controllers["proposed"], controllers["wp"]
             lines.append("")
-            keys = ("max_torque_norm_after_0.1s", "max_abs_Ep", "rms_Ef_after_0.1s")
             ratio = {k: w[k] / p[k] for k in keys}
             lines.append(
                 f"WP / proposed: max ‖T‖ after 0.1 s ×{ratio['max_torque_norm_after_0.1s']:.3g}, "

@@ -120,3 +120,17 @@ def test_bad_input_from_a_real_process(tmp_path):
         and "controllers.proposed.map: unknown map 'telepathy'" in proc.stderr
     )
     assert not (tmp_path / "o").exists()
+
+
+def test_animate_writes_a_self_contained_html_per_run(tmp_path):
+    """--animate: a Meshcat recording per run (Meshcat serves on localhost only), saved with StaticHtml."""
+    scenario = tmp_path / "anim.yaml"
+    text = _short((EXAMPLES / "sim1b.yaml").read_text(), duration=0.05).replace("name: sim1b", "name: anim")
+    scenario.write_text(text)
+    out = tmp_path / "out"
+    assert main(["simulate", str(scenario), "--out", str(out), "--animate"]) == 0
+    for controller in ("proposed", "wp"):
+        html = (out / "animations" / f"anim_{controller}.html").read_text()
+        assert html.lstrip().lower().startswith("<!doctype html") or "<html" in html[:500].lower()
+        assert "animation" in html and len(html) > 100_000  # the recorded frames are embedded
+        assert 'src="http' not in html  # self-contained: nothing fetched from the network
