@@ -134,3 +134,7 @@ def test_animate_writes_a_self_contained_html_per_run(tmp_path):
         assert html.lstrip().lower().startswith("<!doctype html") or "<html" in html[:500].lower()
         assert "animation" in html and len(html) > 100_000  # the recorded frames are embedded
         assert 'src="http' not in html  # self-contained: nothing fetched from the network
+    # A run shorter than 0.1 s has no "after 0.1 s" metrics: null in JSON, "n/a" in the table.
+    metrics = json.loads((out / "metrics.json").read_text())["anim"]["proposed"]
+    assert metrics["max_abs_Ef_after_0.1s"] is None and metrics["max_abs_Ep"] > 0
+    assert "n/a" in (out / "metrics.md").read_text()
