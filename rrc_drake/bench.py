@@ -269,15 +269,17 @@ class _ReplayTimer:
 
 class FusedUpdateTimer(_ReplayTimer):
     """One update of the fused configuration: ``CalcForcedDiscreteVariableUpdate`` of the diagram (the
-    fused system's update is its only discrete update), ``SetDiscreteState`` and its held output "T"."""
+    fused system's update is its only discrete update), ``SetDiscreteState``, and the held T that the
+    plant reads."""
 
     def __init__(self, loop: ClosedLoop, times: np.ndarray, states: np.ndarray) -> None:
         if loop.fused is None:
             raise ValueError("FusedUpdateTimer needs a fused closed loop (MakeClosedLoop(..., fused=True))")
         super().__init__(loop, times, states)
-        fused = self._diagram.GetSubsystemByName(FUSED)
-        self._T = fused.GetOutputPort("T")
-        self._T_ctx = fused.GetMyContextFromRoot(self._ctx)
+        # What the plant reads: its actuation input (fed from the fused state by a C++ Selector).
+        plant = loop.arm.plant
+        self._T = plant.get_actuation_input_port(loop.arm.model_instance)
+        self._T_ctx = plant.GetMyContextFromRoot(self._ctx)
 
 
 class UpdateTimer(_ReplayTimer):

@@ -302,7 +302,13 @@ def _MakeFusedClosedLoop(
     state_port = arm.plant.get_state_output_port(arm.model_instance)
     builder.Connect(state_port, control.GetInputPort("joint_state"))
     builder.Connect(arm.plant.get_contact_results_output_port(), control.GetInputPort("contact_results"))
-    builder.Connect(control.GetOutputPort("T"), arm.plant.get_actuation_input_port(arm.model_instance))
+    # T = the first n entries of the fused state, cut in C++ (the "T" port would be a Python callback).
+    state, n = control.GetOutputPort("control_state"), arm.plant.num_velocities()
+    split = builder.AddNamedSystem(
+        "T_from_state", SliceSelector(state.size(), [("T", n), ("rest", state.size() - n)])
+    )
+    builder.Connect(state, split.get_input_port())
+    builder.Connect(split.GetOutputPort("T"), arm.plant.get_actuation_input_port(arm.model_instance))
     log_period = scenario.simulator.log_period
     loggers = {
         "state": LogVectorOutput(state_port, builder, log_period),
