@@ -164,11 +164,6 @@ class TaskKinematics:
         """J_C(θ) = ∂f/∂θ (m×n), eq (2)."""
         return self.evaluate(q).J.copy()
 
-    def position_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(y_C, J_C) from one kinematics evaluation."""
-        s = self.evaluate(q)
-        return s.y.copy(), s.J.copy()
-
     def bias_acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """J̇_C θ̇ [m/s²], the velocity-product term of ÿ = J θ̈ + J̇ θ̇ (paper eq (3b))."""
         self._set(q)

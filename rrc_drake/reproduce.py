@@ -25,9 +25,14 @@ from rrc_drake.diagrams.closed_loop import (
     SimulateClosedLoop,
 )
 from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario, Scenario
+from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario, Scenario, WallSurfaceCoordinates
 from rrc_drake.kinematics import TaskKinematics
-from rrc_drake.objectives import SerialChainKinematics, make_objective, max_manipulability_along
+from rrc_drake.objectives import (
+    KinematicObjective,
+    SerialChainKinematics,
+    make_objective,
+    max_manipulability_along,
+)
 
 EXAMPLES = EXAMPLES_DIR
 PAPER_SCENARIOS = ("sim1a", "sim1b", "sim2")
@@ -36,22 +41,20 @@ PAPER_SCENARIOS = ("sim1a", "sim1b", "sim2")
 SETTLE_S = 0.1
 
 
-def _objective(scenario: Scenario):
-    """(SerialChainKinematics, objective, name) of the scenario's constrained controller, or None."""
+def _objective(scenario: Scenario) -> tuple[TaskKinematics, KinematicObjective] | None:
+    """(kinematics, objective) of the scenario's constrained controller, or None if it has none."""
     configs = [c for c in scenario.controllers.values() if c.map == "constrained"]
     if not configs:
         return None
     plant = MakeControllerPlant(scenario.plant)
     kin = TaskKinematics(plant, scenario.plant.tip_frame, scenario.task_frame)
-    return kin, make_objective(configs[0].objective, kin), configs[0].objective
+    return kin, make_objective(configs[0].objective, kin)
 
 
-def manipulability_series(scenario: Scenario, theta: np.ndarray) -> np.ndarray | None:
-    """w(θ(t)) with the scenario's objective (the constrained controller's), or None if it has none."""
-    found = _objective(scenario)
-    if found is None:
-        return None
-    kin, objective, _ = found
+def manipulability_series(
+    kin: TaskKinematics, objective: KinematicObjective, theta: np.ndarray
+) -> np.ndarray:
+    """w(θ(t)): the objective along a logged joint trajectory."""
     chain = SerialChainKinematics(kin)
     return np.array([objective.evaluate(chain.evaluate(q), order=0).G for q in theta])
 
@@ -60,17 +63,16 @@ def manipulability_series(scenario: Scenario, theta: np.ndarray) -> np.ndarray |
 WMAX_SAMPLES = 101
 
 
-def wmax_series(scenario: Scenario, run: RunResult, theta0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def wmax_series(
+    scenario: Scenario, kin: TaskKinematics, objective: KinematicObjective, run: RunResult, theta0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(sample indices, w_max) along x_d(t) with the tip on the wall (SPEC §6, Figure 3d).
 
     w_max(x) is the largest w over all θ with the tip at (x, wall): continuation of the optimum from θ(0)
     along x, checked by multi-start at every tenth point (:func:`max_manipulability_along`).
     """
-    kin, objective, _ = _objective(scenario)
-    frame = scenario.task_frame
     idx = np.unique(np.linspace(0, len(run.t) - 1, WMAX_SAMPLES).astype(int))
-    p_wall = np.asarray(scenario.plant.wall.point, dtype=float)
-    z_surface = frame.R_CW[frame.l :] @ (p_wall - frame.p_WCo)
+    z_surface = WallSurfaceCoordinates(scenario)
     targets = np.hstack([run.signals["x_d"][idx], np.tile(z_surface, (len(idx), 1))])
     profile = max_manipulability_along(kin, objective, targets, theta0, check_every=10)
     return idx, profile.best_values
@@ -191,10 +193,12 @@ def run_scenario(
     w_runs: dict[str, np.ndarray] = {}
     wmax = None
     first = next(iter(runs.values()))
-    if _objective(scenario) is not None:
-        idx, wmax = wmax_series(scenario, first, theta0)
+    found = _objective(scenario)
+    if found is not None:
+        kin, objective = found
+        idx, wmax = wmax_series(scenario, kin, objective, first, theta0)
         for name, run in runs.items():
-            w = manipulability_series(scenario, run.signals["theta"])
+            w = manipulability_series(kin, objective, run.signals["theta"])
             run.signals["w"] = w
             run.signals["w_max_t"] = run.t[idx]
             run.signals["w_max"] = wmax

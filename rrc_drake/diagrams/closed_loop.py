@@ -14,6 +14,11 @@ ZeroOrderHold that samples at the same instants, so T is constant between sample
 same θ_k as F (no one-sample delay; the kinematics objects memoize on θ, so θ_k's kinematics are computed
 once per sample although two systems ask for them).
 
+F (and F_c) reach the map as the first entries of the controllers' state, cut by C++ Selectors. The fast
+configuration (``MakeClosedLoop(..., fused=True)``) replaces everything between the plant's outputs and its
+actuation input by one :class:`~rrc_drake.systems.fused.FusedControlSystem` that runs the same objects in
+the same order (bit-identical logs at equal simulator settings).
+
 Loggers: Drake publishes a logger at t_k *before* the discrete updates at t_k, so a held signal logged at
 t_k is the value held over [t_{k−1}, t_k). :func:`SimulateClosedLoop` aligns the held signals (T, F, F_c)
 to the sample at which they were computed: row k is the value applied over [t_k, t_{k+1}).
@@ -37,7 +42,13 @@ from pydrake.systems.primitives import (
 )
 
 from rrc_drake.diagrams.plant import AddArmAndWall, AddSensors, ArmAndWall, MakeControllerPlant, Sensors
-from rrc_drake.diagrams.scenario import ControllerConfig, Scenario, ScenarioError, ValidateScenario
+from rrc_drake.diagrams.scenario import (
+    ControllerConfig,
+    Scenario,
+    ScenarioError,
+    ValidateScenario,
+    WallSurfaceCoordinates,
+)
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import (
     DidNotConvergeError,
@@ -107,8 +118,7 @@ def _initial_configuration(scenario: Scenario) -> np.ndarray:
     objective = make_objective(config.objective, kin)
     frame = scenario.task_frame
     # On the wall surface: the force-subspace coordinates of a point of the wall, in C.
-    p_wall = np.asarray(scenario.plant.wall.point, dtype=float)
-    z_surface = frame.R_CW[frame.l :] @ (p_wall - frame.p_WCo)
+    z_surface = WallSurfaceCoordinates(scenario)
     x0 = scenario.trajectory.vectors(frame.l, frame.j)["x0"]
     y_target = np.concatenate([x0, z_surface])
     result = optimal_configuration(kin, objective, y_target, np.asarray(scenario.theta0_start, dtype=float))

@@ -114,6 +114,15 @@ class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names the field."""
 
 
+def WallSurfaceCoordinates(scenario: Scenario) -> np.ndarray:
+    """z_C of the wall surface (j): the force-subspace coordinates, in C, of a point on the wall.
+
+    A tip on the surface has y_C = [x; WallSurfaceCoordinates(scenario)] (for the paper's wall, z_C = 0).
+    """
+    frame = scenario.task_frame
+    return frame.R_CW[frame.l :] @ (np.asarray(scenario.plant.wall.point, dtype=float) - frame.p_WCo)
+
+
 def _finite(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> None:
     ok = isinstance(value, (int, float)) and math.isfinite(value)
     if ok and positive:
