@@ -32,6 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
@@ -208,9 +209,7 @@ def MakeClosedLoop(
     hold = builder.AddNamedSystem("sample_and_hold", ZeroOrderHold(period, 2 * n))
     builder.Connect(state_port, hold.get_input_port())
 
-    controller_plant = None
-    if config.map in ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse"):
-        controller_plant = MakeControllerPlant(scenario.plant)  # model-based maps only
+    controller_plant = _ControllerPlantFor(config, scenario)
     objective = None
     if config.map == "constrained":
         objective = make_objective(config.objective, kin)
@@ -275,6 +274,13 @@ def MakeClosedLoop(
     return ClosedLoop(diagram, arm, sensors, loggers, theta0, controller_name, visualizer)
 
 
+def _ControllerPlantFor(config: ControllerConfig, scenario: Scenario) -> MultibodyPlant | None:
+    """The dynamic model for the model-based maps (8), (15), (27); None for the model-free ones."""
+    if config.map in ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse"):
+        return MakeControllerPlant(scenario.plant)
+    return None
+
+
 def _MakeFusedClosedLoop(
     scenario: Scenario,
     controller_name: str,
@@ -288,9 +294,7 @@ def _MakeFusedClosedLoop(
     frame = scenario.task_frame
     l, j = frame.l, frame.j
     kin = TaskKinematics(arm.plant, arm.tip_frame, frame)
-    controller_plant = None
-    if config.map in ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse"):
-        controller_plant = MakeControllerPlant(scenario.plant)  # model-based maps only
+    controller_plant = _ControllerPlantFor(config, scenario)
     constraint = constraint_controller = None
     if config.map == "constrained":
         objective = make_objective(config.objective, kin)
