@@ -1,0 +1,201 @@
+"""Kinematic objectives G(θ) to be maximized, with exact ∂G/∂θ and ∂²G/∂θ² (array layouts in
+:mod:`rrc_drake.objectives.tensors`).
+
+Objectives (the abr_control shape: small interchangeable objects), each giving G, ∂G/∂θ and ∂²G/∂θ²:
+
+- :class:`Manipulability` (28), w = √det(J W Jᵀ) = √det(J̃ J̃ᵀ) with J̃ = J L, W = L Lᵀ. Two conventions
+  (SPEC §6): ``"joint"`` L = I (the joint-angle Jacobian), ``"absolute"`` L = S⁻¹ (J_φ = J S⁻¹, the Jacobian
+  with respect to the absolute link angles φ = Sθ of a planar serial arm; S lower-triangular ones). With
+  Q = J̃J̃ᵀ, P = J̃ᵀQ⁻¹, K_k = ∂J̃/∂θ_k P (m×m), u_k = tr K_k = ∂ln w/∂θ_k::
+
+      ∂w/∂θ_k       = w u_k
+      ∂²w/∂θ_k∂θ_q  = w [u_k u_q − tr(K_k K_q) − tr(K_qᵀ Q⁻¹K_k Q) + tr(Q⁻¹ ∂J̃/∂θ_k ∂J̃/∂θ_qᵀ)
+                         + tr(∂²J̃/∂θ_k∂θ_q P)]
+
+  The last term is a contraction of ∂²J with a fixed matrix; for n > 12 it is summed in O(n²) without
+  forming the n³ tensor (:func:`~rrc_drake.objectives.tensors._contract_second_derivatives`), so n = 32
+  stays cheap.
+
+- :class:`JointRangeObjective`, G = −½ Σ ((θ_i − θ_mid,i)/range_i)² (dimensionless).
+- :class:`WeightedSum` of objectives.
+"""
+
+from __future__ import annotations
+
+import abc
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Literal
+
+import numpy as np
+
+from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.objectives._linalg import _inv_det
+from rrc_drake.objectives.tensors import ChainState
+
+
+@lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=64)
+def planar_absolute_angle_transform(n: int) -> np.ndarray:
+    """S⁻¹ (n×n): θ = S⁻¹φ for absolute link angles φ = Sθ (S lower-triangular ones); J_φ = J S⁻¹.
+
+    Planar arms only: φ_i = θ_1 + … + θ_i is a link's absolute angle only when all joint axes are parallel.
+
+    Cached per n (read-only), since the constraint evaluates it at every controller sample.
+    """
+    L = np.eye(n) - np.eye(n, k=-1)
+    L.setflags(write=False)
+    return L
+
+
+@dataclass
+class ObjectiveValue:
+    """G(θ), ∂G/∂θ (n,) and ∂²G/∂θ² (n×n) of one objective at one θ (None where not requested)."""
+
+    G: float
+    grad: np.ndarray | None = None
+    hess: np.ndarray | None = None
+
+
+class KinematicObjective(abc.ABC):
+    """A kinematic performance objective G(θ) to be maximized (20), with its exact derivatives."""
+
+    @abc.abstractmethod
+    def evaluate(self, state: ChainState, order: int = 2) -> ObjectiveValue:
+        """G, and ∂G/∂θ if order ≥ 1, and ∂²G/∂θ² if order ≥ 2, at ``state.q``."""
+
+
+class Manipulability(KinematicObjective):
+    """Manipulability (28), w = √det(J W Jᵀ) [m^m/rad^m], to be maximized.
+
+    Args:
+        measure: ``"joint"``: J the joint-angle Jacobian (W = I). ``"absolute"`` (planar arms only): J_φ =
+            J S⁻¹, the Jacobian with respect to the absolute link angles of a planar serial arm
+            (W = S⁻¹S⁻ᵀ); the paper's Simulation 2 used this one (SPEC §6). The absolute link angles
+            φ = Sθ (:func:`planar_absolute_angle_transform`) mean nothing for a spatial chain, where this
+            measure is only a weighted ``"joint"`` one; it is not checked.
+        min_value: w below which the arm counts as singular (the gradient of √det is undefined at w = 0).
+    """
+
+    def __init__(self, measure: Literal["joint", "absolute"] = "joint", min_value: float = 1e-12) -> None:
+        if measure not in ("joint", "absolute"):
+            raise ValueError(f"Manipulability measure must be 'joint' or 'absolute', got {measure!r}")
+        self.measure = measure
+        self.min_value = float(min_value)
+
+    def __repr__(self) -> str:
+        return f"Manipulability(measure={self.measure!r})"
+
+    def _column_transform(self, X: np.ndarray) -> np.ndarray:
+        """X L along axis 1 (L = I or S⁻¹: column j becomes X_j − X_{j+1})."""
+        if self.measure == "joint":
+            return X
+        Y = X.copy()
+        Y[:, :-1] -= X[:, 1:]
+        return Y
+
+    def evaluate(self, state: ChainState, order: int = 2) -> ObjectiveValue:
+        Jt = self._column_transform(state.J)  # J̃ = J L (m×n)
+        Q = Jt @ Jt.T
+        Qi, detQ = _inv_det(Q)
+        w = math.sqrt(detQ) if detQ > 0.0 else 0.0
+        if order == 0:
+            return ObjectiveValue(w)
+        if w <= self.min_value:
+            raise ValueError(
+                f"manipulability w = {w:.3g} ≤ {self.min_value:g}: the arm is singular at θ = {state.q}, "
+                "where ∂w/∂θ is undefined"
+            )
+        n, m = state.n, state.m
+        D = self._column_transform(state.dJ).transpose(2, 0, 1)  # D[k] = ∂J̃/∂θ_k (n, m, n)
+        P = Jt.T @ Qi  # J̃ᵀQ⁻¹ (n×m)
+        K = D @ P  # K[k] = ∂J̃/∂θ_k J̃ᵀQ⁻¹ (n, m, m)
+        Kf = K.reshape(n, m * m)
+        u = Kf[:, :: m + 1].sum(axis=1)  # u_k = tr K_k = ∂ln w/∂θ_k
+        grad = w * u
+        if order < 2:
+            return ObjectiveValue(w, grad)
+        # The Hessian terms of the module docstring: tr(K_kK_q), tr(K_qᵀQ⁻¹K_kQ), tr(Q⁻¹ ∂J̃_k ∂J̃_qᵀ),
+        # and tr(∂²J̃_kq P) = Σ (L P)ᵀ[i, l] ∂²J[i, l]/∂θ_k∂θ_q since ∂²J̃ = ∂²J L.
+        KfT = K.transpose(0, 2, 1).reshape(n, m * m)
+        Mf = (Qi @ K @ Q).reshape(n, m * m)
+        Df = D.reshape(n, m * n)
+        QiDf = (Qi @ D).reshape(n, m * n)
+        LP = P if self.measure == "joint" else planar_absolute_angle_transform(n) @ P
+        T2 = state.contract_d2J(LP.T)
+        inner = u[:, None] * u[None, :] - Kf @ KfT.T - Kf @ Mf.T + QiDf @ Df.T + T2
+        hess = w * inner
+        hess = 0.5 * (hess + hess.T)
+        return ObjectiveValue(w, grad, hess)
+
+
+class JointRangeObjective(KinematicObjective):
+    """Joint-range objective G = −½ Σ_i ((θ_i − θ_mid,i)/range_i)² (dimensionless), maximal at mid-range.
+
+    Args:
+        lower, upper: joint limits θ_lo, θ_hi (n,) [rad]; θ_mid = (θ_lo + θ_hi)/2, range = θ_hi − θ_lo > 0.
+    """
+
+    def __init__(self, lower: Sequence[float] | np.ndarray, upper: Sequence[float] | np.ndarray) -> None:
+        lo = np.asarray(lower, dtype=float)
+        hi = np.asarray(upper, dtype=float)
+        if lo.ndim != 1 or lo.shape != hi.shape:
+            raise ValueError(
+                f"joint limits lower and upper must be vectors of one size, got {lo.shape}, {hi.shape}"
+            )
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo)):
+            raise ValueError(f"joint limits must be finite with upper > lower, got lower={lo}, upper={hi}")
+        self.mid = 0.5 * (lo + hi)
+        self.inv_range2 = 1.0 / (hi - lo) ** 2
+
+    def evaluate(self, state: ChainState, order: int = 2) -> ObjectiveValue:
+        if state.q.shape != self.mid.shape:
+            raise ValueError(
+                f"JointRangeObjective was built for n = {self.mid.size}, got θ of size {state.q.size}"
+            )
+        e = state.q - self.mid
+        G = -0.5 * float(e @ (self.inv_range2 * e))
+        grad = -self.inv_range2 * e if order >= 1 else None
+        hess = -np.diag(self.inv_range2) if order >= 2 else None
+        return ObjectiveValue(G, grad, hess)
+
+
+class WeightedSum(KinematicObjective):
+    """G = Σ c_i G_i for objectives G_i and weights c_i."""
+
+    def __init__(self, terms: Sequence[tuple[float, KinematicObjective]]) -> None:
+        if not terms:
+            raise ValueError("WeightedSum needs at least one (weight, objective) term")
+        self.terms = [(float(c), obj) for c, obj in terms]
+
+    def evaluate(self, state: ChainState, order: int = 2) -> ObjectiveValue:
+        out = ObjectiveValue(
+            0.0, np.zeros(state.n) if order >= 1 else None, np.zeros((state.n,) * 2) if order >= 2 else None
+        )
+        for c, obj in self.terms:
+            v = obj.evaluate(state, order)
+            out.G += c * v.G
+            if order >= 1:
+                out.grad += c * v.grad
+            if order >= 2:
+                out.hess += c * v.hess
+        return out
+
+
+#: Objectives by name (:func:`make_objective`).
+OBJECTIVE_NAMES: dict[str, str] = {
+    "manipulability_absolute": "w = √det(J_φ J_φᵀ), J_φ = J S⁻¹ (absolute link angles; the paper's Sim. 2)",
+    "manipulability_joint": "w = √det(J Jᵀ) (joint-angle Jacobian)",
+}
+
+
+def make_objective(name: str, kinematics: TaskKinematics | None = None) -> KinematicObjective:
+    """The objective called ``name`` (one of :data:`OBJECTIVE_NAMES`); these need no ``kinematics``."""
+    if name == "manipulability_absolute":
+        return Manipulability("absolute")
+    if name == "manipulability_joint":
+        return Manipulability("joint")
+    raise ValueError(f"unknown objective {name!r}; one of {', '.join(OBJECTIVE_NAMES)}")
