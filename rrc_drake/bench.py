@@ -100,10 +100,13 @@ from rrc_drake.diagrams.closed_loop import (
     ClosedLoop,
     InitialConfiguration,
     MakeClosedLoop,
+    MakeObjective,
     RunResult,
+    ScenarioKinematics,
     SimulateClosedLoop,
+    TaskStart,
 )
-from rrc_drake.diagrams.plant import AddArmAndWall, MakeControllerPlant, PlantConfig
+from rrc_drake.diagrams.plant import AddArmAndWall, PlantConfig
 from rrc_drake.diagrams.scenario import FAST_SIMULATOR as _FAST_SIMULATOR
 from rrc_drake.diagrams.scenario import (
     ControllerConfig,
@@ -111,9 +114,8 @@ from rrc_drake.diagrams.scenario import (
     Scenario,
     SimulatorSettings,
 )
-from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.models import write_planar_arm_urdf
-from rrc_drake.objectives import make_objective, optimal_configuration
+from rrc_drake.objectives import optimal_configuration
 from rrc_drake.reproduce import compute_metrics
 from rrc_drake.systems.trajectory import DesiredTrajectoryParams
 
@@ -496,12 +498,10 @@ def scaling_scenario(n: int, model_dir: Path, duration: float) -> Scenario:
 def optimal_pose(scenario: Scenario, start: np.ndarray) -> np.ndarray:
     """θ*(0) of (29) for the scenario's constrained controller at the task's start, from ``start``; ``start``
     itself if the search does not get ‖g‖ below 1e-6."""
-    plant = MakeControllerPlant(scenario.plant)
-    kin = TaskKinematics(plant, scenario.plant.tip_frame, scenario.task_frame)
+    kin = ScenarioKinematics(scenario, start)
     config = next(c for c in scenario.controllers.values() if c.map == "constrained")
-    objective = make_objective(config.objective, kin)
-    frame = scenario.task_frame
-    y0 = np.concatenate([scenario.trajectory.vectors(frame.l, frame.j)["x0"], np.zeros(frame.j)])
+    objective = MakeObjective(config, kin, start)
+    y0 = TaskStart(scenario)
     try:
         result = optimal_configuration(kin, objective, y0, start, raise_on_failure=False)
     except ValueError:  # a singular pose on the way

@@ -13,6 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
 from rrc_drake.diagrams.closed_loop import RunResult
 from rrc_drake.diagrams.plant import MakeControllerPlant
 from rrc_drake.diagrams.scenario import Scenario
@@ -49,7 +50,7 @@ def _joint_points(scenario: Scenario, theta: np.ndarray) -> np.ndarray:
         for i in plant.GetJointIndices()
         if plant.get_joint(i).num_velocities()
     ]
-    frames.append(plant.GetFrameByName(scenario.plant.tip_frame))
+    frames.append(plant.GetFrameByName(TIP_FRAME_NAME))
     pts = [plant.CalcPointsPositions(context, f, np.zeros(3), plant.world_frame())[:, 0] for f in frames]
     return np.array(pts)[:, [0, 2]]
 

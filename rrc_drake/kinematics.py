@@ -10,63 +10,139 @@ vectors of C's task axes, the l position-subspace axes first and the j force-sub
 by its origin p_WCo. Task coordinates are y_C = R_CW (p_WE − p_WCo), so J_C = R_CW J_v,WE.
 For the paper (SPEC §1): R_CW = [[1, 0, 0], [0, 0, −1]], l = 1, i.e. y_C = [x; −z] with z_C pointing into
 the wall.
+
+Orientation rows (spatial tasks): with R_OW (l_o×3) the orientation axes and R_d the desired tip
+orientation, the orientation coordinate is x_o = R_OW·rotvec(R_WE(θ) R_dᵀ) [rad], so the orientation error
+E_o = 0 − x_o = R_OW·rotvec(R_d R_WE(θ)ᵀ). Its Jacobian is taken as the tip's angular-velocity Jacobian on
+the same axes, R_OW J_w,WE: exact at E_o = 0 (d rotvec(R R_dᵀ) = ω dt there) and off by O(|E_o|)
+relatively near it, which is the regime of a tracking controller. The rows of y are ordered
+[x_p (l_p) | x_o (l_o) | z (j)], J = S_v J_v,WE + S_w J_w,WE (:meth:`TaskFrameConfig.task_rows`).
 """
 
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, RevoluteJoint
 
 
 @dataclass
 class TaskFrameConfig:
-    """The constraint frame C (paper §2.1), in world coordinates.
+    """The constraint frame C (paper §2.1), in world coordinates, and the task's orientation rows.
+
+    Task coordinates y (m = l + j) are ordered [x_p (l_p) | x_o (l_o) | z (j)]: the translational position
+    axes, the orientation axes (together the position subspace, l = l_p + l_o), then the force axes.
 
     Attributes:
-        axes: m rows of 3, the world-frame unit vectors of C's task axes (position axes first). Rows must be
-            orthonormal.
+        axes: l_p + j rows of 3, the world-frame unit vectors of C's translational task axes (position axes
+            first, then force axes). Rows must be orthonormal. May be empty (an orientation-only task).
         origin: p_WCo [m], C's origin in world.
-        num_position: l, the dimension of the position subspace; j = m − l is the force subspace.
+        num_position: l_p, the number of translational position axes; j = len(axes) − l_p.
+        orientation_axes: l_o rows of 3 (0 to 3), world unit vectors about which the tip's orientation is
+            controlled; orthonormal. The orientation coordinate is x_o = R_o·rotvec(R_WE(θ) R_dᵀ), so the
+            orientation error E_o = 0 − x_o is the rotation vector of R_d R_WE(θ)ᵀ resolved on these axes.
+        orientation_rpy: R_d as roll-pitch-yaw [rad] (3 numbers), or empty: R_d = R_WE(θ(0)), the
+            orientation held at its initial value.
     """
 
     axes: list[list[float]] = field(default_factory=lambda: [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
     origin: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     num_position: int = 1
+    orientation_axes: list[list[float]] = field(default_factory=list)
+    orientation_rpy: list[float] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        R = np.asarray(self.axes, dtype=float)
-        if R.ndim != 2 or R.shape[1] != 3 or not 1 <= R.shape[0] <= 3:
-            raise ValueError(f"TaskFrameConfig.axes must be 1 to 3 rows of 3 numbers, got {self.axes!r}")
-        if not np.all(np.isfinite(R)) or not np.allclose(R @ R.T, np.eye(R.shape[0]), atol=1e-9):
-            raise ValueError(f"TaskFrameConfig.axes must be orthonormal rows, got {self.axes!r}")
-        if np.asarray(self.origin, dtype=float).shape != (3,):
-            raise ValueError(f"TaskFrameConfig.origin must be 3 numbers, got {self.origin!r}")
-        if not 0 <= self.num_position <= R.shape[0]:
+        _unit_rows("task_frame.axes", self.axes)
+        _unit_rows("task_frame.orientation_axes", self.orientation_axes)
+        p = np.asarray(self.origin, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"task_frame.origin must be 3 finite numbers [m], got {self.origin!r}")
+        count = len(self.axes)
+        if isinstance(self.num_position, bool) or not isinstance(self.num_position, int):
+            raise ValueError(f"task_frame.num_position must be an integer, got {self.num_position!r}")
+        if not 0 <= self.num_position <= count:
+            raise ValueError(f"task_frame.num_position must be in [0, {count}], got {self.num_position!r}")
+        if self.m < 1:
+            raise ValueError("task_frame: the task needs at least one axis (axes or orientation_axes)")
+        rpy = np.asarray(self.orientation_rpy, dtype=float)
+        if rpy.size and (rpy.shape != (3,) or not np.all(np.isfinite(rpy))):
             raise ValueError(
-                f"TaskFrameConfig.num_position must be in [0, {R.shape[0]}], got {self.num_position!r}"
+                f"task_frame.orientation_rpy must be empty (hold θ(0)'s orientation) or 3 finite numbers "
+                f"[rad], got {self.orientation_rpy!r}"
             )
 
     @property
     def R_CW(self) -> np.ndarray:
-        return np.asarray(self.axes, dtype=float)
+        """The translational axes' rows (l_p + j)×3."""
+        return np.asarray(self.axes, dtype=float).reshape(-1, 3)
+
+    @property
+    def R_OW(self) -> np.ndarray:
+        """The orientation axes' rows l_o×3."""
+        return np.asarray(self.orientation_axes, dtype=float).reshape(-1, 3)
+
+    @property
+    def R_force(self) -> np.ndarray:
+        """The force axes' rows j×3."""
+        return self.R_CW[self.num_position :]
 
     @property
     def p_WCo(self) -> np.ndarray:
         return np.asarray(self.origin, dtype=float)
 
     @property
-    def m(self) -> int:
-        return len(self.axes)
-
-    @property
-    def l(self) -> int:  # the paper's symbol for the position-subspace dimension
+    def l_p(self) -> int:
+        """Translational position axes."""
         return self.num_position
 
     @property
+    def l_o(self) -> int:
+        """Orientation axes."""
+        return len(self.orientation_axes)
+
+    @property
+    def m(self) -> int:
+        return len(self.axes) + len(self.orientation_axes)
+
+    @property
+    def l(self) -> int:  # the paper's symbol for the position-subspace dimension
+        return self.num_position + len(self.orientation_axes)
+
+    @property
     def j(self) -> int:
-        return self.m - self.num_position
+        return len(self.axes) - self.num_position
+
+    def task_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """(S_v, S_w), m×3 each: J = S_v J_v,WE + S_w J_w,WE in the row order [x_p | x_o | z]."""
+        l_p, l_o = self.l_p, self.l_o
+        S_v, S_w = np.zeros((self.m, 3)), np.zeros((self.m, 3))
+        S_v[:l_p] = self.R_CW[:l_p]
+        S_w[l_p : l_p + l_o] = self.R_OW
+        S_v[l_p + l_o :] = self.R_force
+        return S_v, S_w
+
+
+def _unit_rows(name: str, value: object) -> np.ndarray:
+    """``value`` as k×3 orthonormal rows (0 ≤ k ≤ 3); raises ValueError naming ``name``."""
+    try:
+        R = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be 0 to 3 rows of 3 numbers, got {value!r}") from None
+    if R.size == 0:
+        return np.zeros((0, 3))
+    if R.ndim != 2 or R.shape[1] != 3 or R.shape[0] > 3:
+        raise ValueError(f"{name} must be 0 to 3 rows of 3 numbers, got {value!r}")
+    if not np.all(np.isfinite(R)) or not np.allclose(R @ R.T, np.eye(R.shape[0]), atol=1e-9):
+        raise ValueError(f"{name} must be orthonormal rows of finite numbers, got {value!r}")
+    return R
+
+
+def rotation_vector(R: np.ndarray) -> np.ndarray:
+    """The rotation vector (axis·angle, angle in [0, π]) of the rotation matrix R [rad]."""
+    aa = RotationMatrix(R).ToAngleAxis()
+    return aa.angle() * aa.axis()
 
 
 class KinematicsSample(NamedTuple):
@@ -83,6 +159,7 @@ class KinematicsSample(NamedTuple):
         Jv_WE: the tip's translational Jacobian in world (3×n) [m/rad].
         Jw_WE: the tip's angular-velocity Jacobian in world (3×n) [1]; for revolute joints its columns are
             the world joint axes a_i.
+        R_WE: the tip's orientation in world (3×3), where the task has orientation rows; else None.
     """
 
     q: np.ndarray
@@ -91,6 +168,7 @@ class KinematicsSample(NamedTuple):
     p_WE: np.ndarray  # noqa: N815 (monogram notation)
     Jv_WE: np.ndarray
     Jw_WE: np.ndarray
+    R_WE: np.ndarray | None = None
 
 
 class TaskKinematics:
@@ -104,7 +182,20 @@ class TaskKinematics:
     :class:`~rrc_drake.objectives.SerialChainKinematics`) shares one evaluation.
     """
 
-    def __init__(self, plant: MultibodyPlant, tip_frame: str | Frame, task_frame: TaskFrameConfig) -> None:
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        tip_frame: str | Frame,
+        task_frame: TaskFrameConfig,
+        theta_reference: np.ndarray | None = None,
+    ) -> None:
+        """Args:
+        plant: a finalized plant of the arm.
+        tip_frame: the end-effector frame (its origin is E) or its name.
+        task_frame: the constraint frame and the orientation rows.
+        theta_reference: θ(0) [rad], whose tip orientation is R_d where the task has orientation rows and
+            ``task_frame.orientation_rpy`` is empty.
+        """
         if not plant.is_finalized():
             raise ValueError("TaskKinematics needs a finalized MultibodyPlant")
         if plant.num_positions() != plant.num_velocities():
@@ -119,7 +210,10 @@ class TaskKinematics:
         self.m = task_frame.m
         self.l = task_frame.l
         self.j = task_frame.j
+        self.l_p, self.l_o = task_frame.l_p, task_frame.l_o
         self._R_CW = task_frame.R_CW
+        self._R_OW = task_frame.R_OW
+        self.S_v, self.S_w = task_frame.task_rows()
         self._p_WCo = task_frame.p_WCo
         self._origin_is_zero = not np.any(self._p_WCo)  # then p_WE − p_WCo = p_WE exactly
         self._context = plant.CreateDefaultContext()
@@ -133,6 +227,18 @@ class TaskKinematics:
             for i in plant.GetJointIndices()
             if isinstance(plant.get_joint(i), RevoluteJoint)
         ]
+        self.R_d: np.ndarray | None = None
+        """The desired tip orientation R_d (3×3) of the orientation rows (None without them)."""
+        if self.l_o:
+            if task_frame.orientation_rpy:
+                self.R_d = RotationMatrix(RollPitchYaw(task_frame.orientation_rpy)).matrix()
+            elif theta_reference is None:
+                raise ValueError(
+                    "TaskKinematics: orientation rows need R_d: give task_frame.orientation_rpy or θ(0)"
+                )
+            else:
+                plant.SetPositions(self._context, np.asarray(theta_reference, dtype=float))
+                self.R_d = plant.CalcRelativeTransform(self._context, self._W, self.tip).rotation().matrix()
 
     def evaluate(self, q: np.ndarray) -> KinematicsSample:
         """The tip kinematics at θ = q [rad], memoized on the last q (shared arrays: do not modify them)."""
@@ -145,10 +251,19 @@ class TaskKinematics:
         plant, ctx, tip, W, zero = self.plant, self._context, self.tip, self._W, self._zero3
         plant.SetPositions(ctx, q)
         Js = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tip, zero, W, W)
-        p_WE = plant.CalcPointsPositions(ctx, tip, zero, W)[:, 0]
         Jv_WE = Js[3:]
-        y = self._R_CW @ (p_WE if self._origin_is_zero else p_WE - self._p_WCo)
-        self._sample = KinematicsSample(q.copy(), y, self._R_CW @ Jv_WE, p_WE, Jv_WE, Js[:3])
+        if not self.l_o:  # translational rows only (the paper's task)
+            p_WE = plant.CalcPointsPositions(ctx, tip, zero, W)[:, 0]
+            y = self._R_CW @ (p_WE if self._origin_is_zero else p_WE - self._p_WCo)
+            self._sample = KinematicsSample(q.copy(), y, self._R_CW @ Jv_WE, p_WE, Jv_WE, Js[:3])
+        else:
+            X_WE = plant.CalcRelativeTransform(ctx, W, tip)
+            p_WE, R_WE = X_WE.translation(), X_WE.rotation().matrix()
+            y_t = self._R_CW @ (p_WE - self._p_WCo)
+            x_o = self._R_OW @ rotation_vector(R_WE @ self.R_d.T)
+            y = np.concatenate((y_t[: self.l_p], x_o, y_t[self.l_p :]))
+            J = self.S_v @ Jv_WE + self.S_w @ Js[:3]
+            self._sample = KinematicsSample(q.copy(), y, J, p_WE, Jv_WE, Js[:3], R_WE)
         self._key = key
         return self._sample
 
@@ -165,13 +280,15 @@ class TaskKinematics:
         return self.evaluate(q).J.copy()
 
     def bias_acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """J̇_C θ̇ [m/s²], the velocity-product term of ÿ = J θ̈ + J̇ θ̇ (paper eq (3b))."""
+        """J̇ θ̇ [m/s², rad/s²], the velocity-product term of ÿ = J θ̈ + J̇ θ̇ (paper eq (3b)), in task rows."""
         self._set(q)
         self.plant.SetVelocities(self._context, np.asarray(v, dtype=float))
-        a = self.plant.CalcBiasTranslationalAcceleration(
+        A = self.plant.CalcBiasSpatialAcceleration(
             self._context, JacobianWrtVariable.kV, self.tip, self._zero3, self._W, self._W
-        )[:, 0]
-        return self._R_CW @ a
+        )
+        if not self.l_o:
+            return self._R_CW @ A.translational()
+        return self.S_v @ A.translational() + self.S_w @ A.rotational()
 
     def joint_axes_and_origins(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World-frame joint axes a_i (n×3), points o_i on them (n×3), and the tip point p_WE (3,).

@@ -1,66 +1,112 @@
 """Planar n-link arm models, generated with the conventions of ``models/four_link.urdf`` (SPEC §1, §2).
 
-Each link i = 1…n: length l [m], mass m [kg] with the centre of mass at mid-link, the inertia of a thin
-uniform rod (I_yy = I_zz = m l²/12 [kg·m²] about the COM, I_xx = 0). A base link welded to the world;
+Each link i = 1…n: length l_i [m], mass m_i [kg] with the centre of mass at mid-link, the inertia of a thin
+uniform rod (I_yy = I_zz = m_i l_i²/12 [kg·m²] about the COM, I_xx = 0). A base link welded to the world;
 revolute joints about (0, −1, 0) (a positive angle turns +x toward +z, the arm moves in the world x–z plane),
-the first at the world origin and joint i+1 at x = l on link i; viscous joint damping c [N·m·s/rad]; a
-transmission per joint (so the plant has an actuation input port); a frame ``tip`` at x = l on the last link,
-carrying the only collision geometry, a sphere of radius ``tip_radius`` [m]. For n = 4 with the defaults
-this is the paper's arm.
+the first at the world origin and joint i+1 at x = l_i on link i; viscous joint damping c_i [N·m·s/rad]; a
+transmission per joint (so the plant has an actuation input port); a frame ``tip`` at x = l_n on the last
+link, carrying the only collision geometry, a sphere of radius ``tip_radius`` [m]. Lengths, masses and
+dampings are one number for every link or one per link; stretched out (θ = 0) the tip is at x = Σ l_i. For
+n = 4 with the defaults this is the paper's arm.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
 
 
 def _f(x: float) -> str:
     return repr(float(x))
 
 
+def _per_link(what: str, value: float | Sequence[float], n: int, *, nonnegative: bool = False) -> list[float]:
+    """``value`` (a number, or a list of n numbers) as n floats, each finite and > 0 (≥ 0 if ``nonnegative``).
+
+    Raises:
+        ValueError: naming ``what``, for a list of the wrong size, a non-number or a bad entry.
+    """
+    bound = "≥" if nonnegative else ">"
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        values, names = [value], [what]
+    else:
+        try:
+            values = None if isinstance(value, (str, bytes)) else list(value)  # type: ignore[arg-type]
+        except TypeError:
+            values = None
+        if values is None:
+            raise ValueError(f"{what} must be a number or a list of n = {n} numbers, got {value!r}")
+        if len(values) != n:
+            raise ValueError(
+                f"{what} must be a number or a list of n = {n} numbers, got {len(values)} entries: {value!r}"
+            )
+        names = [f"{what}[{i}]" for i in range(n)]
+    out = []
+    for label, x in zip(names, values, strict=True):
+        ok = isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+        if not ok or not math.isfinite(x) or not (x >= 0 if nonnegative else x > 0):
+            raise ValueError(f"{label} must be finite and {bound} 0, got {x!r}")
+        out.append(float(x))
+    return out * n if len(out) == 1 else out
+
+
+def _fs(values: list[float]) -> str:
+    """One number if all are equal (the text of a scalar argument), else the list, comma-separated."""
+    return _f(values[0]) if all(v == values[0] for v in values) else ", ".join(_f(v) for v in values)
+
+
 def planar_arm_urdf(
     n: int,
     *,
-    link_length: float = 1.0,
-    link_mass: float = 10.0,
-    damping: float = 40.0,
+    link_length: float | Sequence[float] = 1.0,
+    link_mass: float | Sequence[float] = 10.0,
+    damping: float | Sequence[float] = 40.0,
     tip_radius: float = 0.01,
     name: str | None = None,
 ) -> str:
     """URDF text of a planar n-link arm (module docstring), robot name ``name`` (default ``planar_<n>_link``).
 
+    ``link_length``, ``link_mass`` and ``damping`` are each one number for every link (joint) or a list of n
+    numbers, link 1 first; a list of n equal numbers gives the same text as the number.
+
     Args:
         n: number of links and revolute joints, n ≥ 1.
-        link_length: l [m] > 0.
-        link_mass: m [kg] > 0.
-        damping: joint viscous friction c [N·m·s/rad] ≥ 0.
+        link_length: l_i [m] > 0.
+        link_mass: m_i [kg] > 0.
+        damping: joint viscous friction c_i [N·m·s/rad] ≥ 0 (joint i drives link i).
         tip_radius: radius of the tip collision sphere [m] > 0.
+
+    Raises:
+        ValueError: naming the argument, for a bad n, a list of the wrong size or a bad (non-positive,
+            non-finite) value.
     """
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"the number of links n must be an integer ≥ 1, got {n!r}")
-    for what, value, ok in (
-        ("link_length", link_length, link_length > 0),
-        ("link_mass", link_mass, link_mass > 0),
-        ("damping", damping, damping >= 0),
-        ("tip_radius", tip_radius, tip_radius > 0),
-    ):
-        if not ok or value != value or value in (float("inf"), float("-inf")):
-            raise ValueError(
-                f"{what} must be finite and {'≥' if what == 'damping' else '>'} 0, got {value!r}"
-            )
-    ll, mm = float(link_length), float(link_mass)
-    inertia = _f(mm * ll * ll / 12.0)
+    lengths = _per_link("link_length", link_length, n)
+    masses = _per_link("link_mass", link_mass, n)
+    dampings = _per_link("damping", damping, n, nonnegative=True)
+    if isinstance(tip_radius, bool) or not isinstance(tip_radius, (int, float, np.integer, np.floating)):
+        raise ValueError(f"tip_radius must be a number [m] > 0, got {tip_radius!r}")
+    radius = _per_link("tip_radius", tip_radius, 1)[0]
     name = name if name is not None else f"planar_{n}_link"
     colors = (("blue", "0.2 0.4 0.8 1"), ("orange", "0.9 0.5 0.1 1"))
+    plural = "s" if len(set(lengths)) > 1 else ""
+    mplural = "es" if len(set(masses)) > 1 else ""
     out = [
         '<?xml version="1.0"?>',
-        f"<!-- Planar {n}-link arm generated by rrc_drake.models.planar_arm_urdf: link length {_f(ll)} m, "
-        f"mass {_f(mm)} kg, thin-rod inertia, joints about (0, -1, 0), damping {_f(damping)} N m s. -->",
+        f"<!-- Planar {n}-link arm generated by rrc_drake.models.planar_arm_urdf: link length{plural} "
+        f"{_fs(lengths)} m, mass{mplural} {_fs(masses)} kg, thin-rod inertia, joints about (0, -1, 0), "
+        f"damping {_fs(dampings)} N m s. -->",
         f'<robot name="{name}">',
         '  <link name="base"/>',
     ]
     for i in range(1, n + 1):
         cname, rgba = colors[(i - 1) % 2]
+        ll, mm = lengths[i - 1], masses[i - 1]
+        inertia = _f(mm * ll * ll / 12.0)
         out += [
             f'  <link name="link{i}">',
             "    <inertial>",
@@ -78,12 +124,12 @@ def planar_arm_urdf(
             out += [
                 '    <collision name="tip_sphere">',
                 f'      <origin xyz="{_f(ll)} 0 0" rpy="0 0 0"/>',
-                f'      <geometry><sphere radius="{_f(tip_radius)}"/></geometry>',
+                f'      <geometry><sphere radius="{_f(radius)}"/></geometry>',
                 "    </collision>",
             ]
         out.append("  </link>")
     out += [
-        f'  <frame name="tip" link="link{n}" xyz="{_f(ll)} 0 0" rpy="0 0 0"/>',
+        f'  <frame name="tip" link="link{n}" xyz="{_f(lengths[-1])} 0 0" rpy="0 0 0"/>',
         '  <joint name="base_weld" type="fixed">',
         '    <parent link="world"/>',
         '    <child link="base"/>',
@@ -91,7 +137,7 @@ def planar_arm_urdf(
     ]
     for i in range(1, n + 1):
         parent = "base" if i == 1 else f"link{i - 1}"
-        x = "0" if i == 1 else _f(ll)
+        x = "0" if i == 1 else _f(lengths[i - 2])  # at the end of the parent link
         out += [
             f'  <joint name="joint{i}" type="revolute">',
             f'    <parent link="{parent}"/>',
@@ -99,7 +145,7 @@ def planar_arm_urdf(
             f'    <origin xyz="{x} 0 0" rpy="0 0 0"/>',
             '    <axis xyz="0 -1 0"/>',
             '    <limit effort="1e6" velocity="1e3" lower="-1e6" upper="1e6"/>',
-            f'    <dynamics damping="{_f(damping)}"/>',
+            f'    <dynamics damping="{_f(dampings[i - 1])}"/>',
             "  </joint>",
         ]
     for i in range(1, n + 1):
@@ -113,7 +159,7 @@ def planar_arm_urdf(
     return "\n".join(out) + "\n"
 
 
-def write_planar_arm_urdf(n: int, path: str | Path, **kwargs: float | str) -> Path:
+def write_planar_arm_urdf(n: int, path: str | Path, **kwargs: float | Sequence[float] | str) -> Path:
     """Write :func:`planar_arm_urdf` ``(n, **kwargs)`` to ``path`` (parent directories created); return it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

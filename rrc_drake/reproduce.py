@@ -22,9 +22,9 @@ from rrc_drake.diagrams.closed_loop import (
     InitialConfiguration,
     MakeClosedLoop,
     RunResult,
+    ScenarioKinematics,
     SimulateClosedLoop,
 )
-from rrc_drake.diagrams.plant import MakeControllerPlant
 from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario, Scenario, WallSurfaceCoordinates
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import (
@@ -43,11 +43,14 @@ SETTLE_S = 0.1
 
 def _objective(scenario: Scenario) -> tuple[TaskKinematics, KinematicObjective] | None:
     """(kinematics, objective) of the scenario's constrained controller, or None if it has none."""
-    configs = [c for c in scenario.controllers.values() if c.map == "constrained"]
+    configs = [
+        c
+        for c in scenario.controllers.values()
+        if c.map == "constrained" and c.objective.startswith("manipulability")
+    ]
     if not configs:
         return None
-    plant = MakeControllerPlant(scenario.plant)
-    kin = TaskKinematics(plant, scenario.plant.tip_frame, scenario.task_frame)
+    kin = ScenarioKinematics(scenario)
     return kin, make_objective(configs[0].objective, kin)
 
 

@@ -303,8 +303,10 @@ def test_bad_sizes_raise():
         AdaptivePositionController(0)
     with pytest.raises(ValueError, match="r = -1"):
         AdaptiveConstraintController(-1)
-    with pytest.raises(ValueError, match="j = 0"):
-        AdaptiveCartesianController(1, 0)
+    with pytest.raises(ValueError, match="j = -1"):
+        AdaptiveCartesianController(1, -1)
+    with pytest.raises(ValueError, match=r"l \+ j ≥ 1"):
+        AdaptiveCartesianController(0, 0)  # a pure position (j = 0) or force (l = 0) task is fine
     with pytest.raises(ValueError, match=r"l = 1\.5"):
         AdaptiveCartesianController(1.5, 1)
     with pytest.raises(ValueError, match="period = 0"):

@@ -25,15 +25,21 @@ def _plant(urdf: str | Path) -> MultibodyPlant:
     return plant
 
 
-def _closed_form_H(theta: np.ndarray, length: float = 1.0, mass: float = 10.0) -> np.ndarray:
-    """SPEC §2: H = Sᵀ[M_ab cos(φ_a − φ_b)]S for a chain of thin rods."""
+def _closed_form_H(theta: np.ndarray, length=1.0, mass=10.0) -> np.ndarray:
+    """SPEC §2: H = Sᵀ[M_ab cos(φ_a − φ_b)]S for a chain of thin rods (length, mass: one or one per link).
+
+    With c_a = L_a/2, I_a = m_a L_a²/12 and the mass beyond link a, μ_a = Σ_{k>a} m_k:
+    M_aa = I_a + m_a c_a² + L_a² μ_a, M_ab = L_a (m_b c_b + L_b μ_b) for a < b.
+    """
     n = theta.size
-    c, inertia = length / 2, mass * length**2 / 12
+    L, m = np.broadcast_to(length, (n,)), np.broadcast_to(mass, (n,))
+    c, inertia = L / 2, m * L**2 / 12
+    beyond = np.concatenate([np.cumsum(m[::-1])[::-1][1:], [0.0]])
     M = np.empty((n, n))
     for a in range(n):
-        M[a, a] = inertia + mass * c**2 + length**2 * mass * (n - 1 - a)
+        M[a, a] = inertia[a] + m[a] * c[a] ** 2 + L[a] ** 2 * beyond[a]
         for b in range(a + 1, n):
-            M[a, b] = M[b, a] = length * (mass * c + length * mass * (n - 1 - b))
+            M[a, b] = M[b, a] = L[a] * (m[b] * c[b] + L[b] * beyond[b])
     S = np.tril(np.ones((n, n)))
     phi = S @ theta
     return S.T @ (M * np.cos(phi[:, None] - phi[None, :])) @ S
@@ -121,3 +127,91 @@ def test_parameters_and_file(tmp_path: Path) -> None:
         planar_arm_urdf(3, link_length=0.0)
     with pytest.raises(ValueError, match="damping"):
         planar_arm_urdf(3, damping=float("nan"))
+
+
+def _joint_dampings(plant: MultibodyPlant) -> list[float]:
+    return [
+        plant.get_joint(i).default_damping()
+        for i in plant.GetJointIndices()
+        if plant.get_joint(i).num_velocities()
+    ]
+
+
+def test_per_link_lengths_masses_and_dampings() -> None:
+    lengths, masses, dampings = [1.0, 0.7, 0.4, 0.25], [5.0, 3.0, 1.5, 0.5], [4.0, 3.0, 2.0, 0.0]
+    plant = _plant(planar_arm_urdf(4, link_length=lengths, link_mass=masses, damping=dampings))
+    ctx = plant.CreateDefaultContext()
+    assert plant.CalcTotalMass(ctx) == pytest.approx(sum(masses), rel=1e-15)
+    assert [plant.GetBodyByName(f"link{i}").default_mass() for i in range(1, 5)] == masses
+    assert _joint_dampings(plant) == dampings
+    # Stretched out (θ = 0) the tip, at the end of the last link, is at x = Σ l_i.
+    tip = plant.GetFrameByName("tip")
+    plant.SetPositions(ctx, np.zeros(4))
+    np.testing.assert_allclose(
+        plant.CalcPointsPositions(ctx, tip, np.zeros(3), plant.world_frame())[:, 0], [sum(lengths), 0, 0]
+    )
+    np.testing.assert_allclose(
+        plant.CalcMassMatrix(ctx), _closed_form_H(np.zeros(4), lengths, masses), rtol=1e-12, atol=1e-12
+    )
+    # Folded: each joint at the end of its parent link, the tip at the end of the last.
+    theta = np.array([0.3, -1.1, 0.8, 2.0])
+    plant.SetPositions(ctx, theta)
+    phi = np.cumsum(theta)
+    # A positive angle turns +x toward +z.
+    expected = [np.dot(lengths, np.cos(phi)), 0.0, np.dot(lengths, np.sin(phi))]
+    np.testing.assert_allclose(
+        plant.CalcPointsPositions(ctx, tip, np.zeros(3), plant.world_frame())[:, 0], expected, atol=1e-14
+    )
+    np.testing.assert_allclose(
+        plant.CalcMassMatrix(ctx), _closed_form_H(theta, lengths, masses), rtol=1e-12, atol=1e-12
+    )
+    # The tip sphere sits at the tip frame.
+    builder = DiagramBuilder()
+    scene_plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    Parser(scene_plant).AddModelsFromString(planar_arm_urdf(4, link_length=lengths), "urdf")
+    scene_plant.Finalize()
+    (geometry,) = scene_plant.GetCollisionGeometriesForBody(scene_plant.GetBodyByName("link4"))
+    pose = scene_graph.model_inspector().GetPoseInFrame(geometry)
+    np.testing.assert_array_equal(pose.translation(), [0.25, 0.0, 0.0])
+
+
+def test_lists_of_equal_entries_give_the_scalar_text() -> None:
+    assert planar_arm_urdf(
+        4, link_length=[1.0] * 4, link_mass=[10.0] * 4, damping=[40] * 4
+    ) == planar_arm_urdf(4)
+    assert planar_arm_urdf(2, link_length=(0.5, 0.5), link_mass=np.array([2.0, 2.0])) == planar_arm_urdf(
+        2, link_length=0.5, link_mass=2.0
+    )
+    assert "link lengths 1.0, 0.5 m, masses 3.0, 1.0 kg" in planar_arm_urdf(
+        2, link_length=[1.0, 0.5], link_mass=[3.0, 1.0]
+    )
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (
+            {"link_length": [1.0, 1.0]},
+            r"link_length must be a number or a list of n = 3 numbers, got 2 entries",
+        ),
+        (
+            {"link_length": [1.0] * 4},
+            r"link_length must be a number or a list of n = 3 numbers, got 4 entries",
+        ),
+        ({"link_mass": []}, r"link_mass must be a number or a list of n = 3 numbers, got 0 entries"),
+        ({"damping": [1.0, 2.0]}, r"damping must be a number or a list of n = 3 numbers, got 2 entries"),
+        ({"link_length": "1.0"}, r"link_length must be a number or a list of n = 3 numbers, got '1.0'"),
+        ({"link_length": None}, r"link_length must be a number or a list of n = 3 numbers, got None"),
+        ({"link_length": [1.0, 0.0, 1.0]}, r"link_length\[1\] must be finite and > 0, got 0.0"),
+        ({"link_mass": [1.0, 1.0, -2.0]}, r"link_mass\[2\] must be finite and > 0, got -2.0"),
+        ({"link_mass": [1.0, float("inf"), 1.0]}, r"link_mass\[1\] must be finite and > 0, got inf"),
+        ({"link_length": [1.0, "a", 1.0]}, r"link_length\[1\] must be finite and > 0, got 'a'"),
+        ({"damping": [-1.0, 0.0, 1.0]}, r"damping\[0\] must be finite and ≥ 0, got -1.0"),
+        ({"link_mass": -1}, r"link_mass must be finite and > 0, got -1"),
+        ({"tip_radius": [0.01, 0.01, 0.01]}, r"tip_radius must be a number \[m\] > 0"),
+        ({"tip_radius": 0.0}, r"tip_radius must be finite and > 0, got 0.0"),
+    ],
+)
+def test_bad_per_link_arguments_raise(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        planar_arm_urdf(3, **kwargs)

@@ -16,6 +16,7 @@ from rrc_drake.diagrams.plant import (
     AddSensors,
     MakeControllerPlant,
     PlantConfig,
+    TipConfig,
     WallConfig,
 )
 from rrc_drake.kinematics import TaskFrameConfig
@@ -236,7 +237,7 @@ def _count_systems(builder: DiagramBuilder) -> int:
             lambda tmp: PlantConfig(model_file=str(_write(tmp / "bad.urdf", "<robot name='x'><link"))),
             "model_file",
         ),
-        (lambda tmp: PlantConfig(tip_frame="nope"), "tip_frame"),
+        (lambda tmp: PlantConfig(tip=TipConfig(frame="nope")), "tip.frame"),
         (lambda tmp: PlantConfig(wall=WallConfig(stiffness=-1.0)), "stiffness"),
         (lambda tmp: PlantConfig(wall=WallConfig(stiffness=0.0)), "stiffness"),
         (lambda tmp: PlantConfig(time_step=-1e-3), "time_step"),
@@ -249,23 +250,37 @@ def test_bad_input_raises_and_leaves_builder_empty(tmp_path, make_config, field)
     assert _count_systems(builder) == 0
     if field == "stiffness":
         assert "-1.0" in str(info.value) or "0.0" in str(info.value)
-    if field == "tip_frame":
+    if field == "tip.frame":
         assert "'nope'" in str(info.value)
 
 
 def test_model_without_tip_sphere_or_transmission(tmp_path):
+    """The model needs no tip sphere (the project adds it) and no transmissions (an actuator per joint with
+    the model's effort limit); the contact force law holds on the added sphere."""
     text = Path(PlantConfig().model_file).read_text()
     no_sphere = text.replace(
         '<geometry><sphere radius="0.01"/></geometry>', '<geometry><box size="0.01 0.01 0.01"/></geometry>'
     )
-    builder = DiagramBuilder()
-    with pytest.raises(ValueError, match="collision sphere"):
-        AddArmAndWall(builder, PlantConfig(model_file=str(_write(tmp_path / "a.urdf", no_sphere))))
     start = text.index('<transmission name="t4">')
-    no_tx = text[:start] + text[text.index("</transmission>", start) + len("</transmission>") :]
-    with pytest.raises(ValueError, match="transmission"):
-        AddArmAndWall(builder, PlantConfig(model_file=str(_write(tmp_path / "b.urdf", no_tx))))
-    assert _count_systems(builder) == 0
+    no_tx = no_sphere[: no_sphere.index('<transmission name="t4">')]
+    no_tx += no_sphere[no_sphere.index("</transmission>", start) + len("</transmission>") :]
+    no_tx = no_tx.replace('<limit effort="1e6"', '<limit effort="55.5"', 4)
+    path = _write(tmp_path / "a.urdf", no_tx)
+    builder = DiagramBuilder()
+    arm = AddArmAndWall(builder, PlantConfig(model_file=str(path)))
+    assert arm.plant.num_actuators() == N
+    assert arm.effort_limits.tolist() == [55.5, 55.5, 55.5, 55.5]  # joints 1-3 via transmission, 4 added
+    plant = MakeControllerPlant(PlantConfig(model_file=str(path)))
+    assert [plant.get_joint_actuator(i).effort_limit() for i in plant.GetJointActuatorIndices()][-1] == 55.5
+    diagram, arm, sensors = build(PlantConfig(model_file=str(path)))
+    context = diagram.CreateDefaultContext()
+    theta = np.array([np.pi / 3, -2 * np.pi / 3, 2 * np.pi / 3, -2 * np.pi / 3 - 0.001])
+    pc = arm.plant.GetMyMutableContextFromRoot(context)
+    arm.plant.SetPositions(pc, theta)
+    z = arm.plant.CalcPointsPositions(pc, arm.tip_frame, np.zeros(3), arm.plant.world_frame())[2, 0]
+    P = sensors.force.GetOutputPort("P").Eval(sensors.force.GetMyContextFromRoot(context))
+    assert z < 0
+    np.testing.assert_allclose(P, [1e4 * -z], rtol=1e-9)
 
 
 def _write(path: Path, text: str) -> Path:

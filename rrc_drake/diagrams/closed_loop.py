@@ -42,6 +42,7 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 
+from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
 from rrc_drake.diagrams.plant import AddArmAndWall, AddSensors, ArmAndWall, MakeControllerPlant, Sensors
 from rrc_drake.diagrams.scenario import (
     ControllerConfig,
@@ -50,10 +51,13 @@ from rrc_drake.diagrams.scenario import (
     ValidateScenario,
     WallSurfaceCoordinates,
 )
-from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 from rrc_drake.objectives import (
     DidNotConvergeError,
+    KinematicObjective,
+    NullspaceBasis,
     OptimalityConstraint,
+    make_null_space,
     make_objective,
     optimal_configuration,
 )
@@ -110,20 +114,37 @@ def InitialConfiguration(scenario: Scenario) -> np.ndarray:
         raise ScenarioError(f"theta0: 'optimal' from theta0_start: {str(e).strip().splitlines()[0]}") from e
 
 
+def ScenarioKinematics(scenario: Scenario, theta_reference: np.ndarray | None = None) -> TaskKinematics:
+    """The task kinematics of ``scenario`` on its own controller plant (kinematics only: positions)."""
+    plant = MakeControllerPlant(scenario.plant)
+    return TaskKinematics(plant, TIP_FRAME_NAME, scenario.task_frame, theta_reference)
+
+
+def MakeObjective(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndarray) -> KinematicObjective:
+    """The kinematic objective G(θ) of a constrained controller (posture: θ_nom = θ(0) unless given)."""
+    if config.objective == "posture":
+        nominal = config.posture.nominal if len(config.posture.nominal) else theta0
+        return make_objective("posture", kin, nominal=nominal, weights=config.posture.weights)
+    return make_objective(config.objective, kin)
+
+
 def _initial_configuration(scenario: Scenario) -> np.ndarray:
     if not isinstance(scenario.theta0, str):
         return np.asarray(scenario.theta0, dtype=float)
-    plant = MakeControllerPlant(scenario.plant)
-    kin = TaskKinematics(plant, scenario.plant.tip_frame, scenario.task_frame)
+    start = np.asarray(scenario.theta0_start, dtype=float)
+    kin = ScenarioKinematics(scenario, start)
     config = next(c for c in scenario.controllers.values() if c.map == "constrained")
-    objective = make_objective(config.objective, kin)
-    frame = scenario.task_frame
-    # On the wall surface: the force-subspace coordinates of a point of the wall, in C.
-    z_surface = WallSurfaceCoordinates(scenario)
-    x0 = scenario.trajectory.vectors(frame.l, frame.j)["x0"]
-    y_target = np.concatenate([x0, z_surface])
-    result = optimal_configuration(kin, objective, y_target, np.asarray(scenario.theta0_start, dtype=float))
+    objective = MakeObjective(config, kin, start)
+    result = optimal_configuration(kin, objective, TaskStart(scenario), start)
     return result.theta
+
+
+def TaskStart(scenario: Scenario) -> np.ndarray:
+    """y at t = 0 (m): the trajectory's start x_d(0), the held orientation (x_o = 0), the tip on the wall
+    surface (the force-subspace coordinates of a point of the wall, in C)."""
+    frame = scenario.task_frame
+    x_d0 = DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory).x_d(0.0)
+    return np.concatenate([x_d0, np.zeros(frame.l_o), WallSurfaceCoordinates(scenario)])
 
 
 def CheckScenario(scenario: Scenario) -> int:
@@ -139,7 +160,7 @@ def CheckScenario(scenario: Scenario) -> int:
     try:
         plant = MakeControllerPlant(scenario.plant)
         builder = DiagramBuilder()
-        AddArmAndWall(builder, scenario.plant)  # the full model checks (tip frame, sphere, actuators)
+        AddArmAndWall(builder, scenario.plant)  # the full model checks (tip frame, actuators, wall)
     except ValueError as e:
         raise ScenarioError(f"plant: {e}") from e
     n = plant.num_velocities()
@@ -147,7 +168,7 @@ def CheckScenario(scenario: Scenario) -> int:
     frame = scenario.task_frame
     for name, c in scenario.controllers.items():  # sizes of the gains (e.g. initial_values) need l, j, r
         try:
-            AdaptiveCartesianController(frame.l, frame.j, c.position, c.force, c.period)
+            _CartesianController(frame, c)
             if c.map == "constrained":
                 AdaptiveConstraintController(n - frame.m, c.constraint, c.period)
         except (ValueError, TypeError) as e:
@@ -186,40 +207,36 @@ def MakeClosedLoop(
     theta0 = InitialConfiguration(scenario) if theta0 is None else np.asarray(theta0, dtype=float)
     if fused:
         return _MakeFusedClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat)
-    sensors = AddSensors(builder, arm, scenario.task_frame)
+    sensors = AddSensors(builder, arm, scenario.task_frame, theta0)
     kin = sensors.kinematics  # shared with the maps: one kinematics evaluation per sample
     frame = scenario.task_frame
-    l, j = frame.l, frame.j
+    l_p, l_o, j = frame.l_p, frame.l_o, frame.j
     period = config.period
     state_port = arm.plant.get_state_output_port(arm.model_instance)
 
-    trajectory = builder.AddNamedSystem(
-        "trajectory",
-        DesiredTrajectory(l, j, scenario.trajectory),
-    )
-    controller = builder.AddNamedSystem(
-        "cartesian_controller", AdaptiveCartesianController(l, j, config.position, config.force, period)
-    )
-    for name in ("x_d", "xdot_d", "xddot_d", "P_d"):
+    trajectory = builder.AddNamedSystem("trajectory", DesiredTrajectory(l_p, j, scenario.trajectory))
+    controller = builder.AddNamedSystem("cartesian_controller", _CartesianController(frame, config))
+    wired = {"x_d": l_p, "xdot_d": l_p, "xddot_d": l_p, "P_d": j}
+    for name in (name for name, size in wired.items() if size):
         builder.Connect(trajectory.GetOutputPort(name), controller.GetInputPort(name))
-    for name in ("x", "xdot", "zdot"):
-        builder.Connect(sensors.task.GetOutputPort(name), controller.GetInputPort(name))
-    builder.Connect(sensors.force.GetOutputPort("P"), controller.GetInputPort("P"))
+    for name, size in (("x", l_p), ("xdot", l_p), ("o", l_o), ("odot", l_o), ("zdot", j)):
+        if size:
+            builder.Connect(sensors.task.GetOutputPort(name), controller.GetInputPort(name))
+    if l_o:  # a held orientation: x_o → 0 at rest (rrc_drake.kinematics)
+        zero_o = builder.AddNamedSystem("o_d", ConstantVectorSource(np.zeros(l_o)))
+        for name in ("o_d", "odot_d", "oddot_d"):
+            builder.Connect(zero_o.get_output_port(), controller.GetInputPort(name))
+    if j:
+        builder.Connect(sensors.force.GetOutputPort("P"), controller.GetInputPort("P"))
 
     hold = builder.AddNamedSystem("sample_and_hold", ZeroOrderHold(period, 2 * n))
     builder.Connect(state_port, hold.get_input_port())
 
-    controller_plant = _ControllerPlantFor(config, scenario)
-    objective = None
-    if config.map == "constrained":
-        objective = make_objective(config.objective, kin)
-    ftot = builder.AddNamedSystem(
-        "ftot_map",
-        make_map(config.map, kin, controller_plant=controller_plant, rho=config.rho),
-    )
+    objective = MakeObjective(config, kin, theta0) if config.map == "constrained" else None
+    ftot = builder.AddNamedSystem("ftot_map", _MakeMap(config, scenario, kin, arm))
     # F = the first m entries of the controller's state (its documented layout), cut in C++ (a Python
     # output port would cost a Python callback for the map and another for the logger at every sample).
-    F_port = _StatePrefix(builder, controller, l + j, "F")
+    F_port = _StatePrefix(builder, controller, frame.m, "F")
     builder.Connect(F_port, ftot.GetInputPort("F"))
     builder.Connect(hold.get_output_port(), ftot.GetInputPort("joint_state"))
     builder.Connect(ftot.GetOutputPort("T"), arm.plant.get_actuation_input_port(arm.model_instance))
@@ -234,7 +251,7 @@ def MakeClosedLoop(
     if config.map == "constrained":
         constraint = builder.AddNamedSystem(
             "kinematic_constraint",
-            KinematicConstraint(kin, objective, null_space=config.null_space, reference=theta0),
+            KinematicConstraint(kin, objective, null_space=_NullSpace(config, kin, theta0)),
         )
         builder.Connect(state_port, constraint.GetInputPort("joint_state"))
         r = constraint.GetOutputPort("psi").size()
@@ -261,10 +278,13 @@ def MakeClosedLoop(
     log("T", ftot.GetOutputPort("T"))
     log("F", F_port)
     log("adaptive_state", controller.GetOutputPort("adaptive_state"))
-    log("P", sensors.force.GetOutputPort("P"))
+    if j:
+        log("P", sensors.force.GetOutputPort("P"))
     log("y", sensors.task.GetOutputPort("y"))
-    log("x_d", trajectory.GetOutputPort("x_d"))
-    log("P_d", trajectory.GetOutputPort("P_d"))
+    if l_p:
+        log("x_d", trajectory.GetOutputPort("x_d"))
+    if j:
+        log("P_d", trajectory.GetOutputPort("P_d"))
 
     visualizer = None
     if meshcat is not None:
@@ -275,10 +295,38 @@ def MakeClosedLoop(
 
 
 def _ControllerPlantFor(config: ControllerConfig, scenario: Scenario) -> MultibodyPlant | None:
-    """The dynamic model for the model-based maps (8), (15), (27); None for the model-free ones."""
-    if config.map in ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse"):
+    """The dynamic model for the model-based maps (8), (15), (27) and gravity compensation; else None."""
+    if config.gravity_compensation or config.map in MODEL_BASED_MAPS:
         return MakeControllerPlant(scenario.plant)
     return None
+
+
+#: The maps that use the dynamic model (SPEC §3): they, and ``gravity_compensation``, get a controller plant.
+MODEL_BASED_MAPS = ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse")
+
+
+def _MakeMap(config: ControllerConfig, scenario: Scenario, kin: TaskKinematics, arm: ArmAndWall):
+    """The controller's F→T map system, clipped to the arm's effort limits."""
+    return make_map(
+        config.map,
+        kin,
+        controller_plant=_ControllerPlantFor(config, scenario),
+        rho=config.rho,
+        effort_limits=arm.effort_limits,
+        gravity_compensation=config.gravity_compensation,
+    )
+
+
+def _CartesianController(frame: TaskFrameConfig, config: ControllerConfig) -> AdaptiveCartesianController:
+    """The adaptive Cartesian controller (4)-(6) for the task's split (position, orientation, force)."""
+    return AdaptiveCartesianController(
+        frame.l, frame.j, config.position, config.force, config.period, config.orientation, frame.l_o
+    )
+
+
+def _NullSpace(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndarray) -> NullspaceBasis:
+    """The null-space basis A of (23): the configured one; "auto" and "projected" are built at θ(0)."""
+    return make_null_space(config.null_space, kin, theta0)
 
 
 def _MakeFusedClosedLoop(
@@ -292,23 +340,21 @@ def _MakeFusedClosedLoop(
     """The fast configuration of :func:`MakeClosedLoop`: plant + one FusedControlSystem + two loggers."""
     config = scenario.controllers[controller_name]
     frame = scenario.task_frame
-    l, j = frame.l, frame.j
-    kin = TaskKinematics(arm.plant, arm.tip_frame, frame)
-    controller_plant = _ControllerPlantFor(config, scenario)
+    kin = TaskKinematics(arm.plant, arm.tip_frame, frame, theta0)
     constraint = constraint_controller = None
     if config.map == "constrained":
-        objective = make_objective(config.objective, kin)
-        constraint = OptimalityConstraint(kin, objective, null_space=config.null_space, reference=theta0)
+        objective = MakeObjective(config, kin, theta0)
+        constraint = OptimalityConstraint(kin, objective, null_space=_NullSpace(config, kin, theta0))
         constraint_controller = AdaptiveConstraintController(constraint.r, config.constraint, config.period)
     control = builder.AddNamedSystem(
         "fused_control",
         FusedControlSystem(
             kin,
             arm.plant,
-            ContactForceSensor(arm.plant, arm.tip_body, frame),
-            DesiredTrajectory(l, j, scenario.trajectory),
-            AdaptiveCartesianController(l, j, config.position, config.force, config.period),
-            make_map(config.map, kin, controller_plant=controller_plant, rho=config.rho),
+            ContactForceSensor(arm.plant, arm.tip_body, frame) if frame.j else None,
+            DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory),
+            _CartesianController(frame, config),
+            _MakeMap(config, scenario, kin, arm),
             constraint,
             constraint_controller,
         ),
@@ -442,8 +488,13 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
         traj = loop.fused.trajectory
         result.signals["x_d"] = np.array([traj.x_d(ti) for ti in t])
         result.signals["P_d"] = np.array([traj.P_d(ti) for ti in t])
-    l = scenario.task_frame.l
-    result.signals["E_p"] = result.signals["x_d"] - result.signals["y"][:, :l]
+    frame = scenario.task_frame
+    l_p, l = frame.l_p, frame.l
+    y = result.signals["y"]
+    for name in ("P", "P_d", "x_d"):  # a subspace of size 0 has no sensor, no set-point and no logger
+        result.signals.setdefault(name, np.zeros((len(t), 0)))
+    result.signals["E_p"] = result.signals["x_d"] - y[:, :l_p]
+    result.signals["E_o"] = -y[:, l_p:l]  # the orientation rows track x_o = 0 (rrc_drake.kinematics)
     result.signals["E_f"] = result.signals["P_d"] - result.signals["P"]
     n = len(loop.theta0)
     result.signals["theta"] = result.signals["state"][:, :n]

@@ -12,23 +12,23 @@ The builder validates the whole configuration (parsing the model into a scratch 
 caller's DiagramBuilder, so a bad configuration raises and leaves no partial diagram behind.
 """
 
-import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 from pydrake.geometry import (
     AddContactMaterial,
     Box,
+    CollisionFilterDeclaration,
+    GeometryId,
+    GeometrySet,
     HalfSpace,
     ProximityProperties,
-    RoleAssign,
     SceneGraph,
     Sphere,
 )
 from pydrake.math import RigidTransform
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
     CoulombFriction,
@@ -38,22 +38,9 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import Body, Frame, ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
-from rrc_drake import FOUR_LINK_URDF
+from rrc_drake.diagrams.arm_model import AddArmModel, ArmModelConfig, CheckArm, EffortLimits, TipConfig
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 from rrc_drake.systems.sensors import ContactForceSensor, TaskSpaceSensor
-
-
-class _DropDeformableHalfSpaceWarning(logging.Filter):
-    """Drake warns, at every context creation, that half-spaces take no part in *deformable* contact.
-
-    There is no deformable body here, so that one message is noise; every other message passes.
-    """
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return "half spaces are not currently supported for deformable contact" not in record.getMessage()
-
-
-logging.getLogger("drake").addFilter(_DropDeformableHalfSpaceWarning())
 
 
 @dataclass
@@ -87,30 +74,30 @@ class WallConfig:
 
 
 @dataclass
-class PlantConfig:
-    """What :func:`AddArmAndWall` builds.
+class PlantConfig(ArmModelConfig):
+    """What :func:`AddArmAndWall` builds: the arm (the fields of :class:`ArmModelConfig`) and the wall.
 
     Attributes:
-        model_file: URDF/SDFormat file of a serial arm with a welded base, one-dof joints with
-            transmissions, a frame named ``tip_frame`` and a collision sphere centred on it.
-        tip_frame: the end-effector frame's name; its origin is the point E whose position is y.
-        wall: the compliant wall.
+        model_file, tip, locked_joints: the arm (:class:`~rrc_drake.diagrams.arm_model.ArmModelConfig`).
+        wall: the compliant wall (or table).
+        link_collisions: whether the model's own collision geometry touches the wall too; off by default,
+            as in the paper, where only the tip touches it (the inner links may pass through z < 0).
         time_step: 0 for a continuous plant (default, the accurate one); > 0 for a discrete SAP plant.
-        gravity: gravity vector in world [m/s²]; along −y, orthogonal to the x–z plane of motion.
+        gravity: gravity vector in world [m/s²]; the paper's is along −y, orthogonal to the x–z plane.
     """
 
-    model_file: str = str(FOUR_LINK_URDF)
-    tip_frame: str = "tip"
     wall: WallConfig = field(default_factory=WallConfig)
+    link_collisions: bool = False
     time_step: float = 0.0
     gravity: list[float] = field(default_factory=lambda: [0.0, -9.81, 0.0])
 
     def __post_init__(self) -> None:
+        self.tip.__post_init__()
         if not (np.isfinite(self.time_step) and self.time_step >= 0):
-            raise ValueError(f"PlantConfig.time_step must be >= 0 [s], got {self.time_step!r}")
+            raise ValueError(f"plant.time_step must be >= 0 [s], got {self.time_step!r}")
         g = np.asarray(self.gravity, dtype=float)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
-            raise ValueError(f"PlantConfig.gravity must be 3 finite numbers [m/s^2], got {self.gravity!r}")
+            raise ValueError(f"plant.gravity must be 3 finite numbers [m/s^2], got {self.gravity!r}")
 
 
 class ArmAndWall(NamedTuple):
@@ -122,47 +109,7 @@ class ArmAndWall(NamedTuple):
     tip_frame: Frame
     tip_body: Body
     tip_radius: float
-
-
-def _parse_arm(plant: MultibodyPlant, config: PlantConfig) -> ModelInstanceIndex:
-    path = Path(config.model_file)
-    if not path.is_file():
-        raise ValueError(f"PlantConfig.model_file: no such file {config.model_file!r}")
-    try:
-        models = Parser(plant).AddModels(str(path))
-    except Exception as e:  # Drake raises RuntimeError with the parser's message
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise ValueError(f"PlantConfig.model_file: cannot parse {config.model_file!r}: {first}") from e
-    if len(models) != 1:
-        raise ValueError(
-            f"PlantConfig.model_file: expected one model in {config.model_file!r}, got {len(models)}"
-        )
-    return models[0]
-
-
-def _tip_frame(plant: MultibodyPlant, instance: ModelInstanceIndex, config: PlantConfig) -> Frame:
-    if not plant.HasFrameNamed(config.tip_frame, instance):
-        names = sorted(plant.get_frame(i).name() for i in plant.GetFrameIndices(instance))
-        raise ValueError(
-            f"PlantConfig.tip_frame: {config.tip_frame!r} is not a frame of {config.model_file!r} "
-            f"(frames: {', '.join(names)})"
-        )
-    return plant.GetFrameByName(config.tip_frame, instance)
-
-
-def _tip_sphere(plant: MultibodyPlant, scene_graph: SceneGraph, tip: Frame, config: PlantConfig):
-    """The collision sphere centred on the tip frame's origin: (geometry id, radius)."""
-    inspector = scene_graph.model_inspector()
-    X_BT = tip.GetFixedPoseInBodyFrame()
-    for gid in plant.GetCollisionGeometriesForBody(tip.body()):
-        shape = inspector.GetShape(gid)
-        p_BG = inspector.GetPoseInFrame(gid).translation()
-        if isinstance(shape, Sphere) and np.allclose(p_BG, X_BT.translation(), atol=1e-12):
-            return gid, shape.radius()
-    raise ValueError(
-        f"PlantConfig.model_file: body {tip.body().name()!r} of {config.model_file!r} has no collision "
-        f"sphere centred on the tip frame {config.tip_frame!r}; the wall contact needs one"
-    )
+    effort_limits: np.ndarray
 
 
 def _contact_material(stiffness: float, time_step: float) -> ProximityProperties:
@@ -176,55 +123,23 @@ def _contact_material(stiffness: float, time_step: float) -> ProximityProperties
 
 
 def _validate_model(config: PlantConfig) -> None:
-    """Parses the model into a detached plant and checks what the closed loop relies on."""
+    """Builds the arm into a detached plant and checks what the closed loop relies on."""
     probe = MultibodyPlant(0.0)
-    probe_sg = SceneGraph()
-    probe.RegisterAsSourceForSceneGraph(probe_sg)
-    instance = _parse_arm(probe, config)
-    _tip_sphere(probe, probe_sg, _tip_frame(probe, instance, config), config)
+    AddArmModel(probe, config)
     probe.Finalize()
-    if probe.num_actuators() != probe.num_velocities() or probe.num_velocities() == 0:
-        raise ValueError(
-            f"PlantConfig.model_file: {config.model_file!r} has {probe.num_actuators()} actuators for "
-            f"{probe.num_velocities()} joints; every joint needs a <transmission>"
-        )
-    if probe.num_positions() != probe.num_velocities():
-        raise ValueError(
-            f"PlantConfig.model_file: {config.model_file!r} must be a fixed-base arm of one-dof joints "
-            f"({probe.num_positions()} positions, {probe.num_velocities()} velocities)"
-        )
+    CheckArm(probe, config)
 
 
-def AddArmAndWall(builder: DiagramBuilder, config: PlantConfig | None = None) -> ArmAndWall:
-    """Adds the arm (MultibodyPlant + SceneGraph, point contact) and the wall to ``builder``.
+#: A callback that adds bodies, frames, geometry or welds to the plant before it is finalized.
+BeforeFinalize = Callable[[MultibodyPlant, SceneGraph, ModelInstanceIndex], None]
 
-    Raises:
-        ValueError: naming the field, for a missing or unparsable model, a missing tip frame, a tip without
-            a collision sphere, or bad numbers. Nothing is added to ``builder`` then.
-    """
-    config = config or PlantConfig()
-    config.__post_init__()
-    config.wall.__post_init__()
-    _validate_model(config)  # a failure must leave the caller's builder untouched
-    plant_config = MultibodyPlantConfig(
-        time_step=config.time_step,
-        # Outputs (contact results) from the current state, not from the last step's sample.
-        use_sampled_output_ports=False,
-        contact_model="point",
-        discrete_contact_approximation="sap" if config.time_step > 0 else "",
-    )
-    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
-    instance = _parse_arm(plant, config)
-    tip = _tip_frame(plant, instance, config)
-    gid, radius = _tip_sphere(plant, scene_graph, tip, config)
-    k_each = 2.0 * config.wall.stiffness  # series combination k₁k₂/(k₁+k₂) = k
-    scene_graph.AssignRole(
-        plant.get_source_id(), gid, _contact_material(k_each, config.time_step), RoleAssign.kReplace
-    )
+
+def _add_wall(plant: MultibodyPlant, config: PlantConfig, radius: float, k_each: float) -> GeometryId:
+    """The wall's contact half-space and its illustration slab; returns the half-space's geometry."""
     n_W = config.wall.unit_normal
     # Surface one sphere radius beyond the wall, so penetration = depth of the tip *point*.
     p_WS = np.asarray(config.wall.point, dtype=float) - radius * n_W
-    plant.RegisterCollisionGeometry(
+    wall = plant.RegisterCollisionGeometry(
         plant.world_body(),
         RigidTransform(HalfSpace.MakePose(n_W, p_WS)),
         HalfSpace(),
@@ -240,9 +155,75 @@ def AddArmAndWall(builder: DiagramBuilder, config: PlantConfig | None = None) ->
         "wall_visual",
         np.array([0.55, 0.55, 0.55, 1.0]),
     )
+    return wall
+
+
+def _filter_collisions(
+    plant: MultibodyPlant,
+    scene_graph: SceneGraph,
+    instance: ModelInstanceIndex,
+    wall: GeometryId,
+    tip_sphere: GeometryId,
+    link_collisions: bool,
+) -> None:
+    """The arm never collides with itself; its own geometry touches the wall only with link_collisions."""
+    ids = [
+        g
+        for i in plant.GetBodyIndices(instance)
+        for g in plant.GetCollisionGeometriesForBody(plant.get_body(i))
+    ]
+    declaration = CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids))
+    if not link_collisions:
+        links = [g for g in ids if g != tip_sphere]
+        declaration.ExcludeBetween(GeometrySet(links), GeometrySet(wall))
+    scene_graph.collision_filter_manager().Apply(declaration)
+
+
+def AddArmAndWall(
+    builder: DiagramBuilder,
+    config: PlantConfig | None = None,
+    before_finalize: BeforeFinalize | None = None,
+) -> ArmAndWall:
+    """Adds the arm (MultibodyPlant + SceneGraph, point contact), its tip sphere and the wall to ``builder``.
+
+    Args:
+        before_finalize: called as ``before_finalize(plant, scene_graph, model_instance)`` after the arm,
+            the tip and the wall are added and before the plant is finalized: add bodies, welds or geometry
+            there (Drake's two-phase build, without exposing an unfinished plant afterwards).
+
+    Raises:
+        ValueError: naming the field, for a model that cannot be found, parsed or completed, a missing tip
+            frame, or bad numbers. Nothing is added to ``builder`` then.
+    """
+    config = config or PlantConfig()
+    config.__post_init__()
+    config.wall.__post_init__()
+    _validate_model(config)  # a failure must leave the caller's builder untouched
+    plant_config = MultibodyPlantConfig(
+        time_step=config.time_step,
+        # Outputs (contact results) from the current state, not from the last step's sample.
+        use_sampled_output_ports=False,
+        contact_model="point",
+        discrete_contact_approximation="sap" if config.time_step > 0 else "",
+    )
+    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
+    instance, tip = AddArmModel(plant, config)
+    k_each = 2.0 * config.wall.stiffness  # series combination k₁k₂/(k₁+k₂) = k
+    radius = float(config.tip.radius)
+    sphere = plant.RegisterCollisionGeometry(
+        tip.body(),
+        tip.GetFixedPoseInBodyFrame(),
+        Sphere(radius),
+        "rrc_tip_sphere",
+        _contact_material(k_each, config.time_step),
+    )
+    wall = _add_wall(plant, config, radius, k_each)
     plant.mutable_gravity_field().set_gravity_vector(np.asarray(config.gravity, dtype=float))
+    if before_finalize is not None:
+        before_finalize(plant, scene_graph, instance)
     plant.Finalize()
-    return ArmAndWall(plant, scene_graph, instance, tip, tip.body(), radius)
+    _filter_collisions(plant, scene_graph, instance, wall, sphere, config.link_collisions)
+    return ArmAndWall(plant, scene_graph, instance, tip, tip.body(), radius, EffortLimits(plant))
 
 
 class Sensors(NamedTuple):
@@ -250,35 +231,48 @@ class Sensors(NamedTuple):
 
     kinematics: TaskKinematics
     task: TaskSpaceSensor
-    force: ContactForceSensor
+    force: ContactForceSensor | None  # None for a task without a force subspace (j = 0)
 
 
 def AddSensors(
-    builder: DiagramBuilder, arm: ArmAndWall, task_frame: TaskFrameConfig | None = None
+    builder: DiagramBuilder,
+    arm: ArmAndWall,
+    task_frame: TaskFrameConfig | None = None,
+    theta_reference: np.ndarray | None = None,
 ) -> Sensors:
-    """Adds the task-space sensor (joint state → y_C, ẏ_C) and the force sensor (contact results → P).
+    """Adds the task-space sensor (joint state → y_C, ẏ_C) and, for a task with a force subspace, the force
+    sensor (contact results → P).
 
     The task-space sensor's kinematics use a private context of the (finalized) simulated plant: positions
     only, never its dynamics or the simulation's context.
+
+    Args:
+        theta_reference: θ(0), whose tip orientation the orientation rows hold (see
+            :class:`~rrc_drake.kinematics.TaskKinematics`).
     """
     task_frame = task_frame or TaskFrameConfig()
-    kinematics = TaskKinematics(arm.plant, arm.tip_frame, task_frame)
+    kinematics = TaskKinematics(arm.plant, arm.tip_frame, task_frame, theta_reference)
     task = builder.AddNamedSystem("task_space_sensor", TaskSpaceSensor(kinematics))
-    force = builder.AddNamedSystem("force_sensor", ContactForceSensor(arm.plant, arm.tip_body, task_frame))
     builder.Connect(arm.plant.get_state_output_port(arm.model_instance), task.GetInputPort("joint_state"))
-    builder.Connect(arm.plant.get_contact_results_output_port(), force.GetInputPort("contact_results"))
+    force = None
+    if task_frame.j:
+        force = builder.AddNamedSystem(
+            "force_sensor", ContactForceSensor(arm.plant, arm.tip_body, task_frame)
+        )
+        builder.Connect(arm.plant.get_contact_results_output_port(), force.GetInputPort("contact_results"))
     return Sensors(kinematics, task, force)
 
 
 def MakeControllerPlant(config: PlantConfig | None = None) -> MultibodyPlant:
-    """A separate, finalized plant of the arm alone (no wall, no SceneGraph).
+    """A separate, finalized plant of the arm alone (no wall, no SceneGraph), with the tip frame
+    :data:`~rrc_drake.diagrams.arm_model.TIP_FRAME_NAME`.
 
     Used for kinematics by the model-free systems (positions only) and for the dynamic model by the
     comparison maps (8), (15), (27) only.
     """
     config = config or PlantConfig()
     plant = MultibodyPlant(0.0)
-    _parse_arm(plant, config)
+    AddArmModel(plant, config)
     plant.mutable_gravity_field().set_gravity_vector(np.asarray(config.gravity, dtype=float))
     plant.Finalize()
     return plant
@@ -288,8 +282,10 @@ __all__ = [
     "AddArmAndWall",
     "AddSensors",
     "ArmAndWall",
+    "BeforeFinalize",
     "MakeControllerPlant",
     "PlantConfig",
     "Sensors",
+    "TipConfig",
     "WallConfig",
 ]

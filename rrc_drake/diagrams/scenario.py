@@ -19,12 +19,30 @@ from pydrake.systems.analysis import GetIntegrationSchemes
 from rrc_drake.diagrams.plant import PlantConfig
 from rrc_drake.kinematics import TaskFrameConfig
 from rrc_drake.objectives import NULL_SPACE_NAMES, OBJECTIVE_NAMES
-from rrc_drake.systems.adaptive import ConstraintLawParams, ForceLawParams, PositionLawParams
+from rrc_drake.systems.adaptive import (
+    ConstraintLawParams,
+    ForceLawParams,
+    OrientationLawParams,
+    PositionLawParams,
+)
 from rrc_drake.systems.maps import MAP_SYSTEMS
 from rrc_drake.systems.trajectory import DesiredTrajectoryParams
 
 #: F→T maps by name: the first line of each map system's docstring (its equation, model-free or not).
 MAP_NAMES: dict[str, str] = {name: cls.__doc__.strip().splitlines()[0] for name, cls in MAP_SYSTEMS.items()}
+
+
+@dataclass
+class PostureParams:
+    """Parameters of the ``posture`` objective, G = −½ Σ w_i (θ_i − θ_nom,i)².
+
+    Attributes:
+        nominal: θ_nom [rad] (n numbers), or empty for θ(0).
+        weights: w_i > 0 (n numbers), or empty for ones.
+    """
+
+    nominal: list[float] = field(default_factory=list)
+    weights: list[float] = field(default_factory=list)
 
 
 @dataclass
@@ -35,18 +53,26 @@ class ControllerConfig:
         map: the F→T map, one of :data:`MAP_NAMES`.
         rho: ρ ≥ 0 of map (18); 0 reduces (18) to (16).
         objective: the kinematic objective G(θ) for map (18), one of :data:`OBJECTIVE_NAMES`.
-        null_space: how A of (23) is built: "partitioned" (eq (24)) or "projected" (smooth orthonormal-at-
-            θ(0) basis, for poses where J₁ is singular).
+        posture: the ``posture`` objective's parameters.
+        null_space: how A of (23) is built: "partitioned" (eq (24)), "projected" (smooth orthonormal-at-
+            θ(0) basis, for poses where J₁ is singular), or "auto" (the default): "partitioned" where (24) is
+            well defined at θ(0), else "projected".
         period: controller sampling period [s] (the paper: 1 ms).
-        position, force, constraint: the adaptive laws' parameters (SPEC §4 defaults).
+        gravity_compensation: add the model's gravity torque G(θ) to T. Model-based, like maps (8), (15),
+            (27): there for comparison, never part of the model-free controllers.
+        position, orientation, force, constraint: the adaptive laws' parameters (SPEC §4 defaults;
+            orientation: :class:`~rrc_drake.systems.adaptive.OrientationLawParams`).
     """
 
     map: str = "jacobian_transpose"
     rho: float = 0.0
     objective: str = "manipulability_absolute"
-    null_space: str = "partitioned"
+    posture: PostureParams = field(default_factory=PostureParams)
+    null_space: str = "auto"
     period: float = 1e-3
+    gravity_compensation: bool = False
     position: PositionLawParams = field(default_factory=PositionLawParams)
+    orientation: OrientationLawParams = field(default_factory=OrientationLawParams)
     force: ForceLawParams = field(default_factory=ForceLawParams)
     constraint: ConstraintLawParams = field(default_factory=ConstraintLawParams)
 
@@ -89,6 +115,8 @@ class Scenario:
         trajectory: x_d(t) and P_d(t) (:class:`DesiredTrajectoryParams`).
         controllers: controller name → configuration (the paper's "proposed" and "wp").
         simulator: integration and logging settings.
+        settle_time: the start-up window [s] that the "after" metrics leave out (their keys name it, e.g.
+            ``max_abs_Ef_after_0.1s``).
     """
 
     name: str = "scenario"
@@ -104,6 +132,7 @@ class Scenario:
     trajectory: DesiredTrajectoryParams = field(default_factory=DesiredTrajectoryParams)
     controllers: dict[str, ControllerConfig] = field(default_factory=lambda: {"proposed": ControllerConfig()})
     simulator: SimulatorSettings = field(default_factory=SimulatorSettings)
+    settle_time: float = 0.1
 
 
 #: The longest run a scenario may ask for [s]: at a 1 ms log period its logs take about 1 GB.
@@ -120,7 +149,7 @@ def WallSurfaceCoordinates(scenario: Scenario) -> np.ndarray:
     A tip on the surface has y_C = [x; WallSurfaceCoordinates(scenario)] (for the paper's wall, z_C = 0).
     """
     frame = scenario.task_frame
-    return frame.R_CW[frame.l :] @ (np.asarray(scenario.plant.wall.point, dtype=float) - frame.p_WCo)
+    return frame.R_force @ (np.asarray(scenario.plant.wall.point, dtype=float) - frame.p_WCo)
 
 
 def _finite(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> None:
@@ -155,15 +184,16 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
         raise ScenarioError(
             f"duration must be at most {MAX_DURATION_S:g} s (the logs are kept in memory), got {s.duration!r}"
         )
+    _finite("settle_time", s.settle_time, nonnegative=True)
     try:
         s.plant.__post_init__()
         s.plant.wall.__post_init__()
         s.task_frame.__post_init__()
     except ValueError as e:
         raise ScenarioError(str(e)) from e
-    l, j = s.task_frame.l, s.task_frame.j
+    l_p, j = s.task_frame.l_p, s.task_frame.j
     try:
-        s.trajectory.vectors(l, j)
+        s.trajectory.vectors(l_p, j)
     except ValueError as e:
         raise ScenarioError(f"trajectory: {e}") from e
     if isinstance(s.theta0, str):
@@ -215,9 +245,9 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
                 f"({c.period!r} s): the held signals are aligned to their samples"
             )
     frame, wall = s.task_frame, s.plant.wall
-    if frame.j == 1 and not np.allclose(frame.R_CW[frame.l], -wall.unit_normal, atol=1e-9):
+    if frame.j == 1 and not np.allclose(frame.R_force[0], -wall.unit_normal, atol=1e-9):
         raise ScenarioError(
-            f"task_frame.axes: the force axis {frame.axes[frame.l]!r} must point into the wall, "
+            f"task_frame.axes: the force axis {frame.axes[frame.l_p]!r} must point into the wall, "
             f"i.e. equal −plant.wall.normal = {(-wall.unit_normal).tolist()!r}"
         )
 

@@ -185,17 +185,90 @@ class WeightedSum(KinematicObjective):
         return out
 
 
+class PostureObjective(KinematicObjective):
+    """Posture objective G = −½ Σ_i w_i (θ_i − θ_nom,i)² [rad²·w], maximal at the nominal pose θ_nom.
+
+    The paper's objectives are maximized (20); this is the issue's G = ½ Σ w_i (θ_i − θ_nom,i)² with the sign
+    that makes it one. The constraint g = A ∂G/∂θ (23) is the same up to sign either way, so map (18) drives
+    the self-motion toward the nominal pose: on an arm under gravity, law (19)'s adaptive terms then take up
+    the null-space gravity load with no model.
+
+    Args:
+        nominal: θ_nom (n,) [rad].
+        weights: w (n,) > 0, or None for all ones.
+    """
+
+    def __init__(
+        self, nominal: Sequence[float] | np.ndarray, weights: Sequence[float] | np.ndarray | None = None
+    ):
+        self.nominal = np.array(nominal, dtype=float)
+        if self.nominal.ndim != 1 or not np.all(np.isfinite(self.nominal)):
+            raise ValueError(f"posture nominal θ_nom must be a vector of finite numbers, got {nominal!r}")
+        w = (
+            np.ones_like(self.nominal)
+            if weights is None or len(weights) == 0
+            else np.array(weights, dtype=float)
+        )
+        if w.shape != self.nominal.shape or not np.all(np.isfinite(w)) or not np.all(w > 0):
+            raise ValueError(
+                f"posture weights must be {self.nominal.size} positive numbers (one per joint), "
+                f"got {weights!r}"
+            )
+        self.weights = w
+        self._hess = -np.diag(w)
+
+    def evaluate(self, state: ChainState, order: int = 2) -> ObjectiveValue:
+        if state.q.shape != self.nominal.shape:
+            raise ValueError(
+                f"PostureObjective was built for n = {self.nominal.size}, got θ of size {state.q.size}"
+            )
+        e = state.q - self.nominal
+        G = -0.5 * float(e @ (self.weights * e))
+        grad = -self.weights * e if order >= 1 else None
+        return ObjectiveValue(G, grad, self._hess.copy() if order >= 2 else None)
+
+
 #: Objectives by name (:func:`make_objective`).
 OBJECTIVE_NAMES: dict[str, str] = {
-    "manipulability_absolute": "w = √det(J_φ J_φᵀ), J_φ = J S⁻¹ (absolute link angles; the paper's Sim. 2)",
+    "manipulability_absolute": "w = √det(J_φ J_φᵀ), J_φ = J S⁻¹ (planar arms: absolute link angles; the "
+    "paper's Sim. 2)",
     "manipulability_joint": "w = √det(J Jᵀ) (joint-angle Jacobian)",
+    "posture": "G = −½ Σ w_i (θ_i − θ_nom,i)², θ_nom = θ(0) by default (weights, nominal)",
+    "joint_limits": "G = −½ Σ ((θ_i − θ_mid,i)/range_i)², from the model's joint limits",
 }
 
 
-def make_objective(name: str, kinematics: TaskKinematics | None = None) -> KinematicObjective:
-    """The objective called ``name`` (one of :data:`OBJECTIVE_NAMES`); these need no ``kinematics``."""
+def make_objective(
+    name: str,
+    kinematics: TaskKinematics | None = None,
+    *,
+    nominal: Sequence[float] | np.ndarray | None = None,
+    weights: Sequence[float] | np.ndarray | None = None,
+) -> KinematicObjective:
+    """The objective called ``name`` (one of :data:`OBJECTIVE_NAMES`).
+
+    Args:
+        kinematics: the arm (``joint_limits`` reads its plant's position limits, which must be finite).
+        nominal: θ_nom of ``posture`` [rad] (the caller passes θ(0) by default).
+        weights: w of ``posture`` (None or empty: ones).
+    """
     if name == "manipulability_absolute":
         return Manipulability("absolute")
     if name == "manipulability_joint":
         return Manipulability("joint")
+    if name == "posture":
+        if nominal is None:
+            raise ValueError("the 'posture' objective needs a nominal pose θ_nom")
+        return PostureObjective(nominal, weights)
+    if name == "joint_limits":
+        if kinematics is None:
+            raise ValueError("the 'joint_limits' objective needs the arm's kinematics (its joint limits)")
+        plant = kinematics.plant
+        lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
+            raise ValueError(
+                "the 'joint_limits' objective needs finite joint limits in the model, got "
+                f"lower={lower.tolist()}, upper={upper.tolist()}"
+            )
+        return JointRangeObjective(lower, upper)
     raise ValueError(f"unknown objective {name!r}; one of {', '.join(OBJECTIVE_NAMES)}")

@@ -69,8 +69,9 @@ class PartitionedNullspace(NullspaceBasis):
             if not cond <= self.max_condition:
                 raise ValueError(
                     f"(24) is undefined here: J₁ (the first {m} columns of J) is singular, condition number "
-                    f"{cond:.3g} > {self.max_condition:g}. Use ProjectedNullspace (A = B(I − J⁺J), an "
-                    "orthonormal null-space basis projected along the motion) instead, or renumber the joints"
+                    f"{cond:.3g} > {self.max_condition:g}. Use null_space: projected (ProjectedNullspace, "
+                    "A = B(I − J⁺J), an orthonormal null-space basis projected along the motion) or "
+                    "null_space: auto instead, or renumber the joints"
                 )
         return J1inv
 
@@ -185,7 +186,12 @@ class ProjectedNullspace(NullspaceBasis):
 NULL_SPACE_NAMES: dict[str, str] = {
     "partitioned": "(24) A = [−J₂ᵀJ₁⁻ᵀ | I_r]",
     "projected": "A = B(I − J⁺J), B an orthonormal null-space basis at a reference pose",
+    "auto": f"'partitioned' where cond(J₁) ≤ {1e2:g} at the reference pose, else 'projected'",
 }
+
+#: "auto" takes the partitioned basis (24) only where J₁ is this well conditioned at the reference pose:
+#: (24) must stay defined along the whole motion, not just at its start.
+AUTO_PARTITIONED_MAX_CONDITION = 1e2
 
 
 def make_null_space(
@@ -200,8 +206,17 @@ def make_null_space(
     """
     if name == "partitioned":
         return PartitionedNullspace()
-    if name == "projected":
+    if name in ("projected", "auto"):
         if kinematics is None or reference is None:
-            raise ValueError("the 'projected' null space needs the kinematics and a reference pose θ_ref")
+            raise ValueError(f"the {name!r} null space needs the kinematics and a reference pose θ_ref")
+        if name == "auto":
+            J = (
+                kinematics.evaluate(np.asarray(reference, dtype=float)).J
+                if isinstance(kinematics, SerialChainKinematics)
+                else kinematics.jacobian(np.asarray(reference, dtype=float))
+            )
+            m = J.shape[0]
+            if J.shape[1] > m and np.linalg.cond(J[:, :m]) <= AUTO_PARTITIONED_MAX_CONDITION:
+                return PartitionedNullspace()
         return ProjectedNullspace.at_pose(kinematics, reference)
     raise ValueError(f"unknown null space {name!r}; one of {', '.join(NULL_SPACE_NAMES)}")

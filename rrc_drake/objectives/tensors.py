@@ -187,6 +187,15 @@ def tip_derivative_tensors(
     return J_W, dJ_W, d2J_W
 
 
+def axis_derivatives(a: np.ndarray) -> np.ndarray:
+    """∂a_k/∂θ_l (3×n×n), [:, k, l] = a_l × a_k for l < k and 0 otherwise: the θ-derivative of the angular-
+    velocity Jacobian, whose columns are the world joint axes a_k (n×3) of a serial revolute chain."""
+    n = a.shape[0]
+    X = np.cross(a[None, :, :], a[:, None, :])  # X[k, l] = a_l × a_k
+    X *= np.tri(n, n, -1)[:, :, None]
+    return X.transpose(2, 0, 1)
+
+
 class ChainState:
     """A serial revolute arm's kinematics at one θ: y, J (frame C), axes, and lazy derivative tensors.
 
@@ -196,10 +205,26 @@ class ChainState:
         J: J_C (m×n) [m/rad].
         a: world joint axes (n×3).
         J_W: world tip Jacobian (3×n) [m/rad].
-        R_CW: rows of the constraint frame's axes (m×3).
+        R_CW: the task rows' weights on the translational Jacobian (m×3): J = R_CW J_W + S_w Aᵀ.
+        S_w: the task rows' weights on the angular-velocity Jacobian (m×3; its columns are the axes a_i),
+            for orientation rows (:meth:`~rrc_drake.kinematics.TaskFrameConfig.task_rows`); None without.
     """
 
-    __slots__ = ("J", "J_W", "R_CW", "_C", "_d2J", "_d2J_W", "_dJ", "_dJ_W", "_skew_a", "a", "q", "y")
+    __slots__ = (
+        "J",
+        "J_W",
+        "R_CW",
+        "S_w",
+        "_C",
+        "_d2J",
+        "_d2J_W",
+        "_dJ",
+        "_dJ_W",
+        "_skew_a",
+        "a",
+        "q",
+        "y",
+    )
 
     def __init__(
         self,
@@ -209,13 +234,17 @@ class ChainState:
         a: np.ndarray,
         R_CW: np.ndarray,
         J: np.ndarray | None = None,
+        S_w: np.ndarray | None = None,
     ) -> None:
         self.q = q
         self.y = y
         self.J_W = J_W
         self.a = a
         self.R_CW = R_CW
-        self.J = R_CW @ J_W if J is None else J
+        self.S_w = S_w
+        if J is None:
+            J = R_CW @ J_W if S_w is None else R_CW @ J_W + S_w @ a.T
+        self.J = J
         self._dJ_W: np.ndarray | None = None
         self._skew_a: np.ndarray | None = None
         self._C: np.ndarray | None = None
@@ -256,11 +285,21 @@ class ChainState:
             self._ensure(1)
             n = self.n
             self._dJ = (self.R_CW @ self._dJ_W.reshape(3, n * n)).reshape(self.m, n, n)
+            if self.S_w is not None:
+                self._dJ += (self.S_w @ axis_derivatives(self.a).reshape(3, n * n)).reshape(self.m, n, n)
         return self._dJ
+
+    def _translational_only(self, what: str) -> None:
+        if self.S_w is not None:
+            raise ValueError(
+                f"{what} of orientation rows are not implemented (manipulability needs them); with "
+                "task_frame.orientation_axes use the 'posture' or 'joint_limits' objective"
+            )
 
     @property
     def d2J(self) -> np.ndarray:
         """∂²J_C/∂θ² (m×n×n×n) [m/rad³]."""
+        self._translational_only("second derivatives ∂²J/∂θ²")
         if self._d2J is None:
             self._ensure(2)
             n = self.n
@@ -273,6 +312,7 @@ class ChainState:
         Small arms (n ≤ 12) contract the n³ tensor (fewer numpy calls); larger ones use the O(n²) sums of
         :func:`_contract_second_derivatives` and never form it.
         """
+        self._translational_only("second derivatives ∂²J/∂θ²")
         n = self.n
         V = M.T @ self.R_CW  # V_l = R_CWᵀ M[:, l] (n×3)
         if n <= _DENSE_CONTRACTION_MAX_N:
@@ -303,7 +343,9 @@ class SerialChainKinematics:
         self.plant = plant
         self.n = kinematics.n
         self.m = kinematics.m
-        self.R_CW = kinematics.task_frame.R_CW
+        # Without orientation rows J = R_CW J_W exactly as before; with them J = S_v J_W + S_w Aᵀ.
+        self.R_CW = kinematics.S_v if kinematics.l_o else kinematics.task_frame.R_CW
+        self.S_w = kinematics.S_w if kinematics.l_o else None
         self.p_WCo = kinematics.task_frame.p_WCo
         self.tip = kinematics.tip
         joints = [
@@ -315,13 +357,17 @@ class SerialChainKinematics:
                 "SerialChainKinematics needs an arm whose n moving joints are all revolute, got "
                 f"{[type(jnt).__name__ for jnt in joints]}"
             )
+
+        def welded(body) -> set:
+            return {b.index() for b in plant.GetBodiesWeldedTo(body)} | {body.index()}
+
         for prev, nxt in itertools.pairwise(joints):
-            if nxt.parent_body().index() != prev.child_body().index():
+            if nxt.parent_body().index() not in welded(prev.child_body()):
                 raise ValueError(
                     f"SerialChainKinematics needs a serial chain numbered from the base: joint "
                     f"{nxt.name()!r} does not hang from joint {prev.name()!r}'s child body"
                 )
-        if self.n and self.tip.body().index() != joints[-1].child_body().index():
+        if self.n and self.tip.body().index() not in welded(joints[-1].child_body()):
             raise ValueError(
                 "SerialChainKinematics needs the tip frame on the last link "
                 f"({joints[-1].child_body().name()!r}), got a frame on {self.tip.body().name()!r}"
@@ -341,6 +387,6 @@ class SerialChainKinematics:
         # The shared TaskKinematics evaluation (memoized there too): the sensor and the F→T map read the
         # same θ_k, so one plant evaluation serves them all.
         s = self.kinematics.evaluate(q)
-        state = ChainState(s.q, s.y, s.Jv_WE, s.Jw_WE.T.copy(), self.R_CW, J=s.J)
+        state = ChainState(s.q, s.y, s.Jv_WE, s.Jw_WE.T.copy(), self.R_CW, J=s.J, S_w=self.S_w)
         self._last = state
         return state

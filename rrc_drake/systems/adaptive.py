@@ -85,6 +85,7 @@ __all__ = [
     "ConstraintLawParams",
     "ForceLawParams",
     "IntegralProportionalLaw",
+    "OrientationLawParams",
     "PositionLawParams",
 ]
 
@@ -223,6 +224,24 @@ class ConstraintLawParams(PositionLawParams):
     d_p: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(0.0, 1000.0))
     K_pp: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(2000.0, 0.0))
     K_vp: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(400.0, 0.0))
+    C: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(0.0, 0.0))
+    B: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(0.0, 0.0))
+    A: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(0.0, 0.0))
+
+
+@dataclasses.dataclass
+class OrientationLawParams(PositionLawParams):
+    """Parameters of the position law (4) on orientation rows: E_o [rad], Ė_o [rad/s], F_o [N·m].
+
+    The fields are those of :class:`PositionLawParams` in rotational units (K_pp [N·m/rad], K_vp
+    [N·m·s/rad], d_p [N·m]). The defaults are a fixed-gain PD (no adaptation, no feed-forward) that holds a
+    light tool; a scenario sets its own (examples/panda_table.yaml).
+    """
+
+    W_v: float = 0.05
+    d_p: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(0.0, 0.0))
+    K_pp: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(300.0, 0.0))
+    K_vp: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(5.0, 0.0))
     C: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(0.0, 0.0))
     B: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(0.0, 0.0))
     A: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(0.0, 0.0))
@@ -685,11 +704,27 @@ class AdaptiveForceController(_AdaptiveLawSystem):
         super().__init__([_ForceLaw(size, params, _FORCE_INPUTS, "F_f", period)], period)
 
 
-class AdaptiveCartesianController(_AdaptiveLawSystem):
-    """The Cartesian controller (6): F = [F_p; F_f] from laws (4) and (5) in ONE discrete update.
+_ORIENTATION_INPUTS = ("o_d", "odot_d", "oddot_d", "o", "odot")
 
-    Input ports: "x_d", "xdot_d", "xddot_d", "x", "xdot" (l); "P_d", "P", "zdot" (j).
-    Output ports: "F" (m = l + j) [N], "F_p" (l), "F_f" (j), "adaptive_state".
+
+def _check_part(name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} = {value!r} must be an integer ≥ 0")
+    return int(value)
+
+
+class AdaptiveCartesianController(_AdaptiveLawSystem):
+    """The Cartesian controller (6): F = [F_p; F_o; F_f] from laws (4) and (5) in ONE discrete update.
+
+    The position subspace (size l) holds l_p translational axes and l_o = ``num_orientation`` orientation
+    axes; each has its own position law (4) because their units differ (m and N against rad and N·m).
+    The orientation law tracks x_o → 0 (its desired values o_d, ȯ_d, ö_d are 0 for a held orientation; see
+    :mod:`rrc_drake.kinematics`). Any split with m = l + j ≥ 1 works: a subspace of size 0 has no law and no
+    ports (a pure position task has j = 0, a pure force task l = 0).
+
+    Input ports: "x_d", "xdot_d", "xddot_d", "x", "xdot" (l_p); "o_d", "odot_d", "oddot_d", "o", "odot"
+    (l_o); "P_d", "P", "zdot" (j).
+    Output ports: "F" (m) [N, N·m], "F_p" (l_p), "F_o" (l_o), "F_f" (j), "adaptive_state".
     """
 
     def __init__(
@@ -699,16 +734,48 @@ class AdaptiveCartesianController(_AdaptiveLawSystem):
         position_params: PositionLawParams | None = None,
         force_params: ForceLawParams | None = None,
         period: float = 1e-3,
+        orientation_params: PositionLawParams | None = None,
+        num_orientation: int = 0,
     ):
-        l_ = _check_size("l", l)
-        j_ = _check_size("j", j)
+        l_ = _check_part("l", l)
+        j_ = _check_part("j", j)
+        l_o = _check_part("num_orientation", num_orientation)
+        if l_o > l_:
+            raise ValueError(f"num_orientation = {l_o} exceeds the position subspace l = {l_}")
+        if l_ + j_ < 1:
+            raise ValueError("the task needs at least one axis: l + j ≥ 1")
+        self.l_p, self.l_o, self.j = l_ - l_o, l_o, j_
         position_params = PositionLawParams() if position_params is None else position_params
+        orientation_params = OrientationLawParams() if orientation_params is None else orientation_params
         force_params = ForceLawParams() if force_params is None else force_params
-        super().__init__(
-            [
-                _TrackingLaw(l_, position_params, _POSITION_INPUTS, "F_p", period),
-                _ForceLaw(j_, force_params, _FORCE_INPUTS, "F_f", period),
-            ],
-            period,
-            combined_output_name="F",
-        )
+        laws: list[_TrackingLaw | _ForceLaw] = []
+        if self.l_p:
+            laws.append(_TrackingLaw(self.l_p, position_params, _POSITION_INPUTS, "F_p", period))
+        if self.l_o:
+            laws.append(_TrackingLaw(self.l_o, orientation_params, _ORIENTATION_INPUTS, "F_o", period))
+        if self.j:
+            laws.append(_ForceLaw(self.j, force_params, _FORCE_INPUTS, "F_f", period))
+        super().__init__(laws, period, combined_output_name="F")
+        self._zeros_o = np.zeros(self.l_o)
+
+    def LawInputs(
+        self,
+        x_d: np.ndarray,
+        xdot_d: np.ndarray,
+        xddot_d: np.ndarray,
+        P_d: np.ndarray,
+        y: np.ndarray,
+        ydot: np.ndarray,
+        P: np.ndarray,
+    ) -> list[list[np.ndarray]]:
+        """The inputs of :meth:`StepLaws` from the samples: desired x_d… (l_p), P_d (j), y, ẏ (m), P (j)."""
+        l_p, l = self.l_p, self.l_p + self.l_o
+        inputs = []
+        if self.l_p:
+            inputs.append([x_d, xdot_d, xddot_d, y[:l_p], ydot[:l_p]])
+        if self.l_o:
+            zero = self._zeros_o  # a held orientation: x_o → 0 at rest
+            inputs.append([zero, zero, zero, y[l_p:l], ydot[l_p:l]])
+        if self.j:
+            inputs.append([P_d, P, ydot[l:]])
+        return inputs

@@ -44,10 +44,11 @@ class FusedControlSystem(LeafSystem):
 
     Args:
         kinematics: the task kinematics (constraint frame).
-        force_sensor: its :meth:`~ContactForceSensor.measure` gives P (the system is not added to a diagram).
+        force_sensor: its :meth:`~ContactForceSensor.measure` gives P (the system is not added to a diagram);
+            None for a task without a force subspace (j = 0).
         trajectory: x_d(t), ẋ_d(t), ẍ_d(t), P_d(t) (not added to a diagram).
         controller: the Cartesian controller whose laws and state layout are used (not added to a diagram).
-        ftot_map: the F→T map whose :meth:`torque` is used (not added to a diagram).
+        ftot_map: the F→T map whose :meth:`~FTMapSystem.command` is used (not added to a diagram).
         constraint: for map (18): (ψ, ∂g/∂θ) = constraint(θ), with ``constraint_controller`` for (19).
     """
 
@@ -55,7 +56,7 @@ class FusedControlSystem(LeafSystem):
         self,
         kinematics: TaskKinematics,
         plant: MultibodyPlant,
-        force_sensor: ContactForceSensor,
+        force_sensor: ContactForceSensor | None,
         trajectory: DesiredTrajectory,
         controller: AdaptiveCartesianController,
         ftot_map: FTMapSystem,
@@ -108,6 +109,9 @@ class FusedControlSystem(LeafSystem):
         )
         self.DeclareStateOutputPort("control_state", self._state)
         self._zeros_r = np.zeros(r)
+        self._zeros_j = np.zeros(j)
+        if (force_sensor is None) != (j == 0):
+            raise ValueError("a force sensor is needed exactly when the task has a force subspace (j ≥ 1)")
 
     @property
     def trajectory(self) -> DesiredTrajectory:
@@ -117,43 +121,43 @@ class FusedControlSystem(LeafSystem):
         s = self._joint_state.Eval(context)
         if not all_finite(s):
             raise ValueError(f"{self.get_name()}: input 'joint_state' must be finite, got {s}")
-        n, l, sl = self.n, self.l, self.slices
+        n, sl = self.n, self.slices
         q, v = s[:n], s[n:]
         sample = self._kin.evaluate(q)
         y = sample.y
         ydot = sample.J @ v
-        P = self._sensor.measure(self._contact_results.Eval(context))
+        P = self._measure_P(context)
         x_d, xdot_d, xddot_d, P_d = self._traj.sample(context.get_time())
         x = context.get_discrete_state(0).get_value()
         x_new = discrete_state.get_mutable_vector(0).get_mutable_value()
         xc, xc_new = x[sl["controller"]], x_new[sl["controller"]]
-        self._controller.StepLaws(
-            [[x_d, xdot_d, xddot_d, y[:l], ydot[:l]], [P_d, P, ydot[l:]]],
-            xc,
-            xc_new,
-        )
+        inputs = self._controller.LawInputs(x_d, xdot_d, xddot_d, P_d, y, ydot, P)
+        self._controller.StepLaws(inputs, xc, xc_new)
         F = xc_new[: self.m]
         if self._constraint is None:
-            T = self._map.torque(sample.J, F, q, v)
+            T = self._map.command(sample.J, F, q, v)
         else:
             g, dg = self._constraint(q)
             zeros = self._zeros_r  # ψ_d = 0 (23)
             xk, xk_new = x[sl["constraint_controller"]], x_new[sl["constraint_controller"]]
             self._constraint_controller.StepLaws([[zeros, zeros, zeros, g, dg @ v]], xk, xk_new)
-            T = self._map.torque(sample.J, F, q, v, F_c=xk_new[: self.r], dg_dtheta=dg)
+            T = self._map.command(sample.J, F, q, v, F_c=xk_new[: self.r], dg_dtheta=dg)
             x_new[sl["psi"]] = g
         x_new[sl["T"]] = T
         x_new[sl["y"]] = y
         x_new[sl["ydot"]] = ydot
         x_new[sl["P"]] = P
 
+    def _measure_P(self, context: Context) -> np.ndarray:
+        """P (j) from the contact results; empty for a task without a force subspace."""
+        if self._sensor is None:
+            return self._zeros_j
+        return self._sensor.measure(self._contact_results.Eval(context))
+
     def Measure(self, context: Context) -> dict[str, np.ndarray]:
         """y, P (and ψ) from this system's inputs in ``context`` now: the sample the next update takes."""
         q = self._joint_state.Eval(context)[: self.n]
-        out = {
-            "y": self._kin.evaluate(q).y.copy(),
-            "P": self._sensor.measure(self._contact_results.Eval(context)),
-        }
+        out = {"y": self._kin.evaluate(q).y.copy(), "P": self._measure_P(context)}
         if self._constraint is not None:
             out["psi"] = self._constraint(q)[0]
         return out

@@ -271,20 +271,51 @@ class ControllerModel:
         G = -plant.CalcGravityGeneralizedForces(ctx)
         return H, V_cc, self.damping * v, G
 
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """G(θ) (n,) [N·m], the torque that holds the arm still against gravity (the sign of (3a))."""
+        self.plant.SetPositions(self._context, q)
+        return -self.plant.CalcGravityGeneralizedForces(self._context)
+
+
+def saturate(T: np.ndarray, limits: np.ndarray | None) -> np.ndarray:
+    """T clipped to ±limits [N·m] per joint (the actuators' effort limits; None: no limits)."""
+    return T if limits is None else np.minimum(np.maximum(T, -limits), limits)
+
 
 class FTMapSystem(LeafSystem):
     """Base of the F→T map systems: inputs ``F`` (m), ``joint_state`` (2n, [θ; θ̇]); output ``T`` (n) [N·m].
 
     T depends on the input ports only (``prerequisites_of_calc={all_input_ports_ticket()}``), so it is
-    recomputed only when an input changes. Subclasses implement :meth:`torque`, which the output port calls
-    with the port values and which other systems (e.g. the fused control system) may call directly.
+    recomputed only when an input changes. Subclasses implement :meth:`torque`, the map's equation;
+    :meth:`command` is what the output port gives and other systems (the fused control system) call: the
+    map's torque, plus the model's gravity torque where ``gravity_model`` is given (``gravity_compensation``:
+    model-based, for comparison), clipped to the actuators' effort limits (as the plant's actuators clip).
+
+    Args:
+        kinematics: the task kinematics (J).
+        effort_limits: the actuators' effort limits (n,) [N·m], or None; infinite entries do not clip.
+        gravity_model: the controller plant's model, whose gravity torque G(θ) is added; None: no term.
     """
 
-    def __init__(self, kinematics: TaskKinematics) -> None:
+    def __init__(
+        self,
+        kinematics: TaskKinematics,
+        effort_limits: np.ndarray | None = None,
+        gravity_model: ControllerModel | None = None,
+    ) -> None:
         super().__init__()
         self.kinematics = kinematics
         self.n = kinematics.n
         self.m = kinematics.m
+        limits = None if effort_limits is None else np.asarray(effort_limits, dtype=float)
+        if limits is not None and (limits.shape != (self.n,) or not np.all(limits > 0)):
+            raise ValueError(
+                f"effort_limits must be {self.n} positive numbers (or +inf), got {effort_limits!r}"
+            )
+        self.effort_limits = None if limits is None or np.all(np.isinf(limits)) else limits
+        if gravity_model is not None and gravity_model.n != self.n:
+            raise ValueError(f"the gravity model has {gravity_model.n} joints, the kinematics {self.n}")
+        self.gravity_model = gravity_model
         self._F = self.DeclareVectorInputPort(name="F", size=self.m)
         self._joint_state = self.DeclareVectorInputPort(name="joint_state", size=2 * self.n)
         self._declare_extra_inputs()
@@ -310,11 +341,18 @@ class FTMapSystem(LeafSystem):
         n = self.n
         q, v = x[:n], x[n:]
         J = self.kinematics.evaluate(q).J  # shared with the sensor at θ_k (memoized): read only
-        output.SetFromVector(self.torque(J, F, q, v, **self._extra_inputs(context)))
+        output.SetFromVector(self.command(J, F, q, v, **self._extra_inputs(context)))
 
     def _extra_inputs(self, context: Context) -> dict[str, np.ndarray]:
         """Hook: the values of the extra input ports, as keyword arguments of :meth:`torque`."""
         return {}
+
+    def command(self, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray, **extra) -> np.ndarray:
+        """The applied torque: :meth:`torque` [+ G(θ) of the gravity model], clipped to the effort limits."""
+        T = self.torque(J, F, q, v, **extra)
+        if self.gravity_model is not None:
+            T = T + self.gravity_model.gravity(q)
+        return saturate(T, self.effort_limits)
 
     def torque(self, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         raise NotImplementedError
@@ -338,7 +376,9 @@ class ConstrainedMap(FTMapSystem):
         num_constraints: r, the size of g (default n − m, as for g = A ∂G/∂θ).
     """
 
-    def __init__(self, kinematics: TaskKinematics, rho: float, num_constraints: int | None = None) -> None:
+    def __init__(
+        self, kinematics: TaskKinematics, rho: float, num_constraints: int | None = None, **limits
+    ) -> None:
         rho = float(rho)
         if not (np.isfinite(rho) and rho >= 0.0):
             raise ValueError(f"rho (ρ) must be finite and ≥ 0, got {rho!r}")
@@ -347,7 +387,7 @@ class ConstrainedMap(FTMapSystem):
             raise ValueError(f"the number of constraints r must be ≥ 1, got {r}")
         self.rho = rho
         self.r = r
-        super().__init__(kinematics)
+        super().__init__(kinematics, **limits)
 
     def _declare_extra_inputs(self) -> None:
         self._F_c = self.DeclareVectorInputPort(name="F_c", size=self.r)
@@ -375,13 +415,13 @@ class ConstrainedMap(FTMapSystem):
 class _ModelBasedMap(FTMapSystem):
     """A map that uses the dynamic model through its own controller plant (see :class:`ControllerModel`)."""
 
-    def __init__(self, kinematics: TaskKinematics, controller_plant: MultibodyPlant) -> None:
+    def __init__(self, kinematics: TaskKinematics, controller_plant: MultibodyPlant, **limits) -> None:
         self.model = ControllerModel(controller_plant)
         if self.model.n != kinematics.n:
             raise ValueError(
                 f"the controller plant has {self.model.n} velocities, the kinematics {kinematics.n} joints"
             )
-        super().__init__(kinematics)
+        super().__init__(kinematics, **limits)
 
     def torque(self, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         H, V_cc, V_f, G = self.model.terms(q, v)
@@ -430,21 +470,32 @@ def make_map(
     *,
     controller_plant: MultibodyPlant | None = None,
     rho: float = 0.0,
+    effort_limits: np.ndarray | None = None,
+    gravity_compensation: bool = False,
 ) -> FTMapSystem:
     """The F→T map system called ``name`` (a key of :data:`MAP_SYSTEMS`).
 
     Args:
         kinematics: the task kinematics (J).
-        controller_plant: the arm's own plant, required by the model-based maps (8), (15), (27).
+        controller_plant: the arm's own plant, required by the model-based maps (8), (15), (27) and by
+            ``gravity_compensation``.
         rho: ρ of (18) (``"constrained"`` only; its ``dg_dtheta`` and ``F_c`` inputs must be connected).
+        effort_limits: the actuators' effort limits (n,) [N·m] that clip T (None: none).
+        gravity_compensation: add the controller plant's gravity torque G(θ) (model-based, for comparison).
     """
     if name not in MAP_SYSTEMS:
         raise ValueError(f"unknown F→T map {name!r}; one of {', '.join(MAP_SYSTEMS)}")
     cls = MAP_SYSTEMS[name]
+    if gravity_compensation and controller_plant is None:
+        raise ValueError("gravity_compensation needs a controller_plant (it is model-based)")
+    limits = {
+        "effort_limits": effort_limits,
+        "gravity_model": ControllerModel(controller_plant) if gravity_compensation else None,
+    }
     if name == "constrained":
-        return ConstrainedMap(kinematics, rho)
+        return ConstrainedMap(kinematics, rho, **limits)
     if issubclass(cls, _ModelBasedMap):
         if controller_plant is None:
             raise ValueError(f"the model-based map {name!r} needs a controller_plant")
-        return cls(kinematics, controller_plant)
-    return cls(kinematics)
+        return cls(kinematics, controller_plant, **limits)
+    return cls(kinematics, **limits)

@@ -99,7 +99,8 @@ class TaskSpaceSensor(Diagram):
 
     Ports:
         input ``joint_state`` (2n): [θ (rad); θ̇ (rad/s)], e.g. the plant's state output.
-        outputs ``y``, ``ydot`` (m) [m, m/s]; ``x``, ``xdot`` (l), the position subspace;
+        outputs ``y``, ``ydot`` (m) [m, m/s]; ``x``, ``xdot`` (l_p), the translational position axes;
+        ``o``, ``odot`` (l_o) [rad, rad/s], the orientation rows (x_o = R_OW·rotvec(R_WE R_dᵀ), ẋ_o = R_OW ω);
         ``z``, ``zdot`` (j), the force subspace (z_C is the penetration for the paper's wall).
 
     A Diagram of one Python system, :class:`TaskSpaceKinematics` ([y_C; ẏ_C] from one kinematics
@@ -110,13 +111,14 @@ class TaskSpaceSensor(Diagram):
     def __init__(self, kinematics: TaskKinematics) -> None:
         super().__init__()
         self._kin = kinematics
-        m, l = kinematics.m, kinematics.l
+        m, l_p, l_o, j = kinematics.m, kinematics.l_p, kinematics.l_o, kinematics.j
         builder = DiagramBuilder()
         leaf = builder.AddNamedSystem("task_kinematics", TaskSpaceKinematics(kinematics))
         builder.ExportInput(leaf.get_input_port(), "joint_state")
         both = leaf.get_output_port()
         ExportSplit(builder, both, (("y", m), ("ydot", m)), prefix="split_y")
-        ExportSplit(builder, both, (("x", l), ("z", m - l), ("xdot", l), ("zdot", m - l)), prefix="split_xz")
+        parts = (("x", l_p), ("o", l_o), ("z", j), ("xdot", l_p), ("odot", l_o), ("zdot", j))
+        ExportSplit(builder, both, parts, prefix="split_xz")
         builder.BuildInto(self)
 
     @property
@@ -157,7 +159,7 @@ class ContactForceSensor(LeafSystem):
         if task_frame.j < 1:
             raise ValueError("ContactForceSensor needs a force subspace: TaskFrameConfig.num_position < m")
         self._body = tip_body
-        self._R_f = task_frame.R_CW[task_frame.l :]
+        self._R_f = task_frame.R_force
         self._index = tip_body.index()
         self._minus_R_f = -self._R_f  # P = R_f (−f_W) = (−R_f) f_W, exactly
         self._zero = np.zeros(task_frame.j)

@@ -1,0 +1,293 @@
+"""The arm model: where the model file comes from, and what the project adds to it before finalizing.
+
+The model contract (what a model file needs, and what this module supplies):
+
+- ``model_file`` is a file path or a ``package://`` / ``file://`` URL, resolved by Drake's
+  :class:`~pydrake.multibody.parsing.PackageMap`. The PyPI package ``example-robot-data`` is registered as
+  the package ``example-robot-data`` (its share folder), so
+  ``package://example-robot-data/robots/panda_description/urdf/panda.urdf`` is the Franka Panda.
+- One model with a welded (fixed) base; after locking, every moving joint has one degree of freedom.
+- ``locked_joints`` are welded at their default position (the Panda's fingers): the joint is removed and its
+  two frames welded. Locking removes the model's coupler (mimic) constraints, which only couple joints that
+  a serial arm controller cannot drive independently anyway.
+- A joint without a ``<transmission>`` gets an actuator with the model's effort limit (URDF ``<limit
+  effort>``; SDFormat ``<limit><effort>``; +∞ where the model gives none). Drake's MultibodyPlant clamps the
+  actuation input to the actuators' effort limits.
+- The tip is declared by the scenario (:class:`TipConfig`): a frame of the model and an offset in it. The
+  project adds a frame :data:`TIP_FRAME_NAME` at that point (the end-effector point E of the task) and, in
+  the simulated plant, the tip's contact sphere (:mod:`rrc_drake.diagrams.plant`); the model needs none.
+
+Every function here takes a plant that is not finalized yet, so the same steps build the simulated plant,
+its scratch copy used for validation, and the controller plant of the model-based maps.
+"""
+
+import importlib.metadata
+import logging
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import (
+    FixedOffsetFrame,
+    Frame,
+    Joint,
+    ModelInstanceIndex,
+    PrismaticJoint,
+    RevoluteJoint,
+)
+
+from rrc_drake import FOUR_LINK_URDF
+
+#: The frame the project adds at the task's end-effector point E (the tip frame's origin plus the offset).
+TIP_FRAME_NAME = "rrc_tip"
+
+#: The ``package://`` name under which the PyPI package example-robot-data is registered.
+EXAMPLE_ROBOT_DATA = "example-robot-data"
+
+
+class _DropKnownParserNoise(logging.Filter):
+    """Drops two Drake warnings that say nothing about this project's models.
+
+    Drake warns at every context creation that half-spaces take no part in *deformable* contact (there is no
+    deformable body here), and, for every joint of ROS models such as the Panda's, that the URDF tag
+    ``safety_controller`` is ignored (it configures ROS's position controller, not the dynamics).
+    """
+
+    _NOISE = (
+        "half spaces are not currently supported for deformable contact",
+        "The tag 'safety_controller' found as a child of 'joint' is currently unsupported",
+    )
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        return not any(noise in message for noise in self._NOISE)
+
+
+logging.getLogger("drake").addFilter(_DropKnownParserNoise())
+
+
+@dataclass
+class TipConfig:
+    """The end-effector point E: a frame of the model, an offset in it, and its contact sphere.
+
+    Attributes:
+        frame: a frame (or link) of the model; E = its origin + ``offset``.
+        offset: E in that frame [m].
+        radius: the radius of the contact sphere the project adds, centred on E [m], > 0.
+    """
+
+    frame: str = "tip"
+    offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    radius: float = 0.01
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.frame, str) or not self.frame:
+            raise ValueError(f"plant.tip.frame must be a frame name, got {self.frame!r}")
+        p = np.asarray(self.offset, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"plant.tip.offset must be 3 finite numbers [m], got {self.offset!r}")
+        if not (isinstance(self.radius, (int, float)) and math.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f"plant.tip.radius must be a positive number [m], got {self.radius!r}")
+
+
+@dataclass
+class ArmModelConfig:
+    """Where the arm comes from and how it is completed (the fields shared by every plant of the arm).
+
+    Attributes:
+        model_file: a URDF/SDFormat path or a ``package://`` URL (module docstring).
+        tip: the end-effector point and its contact sphere.
+        locked_joints: names of joints welded at their default position.
+    """
+
+    model_file: str = str(FOUR_LINK_URDF)
+    tip: TipConfig = field(default_factory=TipConfig)
+    locked_joints: list[str] = field(default_factory=list)
+
+
+def _example_robot_data_root() -> Path | None:
+    """The share folder of the PyPI package example-robot-data (None where it is not installed)."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    root = Path(str(dist.locate_file(f"cmeel.prefix/share/{EXAMPLE_ROBOT_DATA}")))
+    return root if (root / "package.xml").is_file() else None
+
+
+def MakeParser(plant: MultibodyPlant) -> Parser:
+    """A Parser for ``plant`` whose package map knows example-robot-data (when it is installed)."""
+    parser = Parser(plant)
+    root = _example_robot_data_root()
+    if root is not None and not parser.package_map().Contains(EXAMPLE_ROBOT_DATA):
+        parser.package_map().Add(EXAMPLE_ROBOT_DATA, str(root))
+    return parser
+
+
+def ResolveModelFile(model_file: str, parser: Parser | None = None) -> Path:
+    """The file that ``model_file`` (a path or a ``package://`` / ``file://`` URL) names.
+
+    Raises:
+        ValueError: naming plant.model_file, for an unknown package, a missing file or a folder.
+    """
+    if not isinstance(model_file, str) or not model_file:
+        raise ValueError(f"plant.model_file must be a file path or a package:// URL, got {model_file!r}")
+    if "://" in model_file:
+        parser = parser or MakeParser(MultibodyPlant(0.0))
+        try:
+            path = Path(parser.package_map().ResolveUrl(model_file))
+        except Exception as e:  # Drake raises RuntimeError with its own message
+            known = ", ".join(sorted(parser.package_map().GetPackageNames())) or "none"
+            raise ValueError(
+                f"plant.model_file: cannot resolve {model_file!r}: {_first_line(e)} (known packages: {known})"
+            ) from e
+    else:
+        path = Path(model_file)
+    if path.is_dir():
+        raise ValueError(f"plant.model_file: {model_file!r} is a folder, not a model file")
+    if not path.is_file():
+        raise ValueError(f"plant.model_file: no such file {model_file!r}")
+    return path
+
+
+def _first_line(e: BaseException) -> str:
+    text = str(e).strip()
+    return text.splitlines()[0] if text else type(e).__name__
+
+
+def model_effort_limits(path: Path) -> dict[str, float]:
+    """Joint name → effort limit [N·m or N] as the model file states it (URDF or SDFormat); may be empty."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError):
+        return {}
+    limits: dict[str, float] = {}
+    for joint in root.iter("joint"):
+        name = joint.get("name")
+        urdf = joint.find("limit")
+        value = urdf.get("effort") if urdf is not None else None
+        if value is None:  # SDFormat: <axis><limit><effort>
+            sdf = joint.find("axis/limit/effort")
+            value = sdf.text if sdf is not None else None
+        try:
+            effort = float(value) if value is not None else math.inf
+        except ValueError:
+            effort = math.inf
+        if name and effort > 0:  # a zero or negative limit means "none" in URDF practice
+            limits[name] = effort
+    return limits
+
+
+def _lock_joint(plant: MultibodyPlant, joint: Joint) -> None:
+    """Welds ``joint``'s two frames at its default position (revolute and prismatic joints)."""
+    q0 = float(joint.default_positions()[0]) if joint.num_positions() == 1 else 0.0
+    if isinstance(joint, RevoluteJoint):
+        X_FM = RigidTransform(AngleAxis(q0, joint.revolute_axis()), np.zeros(3))
+    elif isinstance(joint, PrismaticJoint):
+        X_FM = RigidTransform(q0 * joint.translation_axis())
+    else:
+        raise ValueError(
+            f"plant.locked_joints: {joint.name()!r} is a {joint.type_name()} joint; only revolute and "
+            "prismatic joints can be locked"
+        )
+    parent, child = joint.frame_on_parent(), joint.frame_on_child()
+    plant.RemoveJoint(joint)
+    plant.WeldFrames(parent, child, X_FM)
+
+
+def _lock_joints(plant: MultibodyPlant, instance: ModelInstanceIndex, config: ArmModelConfig) -> None:
+    names = list(config.locked_joints)
+    if len(set(names)) != len(names):
+        raise ValueError(f"plant.locked_joints names a joint twice: {names!r}")
+    joints = []
+    for name in names:
+        if not isinstance(name, str) or not plant.HasJointNamed(name, instance):
+            moving = [plant.get_joint(i).name() for i in plant.GetJointIndices(instance)]
+            raise ValueError(
+                f"plant.locked_joints: {name!r} is not a joint of the model (joints: {', '.join(moving)})"
+            )
+        joints.append(plant.GetJointByName(name, instance))
+    if joints:
+        for constraint in plant.GetConstraintIds():  # coupler (mimic) constraints block RemoveJoint
+            plant.RemoveConstraint(constraint)
+    for joint in joints:
+        _lock_joint(plant, joint)
+
+
+def _add_missing_actuators(plant: MultibodyPlant, instance: ModelInstanceIndex, path: Path) -> None:
+    """An actuator for each one-dof joint that has none, with the model's effort limit."""
+    # All actuators (the per-instance query is only defined after Finalize).
+    actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
+    actuated = {int(a.joint().index()) for a in actuators if a.model_instance() == instance}
+    limits = model_effort_limits(path)
+    for index in plant.GetJointIndices(instance):
+        joint = plant.get_joint(index)
+        if joint.num_velocities() == 1 and int(index) not in actuated:
+            plant.AddJointActuator(f"{joint.name()}_actuator", joint, limits.get(joint.name(), math.inf))
+
+
+def _add_tip_frame(plant: MultibodyPlant, instance: ModelInstanceIndex, tip: TipConfig) -> Frame:
+    if not plant.HasFrameNamed(tip.frame, instance):
+        names = sorted(plant.get_frame(i).name() for i in plant.GetFrameIndices(instance))
+        raise ValueError(
+            f"plant.tip.frame: {tip.frame!r} is not a frame of the model (frames: {', '.join(names)})"
+        )
+    frame = plant.GetFrameByName(tip.frame, instance)
+    X_BE = frame.GetFixedPoseInBodyFrame().multiply(RigidTransform(np.asarray(tip.offset, dtype=float)))
+    return plant.AddFrame(FixedOffsetFrame(TIP_FRAME_NAME, frame.body().body_frame(), X_BE))
+
+
+def AddArmModel(plant: MultibodyPlant, config: ArmModelConfig) -> tuple[ModelInstanceIndex, Frame]:
+    """Parses the arm into ``plant`` (not finalized) and completes it (module docstring).
+
+    Returns:
+        (the model instance, the added tip frame :data:`TIP_FRAME_NAME`).
+
+    Raises:
+        ValueError: naming the field (plant.model_file, plant.locked_joints, plant.tip.frame).
+    """
+    parser = MakeParser(plant)
+    path = ResolveModelFile(config.model_file, parser)
+    try:
+        models = parser.AddModels(str(path))
+    except Exception as e:  # Drake raises RuntimeError with the parser's message
+        raise ValueError(f"plant.model_file: cannot parse {config.model_file!r}: {_first_line(e)}") from e
+    if len(models) != 1:
+        raise ValueError(f"plant.model_file: expected one model in {config.model_file!r}, got {len(models)}")
+    instance = models[0]
+    _lock_joints(plant, instance, config)
+    _add_missing_actuators(plant, instance, path)
+    return instance, _add_tip_frame(plant, instance, config.tip)
+
+
+def CheckArm(plant: MultibodyPlant, config: ArmModelConfig) -> None:
+    """What the controllers rely on, on a finalized plant of the arm: n one-dof joints, each actuated once.
+
+    Raises:
+        ValueError: naming plant.model_file.
+    """
+    n = plant.num_velocities()
+    if n == 0 or plant.num_positions() != n:
+        raise ValueError(
+            f"plant.model_file: {config.model_file!r} must be a fixed-base arm of one-dof joints "
+            f"({plant.num_positions()} positions, {n} velocities; lock the others with plant.locked_joints)"
+        )
+    if plant.num_actuators() != n or plant.MakeActuationMatrix().shape != (n, n):
+        raise ValueError(
+            f"plant.model_file: {config.model_file!r} has {plant.num_actuators()} actuators for {n} joints"
+        )
+
+
+def EffortLimits(plant: MultibodyPlant) -> np.ndarray:
+    """The actuators' effort limits per joint velocity (n,) [N·m or N]; +∞ for none."""
+    limits = np.full(plant.num_velocities(), math.inf)
+    for i in plant.GetJointActuatorIndices():
+        actuator = plant.get_joint_actuator(i)
+        limits[actuator.joint().velocity_start()] = actuator.effort_limit()
+    return limits
