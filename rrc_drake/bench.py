@@ -55,7 +55,7 @@ the paper's pose). The constrained controller (ρ = 0.1, absolute-angle manipula
 the optimal configuration (29) at the start of the task, found from the folded pose (as Simulation 2 does),
 or at the folded pose where that search does not get ‖g‖ below 1e-6.
 
-**fast_vs_reference** — for each timed run, the metrics of :func:`rrc_drake.reproduce.compute_metrics` of
+**fast_vs_reference** — for each timed run, the metrics of :func:`rrc_drake.metrics.compute_metrics` of
 the fast run (fused, :data:`FAST_SIMULATOR`) against those of the modular diagram at the scenario's own
 settings: the relative difference |fast − reference| / |reference| of every float metric except the wall
 and simulated times, the worst of them, and whether it is within ``FAST_TOLERANCE`` (1 %). Skipped (null)
@@ -114,9 +114,9 @@ from rrc_drake.diagrams.scenario import (
     Scenario,
     SimulatorSettings,
 )
+from rrc_drake.metrics import compute_metrics
 from rrc_drake.models import write_planar_arm_urdf
 from rrc_drake.objectives import optimal_configuration
-from rrc_drake.reproduce import compute_metrics
 from rrc_drake.systems.trajectory import DesiredTrajectoryParams
 
 EXAMPLES = EXAMPLES_DIR
@@ -429,7 +429,7 @@ def _timed_run(scenario: Scenario, controller: str, theta0: np.ndarray, repeats:
 
 
 def compare_runs(fast: RunResult, reference: RunResult, tolerance: float = FAST_TOLERANCE) -> dict:
-    """The metrics of ``fast`` against those of ``reference`` (:func:`rrc_drake.reproduce.compute_metrics`).
+    """The metrics of ``fast`` against those of ``reference`` (:func:`rrc_drake.metrics.compute_metrics`).
 
     Returns the relative difference |fast − reference| / |reference| of every float metric except the wall
     and simulated times (``rel_diff``; 0 where both are 0, inf where only the reference is), the worst of

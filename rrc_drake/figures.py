@@ -40,8 +40,8 @@ def _time_plot(runs: dict[str, RunResult], key: str, ylabel: str, title: str, pa
     plt.close(fig)
 
 
-def _joint_points(scenario: Scenario, theta: np.ndarray) -> np.ndarray:
-    """World x–z positions of the base, every joint and the tip, for a stick figure."""
+def _joint_points(scenario: Scenario, theta: np.ndarray, plane: bool = True) -> np.ndarray:
+    """World x–z positions (all three coordinates with ``plane=False``) of every joint and the tip."""
     plant = MakeControllerPlant(scenario.plant)
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, theta)
@@ -52,7 +52,14 @@ def _joint_points(scenario: Scenario, theta: np.ndarray) -> np.ndarray:
     ]
     frames.append(plant.GetFrameByName(TIP_FRAME_NAME))
     pts = [plant.CalcPointsPositions(context, f, np.zeros(3), plant.world_frame())[:, 0] for f in frames]
-    return np.array(pts)[:, [0, 2]]
+    return np.array(pts)[:, [0, 2]] if plane else np.array(pts)
+
+
+def is_planar_xz(scenario: Scenario, theta: np.ndarray) -> bool:
+    """Whether the arm is the paper's kind: joints and tip in the world x–z plane, no orientation rows, so
+    the x–z stick figures show it faithfully."""
+    points = _joint_points(scenario, theta, plane=False)
+    return scenario.task_frame.l_o == 0 and bool(np.all(np.abs(points[:, 1]) < 1e-9))
 
 
 def _configurations(scenario: Scenario, runs: dict[str, RunResult], title: str, path: Path, count: int = 8):
@@ -101,7 +108,15 @@ def write_scenario_figures(scenario: Scenario, runs: dict[str, RunResult], folde
 
     Args:
         labels: file-name prefix and caption per figure kind (the paper's figure numbers), if any.
+
+    A spatial arm (not :func:`is_planar_xz`) gets the figures of :mod:`rrc_drake.figures_spatial` instead.
     """
+    first = next(iter(runs.values()))
+    if not is_planar_xz(scenario, first.theta0):
+        from rrc_drake.figures_spatial import write_spatial_figures
+
+        write_spatial_figures(scenario, runs, folder)
+        return
     folder.mkdir(parents=True, exist_ok=True)
     name = scenario.name
     labels = labels or {}
@@ -125,7 +140,6 @@ def write_scenario_figures(scenario: Scenario, runs: dict[str, RunResult], folde
         fname("position_error"),
         _position_error_mm,
     )
-    first = next(iter(runs.values()))
     if "w" in first.signals:
         fig, ax = plt.subplots(figsize=(6.4, 3.6), constrained_layout=True)
         for n, run in runs.items():

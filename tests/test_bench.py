@@ -110,10 +110,12 @@ def _fake_run(scale: float = 1.0, terminated: str = "") -> RunResult:
     signals = {
         "t": t,
         "E_p": 1e-3 * np.sin(t)[:, None],
+        "E_o": np.zeros((len(t), 0)),
         "E_f": np.cos(t)[:, None],
         "T": np.column_stack([np.ones_like(t), t]),
         "P": 10.0 + 0.0 * t[:, None],
         "thetadot": np.column_stack([t, -t]),
+        "theta": np.column_stack([t, -t]),
     }
     signals["E_f"] = signals["E_f"] * scale
     return RunResult(

@@ -167,7 +167,7 @@ def test_fast_configuration_metrics_match_the_reference(controller):
     import dataclasses
 
     from rrc_drake.diagrams.scenario import FAST_SIMULATOR
-    from rrc_drake.reproduce import compute_metrics
+    from rrc_drake.metrics import compute_metrics
 
     scenario = LoadScenario(filename=EXAMPLES / "sim1b.yaml")
     reference = compute_metrics(SimulateClosedLoop(MakeClosedLoop(scenario, controller), scenario))

@@ -6,7 +6,9 @@ The model contract (what a model file needs, and what this module supplies):
   :class:`~pydrake.multibody.parsing.PackageMap`. The PyPI package ``example-robot-data`` is registered as
   the package ``example-robot-data`` (its share folder), so
   ``package://example-robot-data/robots/panda_description/urdf/panda.urdf`` is the Franka Panda.
-- One model with a welded (fixed) base; after locking, every moving joint has one degree of freedom.
+- One model of a fixed-base arm; a model whose root body is free (ROS URDFs such as the Panda's have no
+  world link) is welded to the world at ``base`` (the origin by default). After locking, every moving joint
+  has one degree of freedom.
 - ``locked_joints`` are welded at their default position (the Panda's fingers): the joint is removed and its
   two frames welded. Locking removes the model's coupler (mimic) constraints, which only couple joints that
   a serial arm controller cannot drive independently anyway.
@@ -30,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import (
@@ -97,6 +99,26 @@ class TipConfig:
 
 
 @dataclass
+class BaseConfig:
+    """Where a model with a free base (no joint to the world, e.g. ROS URDFs such as the Panda's) is welded.
+
+    Attributes:
+        xyz: the base's position in world [m].
+        rpy: the base's orientation in world, roll-pitch-yaw [rad].
+    """
+
+    xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    def pose(self) -> RigidTransform:
+        for name in ("xyz", "rpy"):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ValueError(f"plant.base.{name} must be 3 finite numbers, got {getattr(self, name)!r}")
+        return RigidTransform(RollPitchYaw(self.rpy), np.asarray(self.xyz, dtype=float))
+
+
+@dataclass
 class ArmModelConfig:
     """Where the arm comes from and how it is completed (the fields shared by every plant of the arm).
 
@@ -104,11 +126,13 @@ class ArmModelConfig:
         model_file: a URDF/SDFormat path or a ``package://`` URL (module docstring).
         tip: the end-effector point and its contact sphere.
         locked_joints: names of joints welded at their default position.
+        base: where the model's root body is welded to the world, if the model leaves it free.
     """
 
     model_file: str = str(FOUR_LINK_URDF)
     tip: TipConfig = field(default_factory=TipConfig)
     locked_joints: list[str] = field(default_factory=list)
+    base: BaseConfig = field(default_factory=BaseConfig)
 
 
 def _example_robot_data_root() -> Path | None:
@@ -232,6 +256,18 @@ def _add_missing_actuators(plant: MultibodyPlant, instance: ModelInstanceIndex, 
             plant.AddJointActuator(f"{joint.name()}_actuator", joint, limits.get(joint.name(), math.inf))
 
 
+def _weld_free_base(plant: MultibodyPlant, instance: ModelInstanceIndex, base: BaseConfig) -> None:
+    """Welds the model's root body to the world at ``base`` if no joint holds it (a fixed-base arm)."""
+    bodies = [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
+    children = {int(plant.get_joint(i).child_body().index()) for i in plant.GetJointIndices(instance)}
+    roots = [b for b in bodies if int(b.index()) not in children]
+    if len(roots) > 1:
+        names = ", ".join(b.name() for b in roots)
+        raise ValueError(f"plant.model_file: the model has several free bodies ({names}); expected one arm")
+    if roots:
+        plant.WeldFrames(plant.world_frame(), roots[0].body_frame(), base.pose())
+
+
 def _add_tip_frame(plant: MultibodyPlant, instance: ModelInstanceIndex, tip: TipConfig) -> Frame:
     if not plant.HasFrameNamed(tip.frame, instance):
         names = sorted(plant.get_frame(i).name() for i in plant.GetFrameIndices(instance))
@@ -257,10 +293,19 @@ def AddArmModel(plant: MultibodyPlant, config: ArmModelConfig) -> tuple[ModelIns
     try:
         models = parser.AddModels(str(path))
     except Exception as e:  # Drake raises RuntimeError with the parser's message
-        raise ValueError(f"plant.model_file: cannot parse {config.model_file!r}: {_first_line(e)}") from e
+        hint = ""
+        if "MakeConvexHull" in str(e):  # e.g. panda.urdf's .stl collision meshes, in a plant with contact
+            hint = (
+                "; point contact needs collision meshes as .obj, .vtk or .gltf (or primitive shapes): use a "
+                "model with those (example-robot-data's panda_collision.urdf for the Panda)"
+            )
+        raise ValueError(
+            f"plant.model_file: cannot parse {config.model_file!r}: {_first_line(e)}{hint}"
+        ) from e
     if len(models) != 1:
         raise ValueError(f"plant.model_file: expected one model in {config.model_file!r}, got {len(models)}")
     instance = models[0]
+    _weld_free_base(plant, instance, config.base)
     _lock_joints(plant, instance, config)
     _add_missing_actuators(plant, instance, path)
     return instance, _add_tip_frame(plant, instance, config.tip)

@@ -186,12 +186,15 @@ class ProjectedNullspace(NullspaceBasis):
 NULL_SPACE_NAMES: dict[str, str] = {
     "partitioned": "(24) A = [−J₂ᵀJ₁⁻ᵀ | I_r]",
     "projected": "A = B(I − J⁺J), B an orthonormal null-space basis at a reference pose",
-    "auto": f"'partitioned' where cond(J₁) ≤ {1e2:g} at the reference pose, else 'projected'",
+    "auto": "'partitioned' where (24) gives a basis of moderate size at the reference pose (largest "
+    "singular value of A ≤ 3), else 'projected'",
 }
 
-#: "auto" takes the partitioned basis (24) only where J₁ is this well conditioned at the reference pose:
-#: (24) must stay defined along the whole motion, not just at its start.
-AUTO_PARTITIONED_MAX_CONDITION = 1e2
+#: "auto" takes the partitioned basis (24) only where its A is this close to orthonormal at the reference
+#: pose (largest singular value; its smallest is ≥ 1 by the I_r block). A scales the constraint gains of (19)
+#: by up to ‖A‖² through (18): the paper's sim2 pose has 2.24; the Panda's elbow-up pose 7.7, which makes
+#: the null-space damping of gains tuned for an orthonormal basis unstable at a 1 ms sample.
+AUTO_PARTITIONED_MAX_GAIN = 3.0
 
 
 def make_null_space(
@@ -215,8 +218,11 @@ def make_null_space(
                 if isinstance(kinematics, SerialChainKinematics)
                 else kinematics.jacobian(np.asarray(reference, dtype=float))
             )
-            m = J.shape[0]
-            if J.shape[1] > m and np.linalg.cond(J[:, :m]) <= AUTO_PARTITIONED_MAX_CONDITION:
+            try:
+                A = PartitionedNullspace().matrix(J)
+            except ValueError:  # J₁ singular: (24) is undefined here
+                A = None
+            if A is not None and np.linalg.norm(A, 2) <= AUTO_PARTITIONED_MAX_GAIN:
                 return PartitionedNullspace()
         return ProjectedNullspace.at_pose(kinematics, reference)
     raise ValueError(f"unknown null space {name!r}; one of {', '.join(NULL_SPACE_NAMES)}")

@@ -1,0 +1,77 @@
+# Beyond the paper: a 7-DOF Franka Panda (example-robot-data) under gravity draws a 5 cm circle on a
+# frictionless, compliant table, holding the hand's orientation and pressing 10 N into the table.
+# m = 6 (x, y; 3 orientation rows; the normal force), n = 7, so r = 1. Issue 9; see the README, "Beyond the
+# paper", for how the gains were chosen. Load with rrc_drake.diagrams.scenario.LoadScenario.
+name: panda_table
+duration: 8.0        # [s]: two turns of the circle
+settle_time: 0.5     # [s]: the "after" metrics leave out the first 0.5 s
+# Elbow up, the tool point (panda_hand_tcp) at (0.45, 0, 0.25) m pointing down.
+theta0: [0.0, -0.18483, 0.0, -2.49674, 0.0, 2.31191, 0.7854]
+theta0_start: [0.0, -0.18483, 0.0, -2.49674, 0.0, 2.31191, 0.7854]
+plant:
+  # panda_collision.urdf: panda.urdf's kinematics and inertia (identical H and G, checked in the tests) with
+  # primitive collision shapes; panda.urdf's .stl collision meshes cannot enter Drake's point contact.
+  model_file: package://example-robot-data/robots/panda_description/urdf/panda_collision.urdf
+  locked_joints: [panda_finger_joint1, panda_finger_joint2]
+  tip: {frame: panda_hand_tcp, offset: [0.0, 0.0, 0.0], radius: 0.005}
+  gravity: [0.0, 0.0, -9.81]   # [m/s^2]: real gravity, in the workspace of the motion
+  wall:                        # the table: its surface 1 mm below the tool point at theta0
+    stiffness: 1.0e4           # [N/m]
+    point: [0.0, 0.0, 0.249]
+    normal: [0.0, 0.0, 1.0]
+task_frame:
+  axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]   # x, y (position), -z (force, into the table)
+  num_position: 2
+  orientation_axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]   # hold the hand's orientation
+trajectory:
+  profile: circle
+  circle:
+    center: [0.40, 0.0]   # [m]: the circle starts at the tool point, (0.45, 0)
+    radius: 0.05          # [m]
+    period: 4.0           # [s]
+    axes: [0, 1]
+    phase0: 0.0
+    ramp_time: 0.2        # [s]: the angle's rate ramps in, so the motion starts at rest
+  x0: [0.45, 0.0]
+  P_d: [10.0]             # [N] into the table
+controllers:
+  proposed:               # model-free: map (18), the posture objective takes up null-space gravity
+    map: constrained
+    rho: 1.0
+    objective: posture    # theta_nom = theta(0)
+    null_space: auto      # (24)'s A has norm 7.7 at this pose: 'auto' picks the orthonormal projected basis
+    position: &xy
+      W_p: 1.0
+      W_v: 0.0882
+      d_p: {initial: 0.0, k1: 1.0e5}
+      K_pp: {initial: 5000.0, k1: 0.0}
+      K_vp: {initial: 200.0, k1: 0.0}
+      C: {initial: 0.0, k1: 0.0}
+      B: {initial: 0.0, k1: 0.0}
+      A: {initial: 0.0, k1: 0.0}
+    orientation: &rot
+      W_p: 1.0
+      W_v: 0.05
+      d_p: {initial: 0.0, k1: 2000.0}
+      K_pp: {initial: 300.0, k1: 0.0}
+      K_vp: {initial: 5.0, k1: 0.0}
+    force: &normal
+      K_I: {initial: 120.0, k1: 3.53}
+      K_pf: {initial: 3.0, k1: 0.331}
+      K_vf: {initial: 500.0, k1: 0.0}
+    constraint:
+      W_p: 1.0
+      W_v: 0.1
+      d_p: {initial: 0.0, k1: 500.0}
+      K_pp: {initial: 50.0, k1: 0.0}
+      K_vp: {initial: 10.0, k1: 0.0}
+  jt:                     # map (16) alone, no objective: the self-motion drifts under gravity
+    map: jacobian_transpose
+    position: *xy
+    orientation: *rot
+    force: *normal
+  wp:                     # (27), model-based comparison controller (its model includes gravity)
+    map: weighted_pseudoinverse
+    position: *xy
+    orientation: *rot
+    force: *normal

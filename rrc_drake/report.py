@@ -1,0 +1,161 @@
+"""metrics.md: the metrics tables, the paper's claims checked against them, and the bounds of the scenarios
+beyond the paper (issue 9), each stated with its numbers (nothing here is asserted: a claim that fails says
+"does NOT hold").
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from rrc_drake.metrics import SETTLE_S, after_key
+
+#: What each configuration runs (README, "Fast and reference configurations").
+CONFIGURATIONS = {
+    "fast": "fused control system (one update per sample), runge_kutta3, accuracy 1e-4, max_step 1e-2",
+    "reference": "one Drake system per signal, the scenario's simulator settings (default runge_kutta3, "
+    "accuracy 1e-6, max_step 1e-3)",
+}
+
+PAPER_SCENARIOS = ("sim1a", "sim1b", "sim2")
+
+
+def _metric_rows(T: float) -> list[tuple[str, str, float]]:
+    """(key, label, scale) of the metrics table, for the settle time T [s]."""
+    a = f"after {T:g} s"
+    return [
+        ("num_joints", "joints n", 1.0),
+        ("max_abs_Ep", "max abs E_p [mm]", 1e3),
+        ("rms_Ep", "RMS E_p [mm]", 1e3),
+        (after_key("max_abs_Ep", T), f"max abs E_p {a} [mm]", 1e3),
+        ("max_abs_Eo", "max abs E_o [mrad]", 1e3),
+        (after_key("max_abs_Eo", T), f"max abs E_o {a} [mrad]", 1e3),
+        (after_key("max_abs_Ef", T), f"max abs E_f {a} [N]", 1.0),
+        (after_key("rms_Ef", T), f"RMS E_f {a} [N]", 1.0),
+        ("max_torque_norm", "max ‖T‖ [N·m]", 1.0),
+        (after_key("max_torque_norm", T), f"max ‖T‖ {a} [N·m]", 1.0),
+        (after_key("min_P", T), f"min P {a} [N]", 1.0),
+        (after_key("contact_lost_s", T), f"time off the wall {a} [s]", 1.0),
+        ("max_abs_thetadot", "max abs θ̇ [rad/s]", 1.0),
+        ("max_joint_excursion_rad", "max joint excursion [rad]", 1.0),
+        ("saturated_fraction", "samples with a joint at its effort limit", 1.0),
+        ("min_w_over_wmax", "min w/w_max", 1.0),
+        ("wall_time_s", "wall time [s]", 1.0),
+    ]
+
+
+def metrics_markdown(results: dict) -> str:
+    lines = []
+    configurations = {c.get("configuration") for cs in results.values() for c in cs.values()}
+    for configuration in sorted(configurations - {None}):
+        lines.append(f"Configuration: {configuration}: {CONFIGURATIONS[configuration]}.\n")
+    for scenario, controllers in results.items():
+        names = list(controllers)
+        T = next(iter(controllers.values())).get("settle_time_s", SETTLE_S)
+        lines.append(f"### {scenario}\n")
+        lines.append("| metric | " + " | ".join(names) + " |")
+        lines.append("|---|" + "---:|" * len(names))
+        for key, label, scale in _metric_rows(T):
+            if not any(key in controllers[c] for c in names):
+                continue  # not measured
+            long_runs = all(controllers[c].get("sim_time_s", 0.0) >= T for c in names)
+            if long_runs and all(controllers[c].get(key) is None for c in names):
+                continue  # an empty subspace (no orientation or force rows) in every run
+            cells = [
+                f"{controllers[c][key] * scale:.4g}" if controllers[c].get(key) is not None else "n/a"
+                for c in names
+            ]
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        keys = (after_key("max_torque_norm", T), "max_abs_Ep", after_key("rms_Ef", T))
+        if {"proposed", "wp"} <= set(names) and all(
+            controllers[c].get(k) for c in ("proposed", "wp") for k in keys
+        ):
+            p, w = controllers["proposed"], controllers["wp"]
+            lines.append("")
+            ratio = [w[k] / p[k] for k in keys]
+            lines.append(
+                f"WP / proposed: max ‖T‖ after {T:g} s ×{ratio[0]:.3g}, max abs E_p ×{ratio[1]:.3g}, "
+                f"RMS E_f after {T:g} s ×{ratio[2]:.3g}."
+            )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def claims_markdown(results: dict) -> str:
+    """The paper's claims (section 5), each checked against the measured metrics (not asserted)."""
+
+    def verdict(ok: bool) -> str:
+        return "holds" if ok else "does NOT hold"
+
+    lines = ["## The paper's claims, checked\n"]
+    if "sim1a" in results:
+        p, w = results["sim1a"]["proposed"], results["sim1a"]["wp"]
+        ep = max(p["max_abs_Ep"], w["max_abs_Ep"])
+        ef = max(p["max_abs_Ef_after_0.1s"], w["max_abs_Ef_after_0.1s"])
+        lines.append(
+            f"- sim1a, both controllers track (|E_p| < 1 mm, |E_f| < 1 N after 0.1 s): "
+            f"{verdict(ep < 1e-3 and ef < 1.0)} (worst |E_p| {ep * 1e3:.3g} mm, |E_f| {ef:.3g} N)."
+        )
+    for name in ("sim1b", "sim2"):
+        if name not in results:
+            continue
+        p, w = results[name]["proposed"], results[name]["wp"]
+        torque = w["max_torque_norm_after_0.1s"] / p["max_torque_norm_after_0.1s"]
+        track = w["max_abs_Ep"] / p["max_abs_Ep"]
+        force = w["rms_Ef_after_0.1s"] / p["rms_Ef_after_0.1s"]
+        lines.append(
+            f"- {name}, WP needs much larger torque and tracks worse: {verdict(torque > 2 and track > 1)} "
+            f"(WP/proposed: max ‖T‖ after 0.1 s ×{torque:.3g}, max |E_p| ×{track:.3g}, "
+            f"RMS E_f after 0.1 s ×{force:.3g}; WP off the wall for {w['contact_lost_s_after_0.1s']:.3g} s)."
+        )
+    if "sim2" in results and "min_w_over_wmax" in results["sim2"]["proposed"]:
+        ratio = results["sim2"]["proposed"]["min_w_over_wmax"]
+        lines.append(
+            f"- sim2, w stays very nearly at w_max (proposed, absolute-angle measure): min w/w_max = "
+            f"{ratio:.4f} ({verdict(ratio > 0.95)} at a 5 % margin)."
+        )
+    return "\n".join(lines) + "\n"
+
+
+#: The bounds the proposed controller must meet on the Panda table task (issue 9), checked in metrics.md:
+#: (label, metric key (T = the scenario's settle time), bound, "max" or "min" or "eq").
+PANDA_BOUNDS = (
+    ("max |E_p| after {T} s ≤ 1 mm", "max_abs_Ep", 1e-3, "max"),
+    ("max |E_o| after {T} s ≤ 0.01 rad", "max_abs_Eo", 0.01, "max"),
+    ("max |E_f| after {T} s ≤ 1 N", "max_abs_Ef", 1.0, "max"),
+    ("max joint excursion ≤ 0.5 rad", "max_joint_excursion_rad", 0.5, "max"),
+    ("no sample at an effort limit", "saturated_fraction", 0.0, "eq"),
+    ("never off the table after {T} s", "contact_lost_s", 0.0, "eq"),
+)
+
+
+def bounds_markdown(name: str, controllers: dict) -> str:
+    """The issue-9 bounds of a scenario beyond the paper, checked for its "proposed" controller."""
+    p = controllers["proposed"]
+    T = p.get("settle_time_s", SETTLE_S)
+    lines = [f"## Beyond the paper: {name}, the proposed controller's bounds\n"]
+    for label, key, bound, kind in PANDA_BOUNDS:
+        windowed = after_key(key, T)
+        value = p.get(windowed, p.get(key))
+        ok = value is not None and (value <= bound if kind == "max" else value == bound)
+        shown = "n/a" if value is None else f"{value:.4g}"
+        lines.append(f"- {label.format(T=f'{T:g}')}: {'holds' if ok else 'does NOT hold'} ({shown}).")
+    if "terminated_early" in p:
+        lines.append(f"- the run stopped early: {p['terminated_early']}.")
+    return "\n".join(lines) + "\n"
+
+
+#: Scenarios beyond the paper whose bounds metrics.md checks.
+BEYOND_PAPER = ("panda_table",)
+
+
+def write_outputs(results: dict, out: Path) -> None:
+    (out / "metrics.json").write_text(json.dumps(results, indent=2))
+    text = metrics_markdown(results)
+    paper = {k: v for k, v in results.items() if k in PAPER_SCENARIOS}
+    if paper and all("wp" in c and "proposed" in c for c in paper.values()):
+        text = claims_markdown(paper) + "\n" + text
+    for name in BEYOND_PAPER:
+        if name in results and "proposed" in results[name]:
+            text = bounds_markdown(name, results[name]) + "\n" + text
+    (out / "metrics.md").write_text(text)
