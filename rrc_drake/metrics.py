@@ -88,6 +88,8 @@ def compute_metrics(
     }
     if w is not None and wmax is not None:
         out["min_w_over_wmax"] = float(np.min(w / wmax))
+    out["status"] = run.status  # "complete", or "diverged" (stopped by the runtime monitor or an error)
+    out["stopped_at_s"] = run.stopped_at_s
     if run.terminated_early:
         out["terminated_early"] = run.terminated_early
     return out

@@ -90,6 +90,7 @@ class _ReferenceLaw:
         self.gains = {n: getattr(params, n) for n in names}
         self.K0 = {n: _initial(g, size, 1 if n.startswith("d_") else size) for n, g in self.gains.items()}
         self.I = {n: np.zeros_like(K) for n, K in self.K0.items()}
+        self.decay = 1.0 - H * getattr(params, "leakage", 0.0)  # σ-modification: I ← (1 − hσ) I + h r sᵀ
 
     def step(self, r: np.ndarray, s: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         u = np.zeros(self.size)
@@ -103,7 +104,7 @@ class _ReferenceLaw:
                     u[a] += K[a, b] * reg[b]
             for a in range(K.shape[0]):
                 for b in range(K.shape[1]):
-                    I[a, b] += H * r[a] * reg[b]
+                    I[a, b] = self.decay * I[a, b] + H * r[a] * reg[b]
             K_used[name] = K
         return u, K_used
 
@@ -412,6 +413,39 @@ def test_position_gain_trajectory_is_forward_euler(size):
             np.testing.assert_allclose(state[f"I_{name}"], I[name], rtol=1e-12, atol=1e-15, err_msg=name)
     # The adaptation did something measurable (a test that cannot fail otherwise would be worthless).
     assert np.abs(state["K_pp"] - 444.0 * np.eye(size)).max() > 1.0
+
+
+@pytest.mark.parametrize("size", [1, 2])
+def test_leakage_is_the_sigma_modification(size):
+    """With leakage σ the integrals follow I_{k+1} = (1 − hσ) I_k + h r σᵀ (hand-computed), and under a
+    constant error they stay bounded at r sᵀ/σ where the paper's law (σ = 0) grows without bound."""
+    rng = np.random.default_rng(3)
+    params = PositionLawParams(leakage=50.0)
+    sequence = _random_sequence(rng, POSITION_INPUTS, size, 25)
+    expected = _reference_tracking(params, size, sequence, POSITION_INPUTS)
+    system = AdaptivePositionController(size, params)
+    context = system.CreateDefaultContext()
+    for k, (inputs, (u, K, I)) in enumerate(zip(sequence, expected, strict=True)):
+        state = _step(system, context, inputs, k)
+        np.testing.assert_allclose(state["F_p"], u, rtol=1e-12, atol=1e-9)
+        for name in TRACKING_GAINS:
+            np.testing.assert_allclose(state[f"I_{name}"], I[name], rtol=1e-12, atol=1e-15, err_msg=name)
+    # A constant error E = 1 mm: the σ-modified integral of d tends to r/σ; without leakage it is h·k·r.
+    constant = {n: np.zeros(size) for n in POSITION_INPUTS}
+    constant["x_d"] = np.full(size, 1e-3)
+    for sigma in (0.0, 50.0):
+        system = AdaptivePositionController(size, PositionLawParams(leakage=sigma))
+        context = system.CreateDefaultContext()
+        for k in range(2000):
+            state = _step(system, context, constant, k)
+        if sigma:
+            np.testing.assert_allclose(state["I_d_p"][:, 0], 1e-3 / sigma, rtol=1e-3)
+        else:
+            np.testing.assert_allclose(state["I_d_p"][:, 0], 2000 * H * 1e-3, rtol=1e-12)
+    with pytest.raises(ValueError, match="leakage"):
+        AdaptivePositionController(size, PositionLawParams(leakage=-1.0))
+    with pytest.raises(ValueError, match="leakage"):
+        AdaptivePositionController(size, PositionLawParams(leakage=2000.0))  # hσ ≥ 1
 
 
 def test_constraint_gain_trajectory_is_forward_euler():

@@ -65,6 +65,7 @@ from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveCons
 from rrc_drake.systems.constraint import KinematicConstraint
 from rrc_drake.systems.fused import FusedControlSystem
 from rrc_drake.systems.maps import make_map
+from rrc_drake.systems.monitor import RuntimeMonitor
 from rrc_drake.systems.sensors import ContactForceSensor, SliceSelector
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
@@ -96,6 +97,12 @@ class RunResult:
     wall_time_s: float = 0.0
     sim_time_s: float = 0.0
     terminated_early: str = ""
+    stopped_at_s: float | None = None
+
+    @property
+    def status(self) -> str:
+        """ "complete" (ran to the scenario's duration) or "diverged" (stopped: :attr:`terminated_early`)."""
+        return "diverged" if self.terminated_early else "complete"
 
     @property
     def t(self) -> np.ndarray:
@@ -280,6 +287,11 @@ def MakeClosedLoop(
     log("adaptive_state", controller.GetOutputPort("adaptive_state"))
     if j:
         log("P", sensors.force.GetOutputPort("P"))
+    monitor = builder.AddNamedSystem("runtime_monitor", RuntimeMonitor(n, j, config.period, scenario.limits))
+    builder.Connect(state_port, monitor.GetInputPort("joint_state"))
+    builder.Connect(ftot.GetOutputPort("T"), monitor.GetInputPort("T"))
+    if j:
+        builder.Connect(sensors.force.GetOutputPort("P"), monitor.GetInputPort("P"))
     log("y", sensors.task.GetOutputPort("y"))
     if l_p:
         log("x_d", trajectory.GetOutputPort("x_d"))
@@ -357,6 +369,7 @@ def _MakeFusedClosedLoop(
             _MakeMap(config, scenario, kin, arm),
             constraint,
             constraint_controller,
+            scenario.limits,
         ),
     )
     state_port = arm.plant.get_state_output_port(arm.model_instance)
@@ -380,20 +393,6 @@ def _MakeFusedClosedLoop(
     diagram = builder.Build()
     diagram.set_name(f"{scenario.name}_{controller_name}_fused")
     return ClosedLoop(diagram, arm, None, loggers, theta0, controller_name, visualizer, control)
-
-
-#: Joint speeds beyond this [rad/s] end a run (it went bad).
-MAX_JOINT_SPEED = 1e3
-#: A run is advanced this many controller periods at a time; the joint speeds are checked in between. (A
-#: Python simulator monitor after every integration step cost ~20-27 µs a step, 12 % of a fast run; chunk
-#: ends on the controller's sample instants k·h leave the integration unchanged, bit for bit.)
-CHECK_EVERY_PERIODS = 100
-
-
-def _joint_speed_problem(v: np.ndarray, max_speed: float = MAX_JOINT_SPEED) -> str:
-    if not np.abs(v).max() <= max_speed:  # also true for NaN
-        return f"joint speed left [-{max_speed}, {max_speed}] rad/s"
-    return ""
 
 
 def _StatePrefix(builder: DiagramBuilder, controller, size: int, name: str):
@@ -431,22 +430,17 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
         )
     if loop.visualizer is not None:
         loop.visualizer.StartRecording()
-    period = scenario.controllers[loop.controller_name].period
-    terminated = ""
+    terminated, stopped_at = "", None
     start = time.perf_counter()
-    simulator.Initialize()
-    periods = 0
-    while not terminated and context.get_time() < scenario.duration:
-        periods += CHECK_EVERY_PERIODS
-        try:
-            status = simulator.AdvanceTo(min(periods * period, scenario.duration))  # a sample instant k·h
-        except (RuntimeError, ValueError) as e:  # e.g. a map refusing a non-finite input
-            terminated = f"stopped at t = {context.get_time():.6g} s: {str(e).strip().splitlines()[0]}"
-            break
+    try:  # the runtime monitor ends a run that went bad at its first bad sample (systems.monitor)
+        simulator.Initialize()
+        status = simulator.AdvanceTo(scenario.duration)
         if status.reason() != status.ReturnReason.kReachedBoundaryTime:
             terminated = status.message()
-        else:
-            terminated = _joint_speed_problem(plant.GetVelocities(plant_context))
+    except (RuntimeError, ValueError) as e:  # e.g. a map refusing a singular Jacobian, Drake's integrator
+        terminated = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+    if terminated:
+        stopped_at = context.get_time()
     wall = time.perf_counter() - start
     if loop.visualizer is not None:
         loop.visualizer.PublishRecording()
@@ -457,6 +451,7 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
         wall_time_s=wall,
         sim_time_s=context.get_time(),
         terminated_early=terminated,
+        stopped_at_s=stopped_at,
     )
     logs = {name: sink.FindLog(context) for name, sink in loop.loggers.items()}
     t = logs["state"].sample_times()

@@ -26,6 +26,7 @@ from rrc_drake.systems.adaptive import (
     PositionLawParams,
 )
 from rrc_drake.systems.maps import MAP_SYSTEMS
+from rrc_drake.systems.monitor import RuntimeLimits
 from rrc_drake.systems.trajectory import DesiredTrajectoryParams
 
 #: F→T maps by name: the first line of each map system's docstring (its equation, model-free or not).
@@ -85,13 +86,17 @@ class SimulatorSettings:
         integrator: a Drake integrator scheme name ("runge_kutta3", "runge_kutta5", "radau3", ...).
         accuracy: the error-controlled integrator's target accuracy.
         max_step: the largest integration step [s].
-        log_period: sampling period of the loggers [s].
+        log_period: sampling period of the loggers [s] (it must equal the controller period).
+        log_decimation: keep the adaptive laws' states (gains, integrals) every this many samples (≥ 1);
+            the signals that the metrics use (joint state, T, F, y, P, ψ) are always kept at every sample.
+            For long runs: the adaptive states are most of what a run logs.
     """
 
     integrator: str = "runge_kutta3"
     accuracy: float = 1e-6
     max_step: float = 1e-3
     log_period: float = 1e-3
+    log_decimation: int = 1
 
 
 #: The fast configuration's integration: RK3 with error control loose enough that every 1 ms controller
@@ -117,6 +122,8 @@ class Scenario:
         simulator: integration and logging settings.
         settle_time: the start-up window [s] that the "after" metrics leave out (their keys name it, e.g.
             ``max_abs_Ef_after_0.1s``).
+        limits: the runtime monitor's limits (:class:`~rrc_drake.systems.monitor.RuntimeLimits`): a run
+            that passes one stops there and is reported as diverged.
     """
 
     name: str = "scenario"
@@ -133,6 +140,7 @@ class Scenario:
     controllers: dict[str, ControllerConfig] = field(default_factory=lambda: {"proposed": ControllerConfig()})
     simulator: SimulatorSettings = field(default_factory=SimulatorSettings)
     settle_time: float = 0.1
+    limits: RuntimeLimits = field(default_factory=RuntimeLimits)
 
 
 #: The longest run a scenario may ask for [s]: at a 1 ms log period its logs take about 1 GB.
@@ -186,6 +194,10 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
         )
     _finite("settle_time", s.settle_time, nonnegative=True)
     try:
+        s.limits.validate()
+    except ValueError as e:
+        raise ScenarioError(str(e)) from e
+    try:
         s.plant.__post_init__()
         s.plant.wall.__post_init__()
         s.task_frame.__post_init__()
@@ -232,6 +244,9 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
     _finite("simulator.accuracy", s.simulator.accuracy, positive=True)
     _finite("simulator.max_step", s.simulator.max_step, positive=True)
     _finite("simulator.log_period", s.simulator.log_period, positive=True)
+    d = s.simulator.log_decimation
+    if isinstance(d, bool) or not isinstance(d, int) or d < 1:
+        raise ScenarioError(f"simulator.log_decimation must be an integer ≥ 1, got {d!r}")
     if s.simulator.integrator not in GetIntegrationSchemes():
         raise ScenarioError(
             f"simulator.integrator: unknown scheme {s.simulator.integrator!r}; "

@@ -164,6 +164,7 @@ def _validate_law(params: object, strict_weight: str, weight: str, gains: tuple[
     cls = type(params).__name__
     _check_number(f"{cls}.{strict_weight}", getattr(params, strict_weight), minimum=0.0, strict=True)
     _check_number(f"{cls}.{weight}", getattr(params, weight), minimum=0.0)
+    _check_number(f"{cls}.leakage", params.leakage, minimum=0.0)
     for name in gains:
         gain = getattr(params, name)
         if not isinstance(gain, AdaptiveGain):
@@ -202,6 +203,9 @@ class PositionLawParams:
 
     A: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(0.0, 3.83e4))
     """A: feed-forward gain on ẍ_d [N·s²/m = kg]; k1 [N·s³/m³], k2 [N·s⁴/m³]."""
+
+    leakage: float = 0.0
+    """σ ≥ 0 [1/s]: σ-modification of every integral, İ = r sᵀ − σ I (0: the paper's law, no leakage)."""
 
     def validate(self) -> None:
         """Raises ValueError naming the offending field and its value."""
@@ -272,6 +276,9 @@ class ForceLawParams:
     K_vf: AdaptiveGain = dataclasses.field(default_factory=lambda: AdaptiveGain(585.0, 0.0))
     """K_vf: damping gain on −ż [N·s/m]; k1 [s/m²], k2 [s²/m²]."""
 
+    leakage: float = 0.0
+    """σ ≥ 0 [1/s]: σ-modification of every gain integral, İ = r sᵀ − σ I (0: the paper's law)."""
+
     def validate(self) -> None:
         """Raises ValueError naming the offending field and its value."""
         _validate_law(self, "W_pf", "W_If", ("d_f", "K_I", "K_pf", "K_vf"))
@@ -295,6 +302,11 @@ class IntegralProportionalLaw:
         G_k     = G(0) + k1 ⊙ I_k + k2 ⊙ (r_k σ_kᵀ)      (k1, k2: one rate per column block, i.e. per gain)
         u_k     = G_k σ_k
         I_{k+1} = I_k + h r_k σ_kᵀ,   I_0 = 0
+        I_{k+1} = (1 − h σ_L) I_k + h r_k σ_kᵀ   with the optional σ-modification ("leakage" σ_L [1/s])
+
+    The leakage is Ioannou's σ-modification, the discrete form of İ = r sᵀ − σ_L I: it bounds the slow drift
+    of the gains under persistent small errors (noise, unmodelled terms) at the price of a small steady
+    error; σ_L = 0 (the default) is the paper's law.
 
     i.e. for each gain K_k = K(0) + k1·I_k + k2·r_k s_kᵀ with I_k = Σ_{i<k} h r_i s_iᵀ, the discrete form of
     K(t) = K(0) + k1 ∫₀ᵗ r sᵀ dt + k2 r sᵀ (and d_k = d(0) + δ1 Σ_{i<k} h r_i + δ2 r_k).
@@ -310,10 +322,20 @@ class IntegralProportionalLaw:
     """
 
     def __init__(
-        self, size: int, gains: Sequence[tuple[str, AdaptiveGain, int]], period: float, owner: str = ""
+        self,
+        size: int,
+        gains: Sequence[tuple[str, AdaptiveGain, int]],
+        period: float,
+        owner: str = "",
+        leakage: float = 0.0,
     ):
         self.size = _check_size("size", size)
         self.h = _check_period(period)
+        _check_number(f"{owner}.leakage" if owner else "leakage", leakage, minimum=0.0)
+        if leakage * self.h >= 1.0:
+            raise ValueError(f"{owner}.leakage = {leakage!r} must be < 1/period = {1.0 / self.h:g} [1/s]")
+        self.decay = 1.0 - leakage * self.h
+        """1 − hσ: the integrals' factor per sample (1 without leakage)."""
         self.names: tuple[str, ...] = tuple(name for name, _, _ in gains)
         self.widths: tuple[int, ...] = tuple(width for _, _, width in gains)
         blocks, k1, k2 = [], [], []
@@ -363,7 +385,10 @@ class IntegralProportionalLaw:
         np.multiply(self._k1_flat, I, out=G)
         np.add(self._G0_flat, G, out=G)
         G += self._k2_flat * R
-        np.add(I, R * self.h, out=block_new[:n])
+        if self.decay == 1.0:  # the paper's law (bitwise the plain sum)
+            np.add(I, R * self.h, out=block_new[:n])
+        else:  # σ-modification: I_{k+1} = (1 − hσ) I_k + h r_k σ_kᵀ
+            np.add(I * self.decay, R * self.h, out=block_new[:n])
         return G.reshape(self.size, self.p).dot(sigma)
 
     def column_slices(self) -> dict[str, slice]:
@@ -405,7 +430,7 @@ class _TrackingLaw:
         self.W_p = float(params.W_p)
         self.W_v = float(params.W_v)
         gains = [(n, getattr(params, n), 1 if n == "d_p" else size) for n in self.GAINS]
-        self.law = IntegralProportionalLaw(size, gains, period, type(params).__name__)
+        self.law = IntegralProportionalLaw(size, gains, period, type(params).__name__, params.leakage)
         self.state_size = 2 * self.law.n
         self.initial_state = self.law.initial_state
         self.matrix_offset = 0
@@ -463,7 +488,7 @@ class _ForceLaw:
         self.W_If = float(params.W_If)
         self.h = float(period)
         gains = [(n, getattr(params, n), 1 if n == "d_f" else size) for n in self.GAINS]
-        self.law = IntegralProportionalLaw(size, gains, period, type(params).__name__)
+        self.law = IntegralProportionalLaw(size, gains, period, type(params).__name__, params.leakage)
         self.state_size = size + 2 * self.law.n
         self.initial_state = np.concatenate((np.zeros(size), self.law.initial_state))
         self.matrix_offset = size

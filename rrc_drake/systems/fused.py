@@ -24,12 +24,13 @@ State layout (``control_state`` port): [T (n) | y (m) | ẏ (m) | P (j) | ψ (r)
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, EventStatus, LeafSystem
 
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
 from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
 from rrc_drake.systems.maps import ConstrainedMap, FTMapSystem, all_finite
+from rrc_drake.systems.monitor import RuntimeLimits, limit_violation
 from rrc_drake.systems.sensors import ContactForceSensor
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
@@ -50,6 +51,8 @@ class FusedControlSystem(LeafSystem):
         controller: the Cartesian controller whose laws and state layout are used (not added to a diagram).
         ftot_map: the F→T map whose :meth:`~FTMapSystem.command` is used (not added to a diagram).
         constraint: for map (18): (ψ, ∂g/∂θ) = constraint(θ), with ``constraint_controller`` for (19).
+        limits: the runtime monitor's limits (:mod:`rrc_drake.systems.monitor`), checked at every sample
+            on θ̇_k, T_k and P_k; the first violation ends the simulation (``EventStatus``).
     """
 
     def __init__(
@@ -62,8 +65,11 @@ class FusedControlSystem(LeafSystem):
         ftot_map: FTMapSystem,
         constraint: OptimalityConstraint | None = None,
         constraint_controller: AdaptiveConstraintController | None = None,
+        limits: RuntimeLimits | None = None,
     ) -> None:
         super().__init__()
+        self.limits = RuntimeLimits() if limits is None else limits
+        self.limits.validate()
         if (constraint is None) != (constraint_controller is None):
             raise ValueError("constraint and constraint_controller go together (map (18) needs both)")
         if isinstance(ftot_map, ConstrainedMap) != (constraint is not None):
@@ -117,10 +123,10 @@ class FusedControlSystem(LeafSystem):
     def trajectory(self) -> DesiredTrajectory:
         return self._traj
 
-    def _Update(self, context: Context, discrete_state: DiscreteValues) -> None:
+    def _Update(self, context: Context, discrete_state: DiscreteValues) -> EventStatus:
         s = self._joint_state.Eval(context)
         if not all_finite(s):
-            raise ValueError(f"{self.get_name()}: input 'joint_state' must be finite, got {s}")
+            return EventStatus.ReachedTermination(self, "the joint state is not finite (NaN or inf)")
         n, sl = self.n, self.slices
         q, v = s[:n], s[n:]
         sample = self._kin.evaluate(q)
@@ -147,6 +153,10 @@ class FusedControlSystem(LeafSystem):
         x_new[sl["y"]] = y
         x_new[sl["ydot"]] = ydot
         x_new[sl["P"]] = P
+        reason = limit_violation(self.limits, v, T, P)
+        if reason:
+            return EventStatus.ReachedTermination(self, reason)
+        return EventStatus.Succeeded()
 
     def _measure_P(self, context: Context) -> np.ndarray:
         """P (j) from the contact results; empty for a task without a force subspace."""
