@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= out
 
-.PHONY: reproduce test bench lint clean
+.PHONY: reproduce test bench endurance lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,9 @@ test: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed
 	$(BIN)/rrc-drake bench --out $(OUT)
+
+endurance: $(VENV)/.installed
+	$(BIN)/python -m rrc_drake.endurance --duration 600 --out $(OUT)
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .

@@ -43,6 +43,7 @@ from pydrake.systems.primitives import (
 )
 
 from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
+from rrc_drake.diagrams.logs import CHUNK_SAMPLES, LogCollector
 from rrc_drake.diagrams.plant import AddArmAndWall, AddSensors, ArmAndWall, MakeControllerPlant, Sensors
 from rrc_drake.diagrams.scenario import (
     ControllerConfig,
@@ -68,9 +69,6 @@ from rrc_drake.systems.maps import make_map
 from rrc_drake.systems.monitor import RuntimeMonitor
 from rrc_drake.systems.sensors import ContactForceSensor, SliceSelector
 from rrc_drake.systems.trajectory import DesiredTrajectory
-
-#: Signals that are held between samples and logged one period late (see the module docstring).
-HELD_SIGNALS = ("T", "F", "F_c", "adaptive_state", "constraint_state", "control_state")
 
 
 class ClosedLoop(NamedTuple):
@@ -431,14 +429,23 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
     if loop.visualizer is not None:
         loop.visualizer.StartRecording()
     terminated, stopped_at = "", None
+    period = scenario.controllers[loop.controller_name].period
+    columns = {"control_state": loop.fused.full_rate_columns()} if loop.fused is not None else {}
+    collector = LogCollector(loop.loggers, settings.log_decimation, columns)
     start = time.perf_counter()
     try:  # the runtime monitor ends a run that went bad at its first bad sample (systems.monitor)
         simulator.Initialize()
-        status = simulator.AdvanceTo(scenario.duration)
-        if status.reason() != status.ReturnReason.kReachedBoundaryTime:
-            terminated = status.message()
+        chunk = 0
+        while context.get_time() < scenario.duration:  # chunks end on sample instants (diagrams.logs)
+            chunk += CHUNK_SAMPLES
+            status = simulator.AdvanceTo(min(chunk * period, scenario.duration))
+            collector.drain(context)
+            if status.reason() != status.ReturnReason.kReachedBoundaryTime:
+                terminated = status.message()
+                break
     except (RuntimeError, ValueError) as e:  # e.g. a map refusing a singular Jacobian, Drake's integrator
         terminated = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        collector.drain(context)
     if terminated:
         stopped_at = context.get_time()
     wall = time.perf_counter() - start
@@ -453,36 +460,32 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
         terminated_early=terminated,
         stopped_at_s=stopped_at,
     )
-    logs = {name: sink.FindLog(context) for name, sink in loop.loggers.items()}
-    t = logs["state"].sample_times()
-    k = len(t)
+    t, signals = collector.signals(context, period)
     result.signals["t"] = t
-    for name, lg in logs.items():
-        data = lg.data().T
-        if name in HELD_SIGNALS and len(data) > 1:
-            # Row k+1 holds what was computed at t_k (see the module docstring). The value computed at the
-            # last log time was never logged: if the run went past it, that sample's update happened and its
-            # value is held now; if the run ended on it, the update did not happen and the row repeats.
-            last = data[-1:]
-            if context.get_time() > t[-1]:
-                sink = loop.loggers[name]
-                last = sink.get_input_port().Eval(sink.GetMyContextFromRoot(context))[None, :]
-            data = np.vstack([data[1:], last])
-        result.signals[name] = data[:k]
+    result.signals.update(signals)
     # Tracking errors E_p = x_d − x, E_f = P_d − P from the logged signals (the same numbers as Adder/Gain
     # signals in the diagram, x_d + (−x) = x_d − x exactly, without two more systems and loggers per sample).
+    frame_sizes = (scenario.task_frame.l_p, scenario.task_frame.j)
     if loop.fused is not None:
         # The fused system logs its samples (y_k, P_k, F_k, T_k …) in one state vector; x_d, P_d are the
         # trajectory's functions of time, evaluated at the log times.
-        result.signals.update(loop.fused.Unpack(result.signals.pop("control_state")))
+        state = result.signals.pop("control_state")
+        samples = result.signals.pop("control_state_samples", None)
+        result.signals.update(
+            loop.fused.Unpack(state) if samples is None else loop.fused.Unpack(samples, state)
+        )
+        if samples is not None:
+            result.signals["t_adaptive_state"] = result.signals.pop("t_control_state")
+            if "constraint_state" in result.signals:
+                result.signals["t_constraint_state"] = result.signals["t_adaptive_state"]
         # The last row of a held signal repeats the one before (module docstring); the measured y, P, ψ
         # at the final time are those of the final state, as a sensor on the plant would log them.
         if len(t) > 1 and context.get_time() == t[-1]:  # else the update at t[-1] gave them
             for key, value in loop.fused.Measure(loop.fused.GetMyContextFromRoot(context)).items():
                 result.signals[key][-1] = value
         traj = loop.fused.trajectory
-        result.signals["x_d"] = np.array([traj.x_d(ti) for ti in t])
-        result.signals["P_d"] = np.array([traj.P_d(ti) for ti in t])
+        result.signals["x_d"] = _sampled(traj.x_d, t, frame_sizes[0])
+        result.signals["P_d"] = _sampled(traj.P_d, t, frame_sizes[1])
     frame = scenario.task_frame
     l_p, l = frame.l_p, frame.l
     y = result.signals["y"]
@@ -495,6 +498,14 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
     result.signals["theta"] = result.signals["state"][:, :n]
     result.signals["thetadot"] = result.signals["state"][:, n:]
     return result
+
+
+def _sampled(fn, t: np.ndarray, size: int) -> np.ndarray:
+    """fn(t_i) for every log time, into one (len(t), size) array (no list of small arrays)."""
+    out = np.empty((len(t), size))
+    for i, ti in enumerate(t):
+        out[i] = fn(ti)
+    return out
 
 
 def RunScenario(scenario: Scenario, controller_name: str, theta0: np.ndarray | None = None) -> RunResult:

@@ -123,6 +123,11 @@ class FusedControlSystem(LeafSystem):
     def trajectory(self) -> DesiredTrajectory:
         return self._traj
 
+    @property
+    def controller(self) -> AdaptiveCartesianController:
+        """The Cartesian controller whose laws and state layout the update uses (e.g. to unpack its state)."""
+        return self._controller
+
     def _Update(self, context: Context, discrete_state: DiscreteValues) -> EventStatus:
         s = self._joint_state.Eval(context)
         if not all_finite(s):
@@ -172,14 +177,32 @@ class FusedControlSystem(LeafSystem):
             out["psi"] = self._constraint(q)[0]
         return out
 
-    def Unpack(self, data: np.ndarray) -> dict[str, np.ndarray]:
-        """Named signals from a log of ``control_state`` (rows: samples), in the diagram's logger names."""
+    def full_rate_columns(self) -> np.ndarray:
+        """The columns of ``control_state`` that the metrics read: T, y, ẏ, P, ψ, then the held F (and F_c).
+
+        With ``simulator.log_decimation`` > 1 these are logged at every sample and the rest (the adaptive
+        laws' gains and integrals) one sample in d (:mod:`rrc_drake.diagrams.logs`).
+        """
         sl = self.slices
+        columns = [np.arange(0, sl["psi"].stop), sl["controller"].start + np.arange(self.m)]
+        if self._constraint is not None:
+            columns.append(sl["constraint_controller"].start + np.arange(self.r))
+        return np.concatenate(columns)
+
+    def Unpack(self, data: np.ndarray, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Named signals, in the modular diagram's logger names, from a log of ``control_state`` (rows:
+        samples) or, with ``state`` given, from its :meth:`full_rate_columns` (``data``) and a decimated log
+        of the whole state (``state``, for the adaptive states only)."""
+        sl = self.slices
+        if state is None:
+            state = data
+            data = data[:, self.full_rate_columns()]
+        m, stop = self.m, sl["psi"].stop
         out = {name: data[:, sl[name]] for name in ("T", "y", "P")}
-        out["F"] = data[:, sl["controller"]][:, : self.m]
-        out["adaptive_state"] = data[:, sl["controller"]]
+        out["F"] = data[:, stop : stop + m]
+        out["adaptive_state"] = state[:, sl["controller"]]
         if self._constraint is not None:
             out["psi"] = data[:, sl["psi"]]
-            out["constraint_state"] = data[:, sl["constraint_controller"]]
-            out["F_c"] = out["constraint_state"][:, : self.r]
+            out["constraint_state"] = state[:, sl["constraint_controller"]]
+            out["F_c"] = data[:, stop + m : stop + m + self.r]
         return out
