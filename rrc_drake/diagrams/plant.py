@@ -123,8 +123,13 @@ def _contact_material(stiffness: float, time_step: float) -> ProximityProperties
 
 
 def _validate_model(config: PlantConfig) -> None:
-    """Builds the arm into a detached plant and checks what the closed loop relies on."""
-    probe = MultibodyPlant(0.0)
+    """Builds the arm into a detached plant and checks what the closed loop relies on.
+
+    The probe is registered with a SceneGraph of its own, as the simulated plant is, so that geometry the
+    contact model cannot take (e.g. .stl collision meshes) fails here, before the caller's builder is used.
+    """
+    probe, probe_scene_graph = MultibodyPlant(0.0), SceneGraph()  # both alive until the end (a reference)
+    probe.RegisterAsSourceForSceneGraph(probe_scene_graph)
     AddArmModel(probe, config)
     probe.Finalize()
     CheckArm(probe, config)
