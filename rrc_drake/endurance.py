@@ -62,7 +62,7 @@ def run_case(duration: float, leakage: float, window: float) -> dict:
         gain_drift[name] = {"end_of_first_window": float(series[first]), "end": float(series[-1])}
     omega = scenario.trajectory.omega[0]
     period = 2 * math.pi / omega
-    phases = np.searchsorted(run.t, np.arange(period, run.t[-1], period))
+    phases = np.searchsorted(run.t, np.arange(0.0, run.t[-1], period))  # θ(0), then once per period
     theta = s["theta"][phases]
     return {
         "duration_s": duration,

@@ -431,7 +431,8 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
     terminated, stopped_at = "", None
     period = scenario.controllers[loop.controller_name].period
     columns = {"control_state": loop.fused.full_rate_columns()} if loop.fused is not None else {}
-    collector = LogCollector(loop.loggers, settings.log_decimation, columns)
+    capacity = int(scenario.duration / period) + 2
+    collector = LogCollector(loop.loggers, settings.log_decimation, columns, capacity)
     start = time.perf_counter()
     try:  # the runtime monitor ends a run that went bad at its first bad sample (systems.monitor)
         simulator.Initialize()
