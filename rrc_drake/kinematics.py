@@ -19,13 +19,16 @@ relatively near it, which is the regime of a tracking controller. The rows of y 
 [x_p (l_p) | x_o (l_o) | z (j)], J = S_v J_v,WE + S_w J_w,WE (:meth:`TaskFrameConfig.task_rows`).
 """
 
+import logging
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import Frame, JacobianWrtVariable, RevoluteJoint
+from pydrake.multibody.tree import Frame, JacobianWrtVariable, PrismaticJoint, RevoluteJoint
+
+from rrc_drake.kernels.chain import chain_kinematics, task_coordinates
 
 
 @dataclass
@@ -171,6 +174,49 @@ class KinematicsSample(NamedTuple):
     R_WE: np.ndarray | None = None
 
 
+@dataclass
+class ChainConstants:
+    """The constants of the serial-chain kernel (:mod:`rrc_drake.kernels.chain`), read off a plant."""
+
+    X_pre: np.ndarray  # (n, 4, 4) X_{C_{i−1} F_i}
+    axes: np.ndarray  # (n, 3) â_i in F_i
+    kinds: np.ndarray  # (n,) 0 revolute, 1 prismatic
+    X_post: np.ndarray  # (n, 4, 4) X_{M_i C_i}
+    X_tip: np.ndarray  # (4, 4) X_{C_{n−1} E}
+
+    @classmethod
+    def From(cls, plant: MultibodyPlant, tip: Frame) -> "ChainConstants | None":
+        """The constants, or None if the joints are not a serial chain of revolute/prismatic joints from
+        the world to ``tip`` (then Drake's queries serve)."""
+        joints = sorted(
+            (plant.get_joint(i) for i in plant.GetJointIndices() if plant.get_joint(i).num_velocities()),
+            key=lambda j: j.velocity_start(),
+        )
+        if not joints or not all(isinstance(j, (RevoluteJoint, PrismaticJoint)) for j in joints):
+            return None
+        context = plant.CreateDefaultContext()
+        previous = plant.world_frame()
+        X_pre, axes, kinds, X_post = [], [], [], []
+        for joint in joints:
+            welded = {b.index() for b in plant.GetBodiesWeldedTo(previous.body())} | {previous.body().index()}
+            if joint.parent_body().index() not in welded:
+                return None
+            X_pre.append(
+                plant.CalcRelativeTransform(context, previous, joint.frame_on_parent()).GetAsMatrix4()
+            )
+            revolute = isinstance(joint, RevoluteJoint)
+            axes.append(joint.revolute_axis() if revolute else joint.translation_axis())
+            kinds.append(0 if revolute else 1)
+            X_CM = joint.frame_on_child().CalcPoseInBodyFrame(context)
+            X_post.append(X_CM.inverse().GetAsMatrix4())
+            previous = joint.child_body().body_frame()
+        welded = {b.index() for b in plant.GetBodiesWeldedTo(previous.body())} | {previous.body().index()}
+        if tip.body().index() not in welded:
+            return None
+        X_tip = plant.CalcRelativeTransform(context, previous, tip).GetAsMatrix4()
+        return cls(np.array(X_pre), np.array(axes, dtype=float), np.array(kinds), np.array(X_post), X_tip)
+
+
 class TaskKinematics:
     """y_C, J_C and J̇_C θ̇ of a serial arm's tip frame, from a private context of a MultibodyPlant.
 
@@ -239,6 +285,13 @@ class TaskKinematics:
             else:
                 plant.SetPositions(self._context, np.asarray(theta_reference, dtype=float))
                 self.R_d = plant.CalcRelativeTransform(self._context, self._W, self.tip).rotation().matrix()
+        self._R_d_kernel = np.eye(3) if self.R_d is None else np.ascontiguousarray(self.R_d)
+        self._chain = ChainConstants.From(plant, self.tip)
+        if self._chain is not None and not self._chain_matches_drake():
+            logging.getLogger(__name__).warning(
+                "TaskKinematics: the serial-chain kernel disagrees with Drake for this model; using Drake"
+            )
+            self._chain = None
 
     def evaluate(self, q: np.ndarray) -> KinematicsSample:
         """The tip kinematics at θ = q [rad], memoized on the last q (shared arrays: do not modify them)."""
@@ -248,6 +301,23 @@ class TaskKinematics:
             return self._sample  # type: ignore[return-value]
         if q.shape != self._shape:
             raise ValueError(f"joint positions must have size {self.n}, got shape {q.shape}")
+        self._sample = self._evaluate_chain(q) if self._chain is not None else self._evaluate_drake(q)
+        self._key = key
+        return self._sample
+
+    def _evaluate_chain(self, q: np.ndarray) -> KinematicsSample:
+        """The compiled serial-chain kernel (:mod:`rrc_drake.kernels.chain`), checked against Drake."""
+        c = self._chain
+        X_WE, Jv, Jw = np.empty((4, 4)), np.empty((3, self.n)), np.empty((3, self.n))
+        a, o = np.empty((self.n, 3)), np.empty((self.n, 3))
+        chain_kinematics(q, c.X_pre, c.axes, c.kinds, c.X_post, c.X_tip, X_WE, Jv, Jw, a, o)
+        y, J = np.empty(self.m), np.empty((self.m, self.n))
+        task_coordinates(X_WE, Jv, Jw, self._R_CW, self._p_WCo, self._R_OW, self._R_d_kernel, self.l_p, y, J)
+        R_WE = X_WE[:3, :3].copy() if self.l_o else None
+        return KinematicsSample(q.copy(), y, J, X_WE[:3, 3].copy(), Jv, Jw, R_WE)
+
+    def _evaluate_drake(self, q: np.ndarray) -> KinematicsSample:
+        """Drake's kinematics queries on the private context (joints the chain kernel does not handle)."""
         plant, ctx, tip, W, zero = self.plant, self._context, self.tip, self._W, self._zero3
         plant.SetPositions(ctx, q)
         Js = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tip, zero, W, W)
@@ -255,7 +325,6 @@ class TaskKinematics:
         if not self.l_o:  # translational rows only (the paper's task)
             p_WE = plant.CalcPointsPositions(ctx, tip, zero, W)[:, 0]
             y = self._R_CW @ (p_WE if self._origin_is_zero else p_WE - self._p_WCo)
-            self._sample = KinematicsSample(q.copy(), y, self._R_CW @ Jv_WE, p_WE, Jv_WE, Js[:3])
         else:
             X_WE = plant.CalcRelativeTransform(ctx, W, tip)
             p_WE, R_WE = X_WE.translation(), X_WE.rotation().matrix()
@@ -263,13 +332,28 @@ class TaskKinematics:
             x_o = self._R_OW @ rotation_vector(R_WE @ self.R_d.T)
             y = np.concatenate((y_t[: self.l_p], x_o, y_t[self.l_p :]))
             J = self.S_v @ Jv_WE + self.S_w @ Js[:3]
-            self._sample = KinematicsSample(q.copy(), y, J, p_WE, Jv_WE, Js[:3], R_WE)
-        self._key = key
-        return self._sample
+            return KinematicsSample(q.copy(), y, J, p_WE, Jv_WE, Js[:3], R_WE)
+        return KinematicsSample(q.copy(), y, self._R_CW @ Jv_WE, p_WE, Jv_WE, Js[:3])
+
+    @property
+    def compiled(self) -> bool:
+        """Whether :meth:`evaluate` uses the compiled serial-chain kernel (else Drake's queries)."""
+        return self._chain is not None
+
+    def _chain_matches_drake(self, tolerance: float = 1e-10) -> bool:
+        """The kernel against Drake at three pseudo-random poses (a fixed seed: the check is repeatable)."""
+        rng = np.random.default_rng(1)
+        for _ in range(3):
+            q = rng.uniform(-np.pi, np.pi, self.n)
+            k, d = self._evaluate_chain(q), self._evaluate_drake(q)
+            for a, b in ((k.y, d.y), (k.J, d.J), (k.p_WE, d.p_WE), (k.Jv_WE, d.Jv_WE), (k.Jw_WE, d.Jw_WE)):
+                if not np.allclose(a, b, rtol=0.0, atol=tolerance * max(1.0, np.abs(b).max())):
+                    return False
+        return True
 
     def _set(self, q: np.ndarray) -> None:
-        """Positions the private context at θ = q (through :meth:`evaluate`, so it is memoized)."""
-        self.evaluate(q)
+        """Positions the private context at θ = q (for Drake's own queries)."""
+        self.plant.SetPositions(self._context, np.asarray(q, dtype=float))
 
     def position(self, q: np.ndarray) -> np.ndarray:
         """y_C = f(θ), eq (1) [m]."""

@@ -76,6 +76,8 @@ from pydrake.systems.framework import (
     LeafSystem,
 )
 
+from rrc_drake.kernels.laws import force_law, ip_law_step, tracking_law
+
 __all__ = [
     "AdaptiveCartesianController",
     "AdaptiveConstraintController",
@@ -355,8 +357,6 @@ class IntegralProportionalLaw:
         self.n: int = self.size * self.p
         """Number of entries of G (and of I); the state block has 2n."""
         # The rates and G(0) over the flattened (row-major) matrices.
-        self._k1_flat = np.tile(self.k1, self.size)
-        self._k2_flat = np.tile(self.k2, self.size)
         self._G0_flat = self.G0.ravel().copy()
 
     @property
@@ -367,6 +367,8 @@ class IntegralProportionalLaw:
     def step(self, block: np.ndarray, r: np.ndarray, sigma: np.ndarray, block_new: np.ndarray) -> np.ndarray:
         """One sample: reads I_k from ``block``, writes [I_{k+1} | G_k] into ``block_new``, returns u_k.
 
+        The kernel :func:`rrc_drake.kernels.laws.ip_law_step` (``block_new`` may be ``block``).
+
         Args:
             block: the state block [I_k | G_{k−1}] (2n), read only.
             r: the filtered error r_k (size; a float when size is 1).
@@ -376,20 +378,10 @@ class IntegralProportionalLaw:
         Returns:
             u_k = G_k σ_k (size).
         """
-        # With R = vec(r σᵀ): G_k = (G(0) + k1 ⊙ I_k) + k2 ⊙ R, then I_{k+1} = I_k + h R, written in place (in
-        # this order, so ``block_new`` may even be ``block``).
-        n = self.n
-        R = r * sigma if self.size == 1 else np.multiply.outer(r, sigma).ravel()
-        I = block[:n]
-        G = block_new[n:]
-        np.multiply(self._k1_flat, I, out=G)
-        np.add(self._G0_flat, G, out=G)
-        G += self._k2_flat * R
-        if self.decay == 1.0:  # the paper's law (bitwise the plain sum)
-            np.add(I, R * self.h, out=block_new[:n])
-        else:  # σ-modification: I_{k+1} = (1 − hσ) I_k + h r_k σ_kᵀ
-            np.add(I * self.decay, R * self.h, out=block_new[:n])
-        return G.reshape(self.size, self.p).dot(sigma)
+        u = np.empty(self.size)
+        r = np.atleast_1d(np.asarray(r, dtype=float))
+        ip_law_step(block, block_new, self.G0, self.k1, self.k2, self.decay, self.h, r, sigma, u)
+        return u
 
     def column_slices(self) -> dict[str, slice]:
         """The columns of G holding each named gain."""
@@ -435,27 +427,17 @@ class _TrackingLaw:
         self.initial_state = self.law.initial_state
         self.matrix_offset = 0
         """Offset of [I | G] in this law's block."""
-        self._one = np.ones(1)
-        self._step = self.law.step
-        if size == 1:  # fewer numpy calls for scalar signals; bitwise the same results
-            self.update = self._update_scalar
+        law = self.law
+        self._args = (self.W_p, self.W_v, law.G0, law.k1, law.k2, law.decay, law.h)
 
     def update(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
-        """Reads the inputs at t_k and the block z; writes the new block into z_new; returns u_k."""
-        y_d, ydot_d, yddot_d, y, ydot = inputs
-        E = y_d - y
-        Edot = ydot_d - ydot
-        r = self.W_p * E + self.W_v * Edot
-        sigma = np.concatenate((self._one, E, Edot, y_d, ydot_d, yddot_d))
-        return self._step(z, r, sigma, z_new)
+        """Reads the inputs at t_k and the block z; writes the new block into z_new; returns u_k.
 
-    def _update_scalar(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
-        """:meth:`update` for size 1 (l = 1, the paper's): the same operations on Python floats."""
-        y_d, ydot_d, yddot_d, y, ydot = [v.item() for v in inputs]
-        E = y_d - y
-        Edot = ydot_d - ydot
-        r = self.W_p * E + self.W_v * Edot
-        return self._step(z, r, np.array((1.0, E, Edot, y_d, ydot_d, yddot_d)), z_new)
+        The kernel :func:`rrc_drake.kernels.laws.tracking_law`.
+        """
+        u = np.empty(self.size)
+        tracking_law(z, z_new, *inputs, *self._args, u)
+        return u
 
     def vectors(self) -> list[tuple[str, int, int]]:
         """(name, offset, size) of the plain vectors in this law's block."""
@@ -492,30 +474,17 @@ class _ForceLaw:
         self.state_size = size + 2 * self.law.n
         self.initial_state = np.concatenate((np.zeros(size), self.law.initial_state))
         self.matrix_offset = size
-        self._one = np.ones(1)
-        self._step = self.law.step
-        if size == 1:  # fewer numpy calls for scalar signals; bitwise the same results
-            self.update = self._update_scalar
+        law = self.law
+        self._args = (self.W_pf, self.W_If, law.G0, law.k1, law.k2, law.decay, law.h)
 
     def update(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
-        """Reads the inputs at t_k and the block z; writes the new block into z_new; returns u_k."""
-        P_d, P, zdot = inputs
-        j = self.size
-        X = z[:j]
-        E = P_d - P
-        r = self.W_pf * E + self.W_If * X
-        sigma = np.concatenate((self._one, X, E, -zdot))
-        z_new[:j] = X + self.h * E
-        return self._step(z[j:], r, sigma, z_new[j:]) + P_d
+        """Reads the inputs at t_k and the block z; writes the new block into z_new; returns u_k (+ P_d).
 
-    def _update_scalar(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
-        """:meth:`update` for size 1 (j = 1, the paper's): the same operations on Python floats."""
-        P_d, P, zdot = [v.item() for v in inputs]
-        X = z[0].item()
-        E = P_d - P
-        r = self.W_pf * E + self.W_If * X
-        z_new[0] = X + self.h * E
-        return self._step(z[1:], r, np.array((1.0, X, E, -zdot)), z_new[1:]) + P_d
+        The kernel :func:`rrc_drake.kernels.laws.force_law`.
+        """
+        u = np.empty(self.size)
+        force_law(z, z_new, *inputs, *self._args, u)
+        return u
 
     def vectors(self) -> list[tuple[str, int, int]]:
         """(name, offset, size) of the plain vectors in this law's block."""
