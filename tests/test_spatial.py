@@ -425,7 +425,8 @@ def test_panda_effort_limits_and_gravity_compensation(panda):
     q, v = PANDA_THETA0, np.zeros(7)
     J = kin.jacobian(q)
     F = np.array([300.0, -300.0, 200.0, 50.0, -50.0, 40.0])
-    raw = J.T @ F
+    raw = clipped.torque(J, F, q, v)  # the map's own (16), compiled
+    np.testing.assert_allclose(raw, J.T @ F, rtol=1e-14, atol=1e-12)
     T = clipped.command(J, F, q, v)
     np.testing.assert_array_equal(T, np.clip(raw, -limits, limits))
     assert np.any(T == limits) and np.any(T == -limits)  # both signs clipped
@@ -444,9 +445,12 @@ def test_panda_effort_limits_and_gravity_compensation(panda):
         assert np.linalg.norm(G) > 1.0
         J = kin.jacobian(q)
         F = rng.normal(0.0, 5.0, 6)
-        np.testing.assert_array_equal(compensated.command(J, F, q, v), J.T @ F + G)
+        JtF = compensated.torque(J, F, q, v)  # the compiled (16); numpy's J.T @ F to rounding
+        np.testing.assert_allclose(JtF, J.T @ F, rtol=1e-14, atol=1e-12)
+        np.testing.assert_array_equal(compensated.command(J, F, q, v), JtF + G)
         F_big = 40.0 * F
-        np.testing.assert_array_equal(both.command(J, F_big, q, v), saturate(J.T @ F_big + G, limits))
+        big = both.torque(J, F_big, q, v)
+        np.testing.assert_array_equal(both.command(J, F_big, q, v), saturate(big + G, limits))
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -39,6 +39,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem
 
+from rrc_drake.kernels import maps as kernels
 from rrc_drake.kinematics import TaskKinematics
 
 # ---------------------------------------------------------------------------------------------------------
@@ -126,7 +127,9 @@ def force_map_matrix(J: np.ndarray, H: np.ndarray) -> np.ndarray:
 def jacobian_transpose_map(J: np.ndarray, F: np.ndarray) -> np.ndarray:
     """(16) T = JᵀF [N·m]. Model-free: the paper's proposed map (approximate minimum kinetic energy)."""
     J = _jacobian(J)
-    return J.T @ _vector("F", F, J.shape[0])
+    T = np.empty(J.shape[1])
+    kernels.jacobian_transpose(J, _vector("F", F, J.shape[0]), T)
+    return T
 
 
 def constrained_map(
@@ -152,23 +155,40 @@ def constrained_map(
     if not np.all(np.isfinite(dg)):
         raise ValueError("dg_dtheta (∂g/∂θ) must be finite")
     F_c = _vector("F_c", F_c, dg.shape[0])
-    return J.T @ F + rho * (dg.T @ F_c)
+    T = np.empty(J.shape[1])
+    kernels.constrained(J, F, np.ascontiguousarray(dg), F_c, rho, T)
+    return T
 
 
-# Unchecked kernels of (8), (15), (27), shared by the plain functions and the map systems. Arguments:
-# J (m×n), F (m), X = H⁻¹Jᵀ, Linv = J H⁻¹ Jᵀ, and the model's V_cc, V_f, G (n).
+# The model-based maps (8), (15), (27) run as compiled kernels (rrc_drake.kernels.maps), shared by the plain
+# functions below and by the map systems. Arguments: J (m×n), H (n×n), F (m), the model's V_cc, V_f, G (n).
+
+_KERNEL_FAILURES = {
+    1: "the inertia matrix H is singular or not positive definite",
+    2: "J H⁻¹ Jᵀ is singular: J has lost rank (the arm is at a singularity)",
+    3: "J H⁻² Jᵀ is singular: J has lost rank (the arm is at a singularity)",
+}
 
 
-def _min_torque_kernel(J, F, X, Linv, V_cc, V_f, G) -> np.ndarray:  # (8)
-    return X @ _solve_m(X.T @ X, Linv @ F, "J H⁻² Jᵀ")
+def _checked(status: int, T: np.ndarray) -> np.ndarray:
+    if status:
+        raise ValueError(_KERNEL_FAILURES[status])
+    return T
 
 
-def _min_kinetic_energy_kernel(J, F, X, Linv, V_cc, V_f, G) -> np.ndarray:  # (15)
-    return J.T @ F + _null_projection(J, X, Linv, V_f + G)
+def _min_torque(J, H, F, V_cc=None, V_f=None, G=None) -> np.ndarray:  # (8)
+    T = np.empty(J.shape[1])
+    return _checked(kernels.min_torque(J, H, F, T), T)
 
 
-def _weighted_pseudoinverse_kernel(J, F, X, Linv, V_cc, V_f, G) -> np.ndarray:  # (27)
-    return J.T @ F + _null_projection(J, X, Linv, V_cc + V_f + G)
+def _min_kinetic_energy(J, H, F, V_cc, V_f, G) -> np.ndarray:  # (15)
+    T = np.empty(J.shape[1])
+    return _checked(kernels.null_space_compensation(J, H, F, V_f + G, T), T)
+
+
+def _weighted_pseudoinverse(J, H, F, V_cc, V_f, G) -> np.ndarray:  # (27)
+    T = np.empty(J.shape[1])
+    return _checked(kernels.null_space_compensation(J, H, F, V_cc + V_f + G, T), T)
 
 
 def min_torque_map(J: np.ndarray, H: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -177,13 +197,7 @@ def min_torque_map(J: np.ndarray, H: np.ndarray, F: np.ndarray) -> np.ndarray:
     With X = H⁻¹Jᵀ: T = X (XᵀX)⁻¹ (J X) F.
     """
     J, H, F = _inputs(J, H, F)
-    X, Linv = _X_and_Linv(J, H)
-    return _min_torque_kernel(J, F, X, Linv, None, None, None)
-
-
-def _null_projection(J: np.ndarray, X: np.ndarray, Linv: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """N_H v = v − Jᵀ Λ J H⁻¹ v = v − Jᵀ (J X)⁻¹ Xᵀ v."""
-    return v - J.T @ _solve_m(Linv, X.T @ v, "J H⁻¹ Jᵀ")
+    return _min_torque(J, H, F)
 
 
 def min_kinetic_energy_map(
@@ -192,8 +206,7 @@ def min_kinetic_energy_map(
     """(15) T = JᵀF + [I − JᵀΛJH⁻¹](V_f + G) [N·m], exact minimum kinetic energy. Model-based (H, V_f, G)."""
     J, H, F = _inputs(J, H, F)
     n = J.shape[1]
-    X, Linv = _X_and_Linv(J, H)
-    return _min_kinetic_energy_kernel(J, F, X, Linv, None, _vector("V_f", V_f, n), _vector("G", G, n))
+    return _min_kinetic_energy(J, H, F, None, _vector("V_f", V_f, n), _vector("G", G, n))
 
 
 def weighted_pseudoinverse_map(
@@ -214,8 +227,7 @@ def weighted_pseudoinverse_map(
     J, H, F = _inputs(J, H, F)
     n = J.shape[1]
     G = np.zeros(n) if G is None else _vector("G", G, n)
-    X, Linv = _X_and_Linv(J, H)
-    return _weighted_pseudoinverse_kernel(J, F, X, Linv, _vector("V_cc", V_cc, n), _vector("V_f", V_f, n), G)
+    return _weighted_pseudoinverse(J, H, F, _vector("V_cc", V_cc, n), _vector("V_f", V_f, n), G)
 
 
 def weighted_pseudoinverse_acceleration(
@@ -242,7 +254,12 @@ class ControllerModel:
     [N·m·s/rad] (Drake's bias term omits joint damping).
     """
 
-    def __init__(self, plant: MultibodyPlant) -> None:
+    def __init__(self, plant: MultibodyPlant, configure=None) -> None:
+        """Args:
+        plant: the controller plant (finalized).
+        configure: ``configure(plant, context)`` sets the model's parameters in its private context (e.g.
+            :func:`~rrc_drake.diagrams.arm_model.SetArmParameters`: the masses the controller believes in).
+        """
         if not plant.is_finalized():
             raise ValueError("the controller plant must be finalized")
         self.plant = plant
@@ -261,6 +278,8 @@ class ControllerModel:
                 )
         self.damping = c
         self._context = plant.CreateDefaultContext()
+        if configure is not None:
+            configure(plant, self._context)
 
     def terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(H (n×n), V_cc (n,), V_f (n,), G (n,)) at θ = q, θ̇ = v."""
@@ -279,7 +298,11 @@ class ControllerModel:
 
 def saturate(T: np.ndarray, limits: np.ndarray | None) -> np.ndarray:
     """T clipped to ±limits [N·m] per joint (the actuators' effort limits; None: no limits)."""
-    return T if limits is None else np.minimum(np.maximum(T, -limits), limits)
+    if limits is None:
+        return T
+    out = np.empty_like(T)
+    kernels.saturate(T, limits, out)
+    return out
 
 
 class FTMapSystem(LeafSystem):
@@ -362,7 +385,9 @@ class JacobianTransposeMap(FTMapSystem):
     """(16) T = JᵀF. Model-free (kinematics only): the paper's proposed map."""
 
     def torque(self, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return J.T @ F
+        T = np.empty(self.n)
+        kernels.jacobian_transpose(J, F, T)
+        return T
 
 
 class ConstrainedMap(FTMapSystem):
@@ -409,14 +434,18 @@ class ConstrainedMap(FTMapSystem):
         dg_dtheta: np.ndarray | None = None,
     ) -> np.ndarray:
         """(18) with ∂g/∂θ (r×n) and F_c (r) at the same sample."""
-        return J.T @ F + self.rho * (F_c @ dg_dtheta)
+        T = np.empty(self.n)
+        kernels.constrained(J, F, dg_dtheta, F_c, self.rho, T)
+        return T
 
 
 class _ModelBasedMap(FTMapSystem):
     """A map that uses the dynamic model through its own controller plant (see :class:`ControllerModel`)."""
 
-    def __init__(self, kinematics: TaskKinematics, controller_plant: MultibodyPlant, **limits) -> None:
-        self.model = ControllerModel(controller_plant)
+    def __init__(
+        self, kinematics: TaskKinematics, controller_plant: MultibodyPlant, configure=None, **limits
+    ) -> None:
+        self.model = ControllerModel(controller_plant, configure)
         if self.model.n != kinematics.n:
             raise ValueError(
                 f"the controller plant has {self.model.n} velocities, the kinematics {kinematics.n} joints"
@@ -425,8 +454,7 @@ class _ModelBasedMap(FTMapSystem):
 
     def torque(self, J: np.ndarray, F: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         H, V_cc, V_f, G = self.model.terms(q, v)
-        X, Linv = _X_and_Linv(J, H)
-        return self._kernel(J, F, X, Linv, V_cc, V_f, G)
+        return self._kernel(J, H, F, V_cc, V_f, G)
 
     #: The equation's kernel (module level, shared with the plain function).
     _kernel = None
@@ -435,13 +463,13 @@ class _ModelBasedMap(FTMapSystem):
 class MinTorqueMap(_ModelBasedMap):
     """(8) T = H⁻¹Jᵀ(JH⁻²Jᵀ)⁻¹JH⁻¹JᵀF, minimum ‖T‖. Model-based: uses H from the controller plant."""
 
-    _kernel = staticmethod(_min_torque_kernel)
+    _kernel = staticmethod(_min_torque)
 
 
 class MinKineticEnergyMap(_ModelBasedMap):
     """(15) T = JᵀF + [I − JᵀΛJH⁻¹](V_f + G). Model-based: uses H, V_f, G from the controller plant."""
 
-    _kernel = staticmethod(_min_kinetic_energy_kernel)
+    _kernel = staticmethod(_min_kinetic_energy)
 
 
 class WeightedPseudoinverseMap(_ModelBasedMap):
@@ -451,7 +479,7 @@ class WeightedPseudoinverseMap(_ModelBasedMap):
     controller plant gives G = 0 and the two agree.
     """
 
-    _kernel = staticmethod(_weighted_pseudoinverse_kernel)
+    _kernel = staticmethod(_weighted_pseudoinverse)
 
 
 #: The map systems by name (:func:`make_map`).
@@ -472,6 +500,7 @@ def make_map(
     rho: float = 0.0,
     effort_limits: np.ndarray | None = None,
     gravity_compensation: bool = False,
+    configure=None,
 ) -> FTMapSystem:
     """The F→T map system called ``name`` (a key of :data:`MAP_SYSTEMS`).
 
@@ -482,6 +511,7 @@ def make_map(
         rho: ρ of (18) (``"constrained"`` only; its ``dg_dtheta`` and ``F_c`` inputs must be connected).
         effort_limits: the actuators' effort limits (n,) [N·m] that clip T (None: none).
         gravity_compensation: add the controller plant's gravity torque G(θ) (model-based, for comparison).
+        configure: sets the controller plant's parameters in its context (:class:`ControllerModel`).
     """
     if name not in MAP_SYSTEMS:
         raise ValueError(f"unknown F→T map {name!r}; one of {', '.join(MAP_SYSTEMS)}")
@@ -490,12 +520,12 @@ def make_map(
         raise ValueError("gravity_compensation needs a controller_plant (it is model-based)")
     limits = {
         "effort_limits": effort_limits,
-        "gravity_model": ControllerModel(controller_plant) if gravity_compensation else None,
+        "gravity_model": ControllerModel(controller_plant, configure) if gravity_compensation else None,
     }
     if name == "constrained":
         return ConstrainedMap(kinematics, rho, **limits)
     if issubclass(cls, _ModelBasedMap):
         if controller_plant is None:
             raise ValueError(f"the model-based map {name!r} needs a controller_plant")
-        return cls(kinematics, controller_plant, **limits)
+        return cls(kinematics, controller_plant, configure, **limits)
     return cls(kinematics, **limits)

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from pydrake.systems.framework import Context, EventStatus, LeafSystem
 
 
@@ -42,19 +43,37 @@ class RuntimeLimits:
                 raise ValueError(f"limits.{name} must be a positive number, got {value!r}")
 
 
+@njit(cache=True)
+def _largest_abs(x):  # pragma: no cover (compiled)
+    """max |x_i| (0 for an empty x), NaN if any entry is NaN."""
+    out = 0.0
+    for value in x:
+        if value != value:
+            return value
+        out = max(out, abs(value))
+    return out
+
+
+@njit(cache=True)
+def _worst(v, T, P):  # pragma: no cover (compiled)
+    """(max |θ̇_i|, ‖T‖, max |P_i|), NaN where an entry is NaN."""
+    torque = 0.0
+    for x in T:
+        torque += x * x
+    return _largest_abs(v), math.sqrt(torque), _largest_abs(P)
+
+
 def limit_violation(limits: RuntimeLimits, v: np.ndarray, T: np.ndarray, P: np.ndarray) -> str:
-    """ "" if the sample is within ``limits``, else the reason (the first violated limit, with its value).
+    """"" if the sample is within ``limits``, else the reason (the first violated limit, with its value).
 
     Args:
         v: θ̇ (n,) [rad/s]; T: the applied torque (n,) [N·m]; P: the contact force (j,) [N].
     """
-    speed = float(np.abs(v).max()) if v.size else 0.0
+    speed, torque, force = _worst(v, T, P)
     if not speed <= limits.max_joint_speed:  # also true for NaN
         return f"joint speed {speed:.4g} rad/s beyond limits.max_joint_speed = {limits.max_joint_speed:g}"
-    torque = float(math.sqrt(T.dot(T)))
     if not torque <= limits.max_torque_norm:
         return f"torque norm {torque:.4g} N·m beyond limits.max_torque_norm = {limits.max_torque_norm:g}"
-    force = float(np.abs(P).max()) if P.size else 0.0
     if not force <= limits.max_contact_force:
         return f"contact force {force:.4g} N beyond limits.max_contact_force = {limits.max_contact_force:g}"
     return ""

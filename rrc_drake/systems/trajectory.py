@@ -47,6 +47,8 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 from pydrake.trajectories import PiecewisePolynomial
 
+from rrc_drake.kernels.trajectory import circle_angle, circle_profile, cosine_profile
+
 __all__ = [
     "PROFILE_NAMES",
     "CircleParams",
@@ -279,90 +281,57 @@ class DesiredTrajectoryParams:
         return None
 
 
-class _Cosine:
-    """x_d = x0 + A0 − A0 cos(ωt) per component (the arithmetic of the paper's scenarios, unchanged)."""
-
-    def __init__(self, x0: np.ndarray, A0: np.ndarray, omega: np.ndarray):
-        self._x0, self._A0, self._omega = x0, A0, omega
-        self._A0w = A0 * omega
-        self._A0w2 = self._A0w * omega
+class _Profile:
+    """A profile whose :meth:`sample` kernel fills (x, ẋ, ẍ); the single-quantity methods read it."""
 
     def x_d(self, t: float) -> np.ndarray:
-        return self._x0 + self._A0 - self._A0 * np.cos(self._omega * t)
+        return self.sample(t)[0]
 
     def xdot_d(self, t: float) -> np.ndarray:
-        return self._A0w * np.sin(self._omega * t)
+        return self.sample(t)[1]
 
     def xddot_d(self, t: float) -> np.ndarray:
-        return self._A0w2 * np.cos(self._omega * t)
+        return self.sample(t)[2]
+
+
+class _Cosine(_Profile):
+    """x_d = x0 + A0 − A0 cos(ωt) per component (:func:`rrc_drake.kernels.trajectory.cosine_profile`)."""
+
+    def __init__(self, x0: np.ndarray, A0: np.ndarray, omega: np.ndarray):
+        self._args = (np.ascontiguousarray(x0), np.ascontiguousarray(A0), np.ascontiguousarray(omega))
+        self._l = x0.size
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        wt = self._omega * t
-        c = np.cos(wt)
-        return self._x0 + self._A0 - self._A0 * c, self._A0w * np.sin(wt), self._A0w2 * c
+        x, xdot, xddot = np.empty(self._l), np.empty(self._l), np.empty(self._l)
+        cosine_profile(float(t), *self._args, x, xdot, xddot)
+        return x, xdot, xddot
 
 
-class _Circle:
-    """The circle profile (module docstring), in scalar math: one cos and one sin per sample."""
+class _Circle(_Profile):
+    """The circle profile (module docstring; :func:`rrc_drake.kernels.trajectory.circle_profile`)."""
 
     def __init__(self, x0: np.ndarray, data: dict):
-        l = x0.size
-        self._a, self._b = data["axes"]
-        self._cx, self._cy = float(data["center"][0]), float(data["center"][1])
-        self._R = data["radius"]
-        self._w = 2.0 * math.pi / data["period"]
-        self._phi0 = data["phase0"]
-        self._Tr = data["ramp_time"]
-        self._hold = x0.copy()  # the off-plane components; the plane's two are overwritten per sample
-        self._zeros = np.zeros(l)
+        a, b = data["axes"]
+        self._args = (
+            np.ascontiguousarray(x0, dtype=float),  # the off-plane components hold x0
+            int(a),
+            int(b),
+            float(data["center"][0]),
+            float(data["center"][1]),
+            float(data["radius"]),
+            float(data["phase0"]),
+            2.0 * math.pi / float(data["period"]),
+            float(data["ramp_time"]),
+        )
+        self._l = x0.size
 
     def _angle(self, t: float) -> tuple[float, float, float]:
         """(φ, φ̇, φ̈) at t."""
-        w, Tr = self._w, self._Tr
-        if t >= Tr:  # after the ramp (always, for T_r = 0)
-            return self._phi0 + w * (0.5 * Tr + (t - Tr)), w, 0.0
-        if t <= 0.0:
-            return self._phi0, 0.0, 0.0
-        tau = t / Tr
-        tau2 = tau * tau
-        return (
-            self._phi0 + w * Tr * (tau2 * tau - 0.5 * tau2 * tau2),
-            w * (3.0 * tau2 - 2.0 * tau2 * tau),
-            w * 6.0 * (tau - tau2) / Tr,
-        )
-
-    def _fill(self, base: np.ndarray, u: float, v: float) -> np.ndarray:
-        out = base.copy()
-        out[self._a] = u
-        out[self._b] = v
-        return out
-
-    def x_d(self, t: float) -> np.ndarray:
-        phi = self._angle(t)[0]
-        R = self._R
-        return self._fill(self._hold, self._cx + R * math.cos(phi), self._cy + R * math.sin(phi))
-
-    def xdot_d(self, t: float) -> np.ndarray:
-        phi, phidot, _ = self._angle(t)
-        Rv = self._R * phidot
-        return self._fill(self._zeros, -Rv * math.sin(phi), Rv * math.cos(phi))
-
-    def xddot_d(self, t: float) -> np.ndarray:
-        phi, phidot, phiddot = self._angle(t)
-        c, s = math.cos(phi), math.sin(phi)
-        Ra, Rc = self._R * phiddot, self._R * phidot * phidot
-        return self._fill(self._zeros, -Ra * s - Rc * c, Ra * c - Rc * s)
+        return circle_angle(float(t), *self._args[6:])
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        phi, phidot, phiddot = self._angle(t)
-        c, s = math.cos(phi), math.sin(phi)
-        R = self._R
-        Rv, Ra, Rc = R * phidot, R * phiddot, R * phidot * phidot
-        a, b, zeros = self._a, self._b, self._zeros
-        x, xdot, xddot = self._hold.copy(), zeros.copy(), zeros.copy()
-        x[a], x[b] = self._cx + R * c, self._cy + R * s
-        xdot[a], xdot[b] = -Rv * s, Rv * c
-        xddot[a], xddot[b] = -Ra * s - Rc * c, Ra * c - Rc * s
+        x, xdot, xddot = np.empty(self._l), np.empty(self._l), np.empty(self._l)
+        circle_profile(float(t), *self._args, x, xdot, xddot)
         return x, xdot, xddot
 
 

@@ -1,0 +1,111 @@
+"""The F→T maps as compiled kernels: paper eqs (8), (15), (16), (18), (27) (see rrc_drake.systems.maps).
+
+With X = H⁻¹Jᵀ (n×m, a Cholesky solve) and Λ⁻¹ = J X (m×m)::
+
+    (16) T = JᵀF
+    (18) T = JᵀF + ρ (∂g/∂θ)ᵀ F_c
+    (8)  T = X (XᵀX)⁻¹ Λ⁻¹ F                                  (minimum ‖T‖ with M T = F)
+    (15) T = JᵀF + v − Jᵀ Λ Xᵀ v,  v = V_f + G                (exact minimum kinetic energy)
+    (27) T = JᵀF + v − Jᵀ Λ Xᵀ v,  v = V_cc + V_f + G         (the weighted pseudoinverse, WP)
+
+The model-based kernels return a status: 0 success, 1 H not positive definite, 2 J H⁻¹ Jᵀ singular, 3 J H⁻² Jᵀ
+singular (the wrappers raise with the reason).
+"""
+
+import numpy as np
+from numba import njit
+
+from rrc_drake.kernels.linalg import cholesky_solve, lu_solve, matTvec
+
+
+@njit(cache=True)
+def jacobian_transpose(J, F, T):  # pragma: no cover (compiled)
+    """(16) T = JᵀF."""
+    matTvec(J, F, T)
+
+
+@njit(cache=True)
+def constrained(J, F, dg, F_c, rho, T):  # pragma: no cover
+    """(18) T = JᵀF + ρ (∂g/∂θ)ᵀ F_c."""
+    matTvec(J, F, T)
+    for a in range(dg.shape[0]):
+        w = rho * F_c[a]
+        for i in range(dg.shape[1]):
+            T[i] += w * dg[a, i]
+
+
+@njit(cache=True)
+def _X_and_Linv(J, H, X, Linv):  # pragma: no cover
+    ok = cholesky_solve(H, J.T.copy(), X)
+    if not ok:
+        return False
+    m, n = J.shape
+    for a in range(m):
+        for b in range(m):
+            acc = 0.0
+            for i in range(n):
+                acc += J[a, i] * X[i, b]
+            Linv[a, b] = acc
+    return True
+
+
+@njit(cache=True)
+def min_torque(J, H, F, T):  # pragma: no cover
+    """(8) T = X (XᵀX)⁻¹ Λ⁻¹ F."""
+    m, n = J.shape
+    X, Linv = np.empty((n, m)), np.empty((m, m))
+    if not _X_and_Linv(J, H, X, Linv):
+        return 1
+    XtX = np.empty((m, m))
+    for a in range(m):
+        for b in range(m):
+            acc = 0.0
+            for i in range(n):
+                acc += X[i, a] * X[i, b]
+            XtX[a, b] = acc
+    rhs = np.empty((m, 1))
+    for a in range(m):
+        acc = 0.0
+        for b in range(m):
+            acc += Linv[a, b] * F[b]
+        rhs[a, 0] = acc
+    z = np.empty((m, 1))
+    if not lu_solve(XtX, rhs, z):
+        return 3
+    for i in range(n):
+        acc = 0.0
+        for a in range(m):
+            acc += X[i, a] * z[a, 0]
+        T[i] = acc
+    return 0
+
+
+@njit(cache=True)
+def null_space_compensation(J, H, F, v, T):  # pragma: no cover
+    """(15)/(27): T = JᵀF + v − Jᵀ Λ Xᵀ v for the given model torque v (V_f + G, or V_cc + V_f + G)."""
+    m, n = J.shape
+    X, Linv = np.empty((n, m)), np.empty((m, m))
+    if not _X_and_Linv(J, H, X, Linv):
+        return 1
+    Xtv = np.empty((m, 1))
+    for a in range(m):
+        acc = 0.0
+        for i in range(n):
+            acc += X[i, a] * v[i]
+        Xtv[a, 0] = acc
+    w = np.empty((m, 1))
+    if not lu_solve(Linv, Xtv, w):
+        return 2
+    for i in range(n):
+        acc = v[i]
+        for a in range(m):
+            acc += J[a, i] * (F[a] - w[a, 0])
+        T[i] = acc
+    return 0
+
+
+@njit(cache=True)
+def saturate(T, limits, out):  # pragma: no cover
+    """out = T clipped to ±limits (the actuators' effort limits)."""
+    for i in range(T.shape[0]):
+        out[i] = min(max(T[i], -limits[i]), limits[i])
