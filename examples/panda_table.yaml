@@ -19,6 +19,8 @@ plant:
     stiffness: 1.0e4           # [N/m]
     point: [0.0, 0.0, 0.249]
     normal: [0.0, 0.0, 1.0]
+    visual_size: [1.0, 1.0]    # [m]: the drawn table top (contact uses the unbounded half-space)
+    visual_center: [0.4, 0.0]
 task_frame:
   axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]   # x, y (position), -z (force, into the table)
   num_position: 2
@@ -67,6 +69,7 @@ controllers:
       K_vp: {initial: 10.0, k1: 0.0}
   jt:                     # map (16) alone, no objective: the self-motion drifts under gravity
     map: jacobian_transpose
+    expected_status: diverged   # the runtime monitor stops it (joint speed past limits.max_joint_speed)
     position: *xy
     orientation: *rot
     force: *normal

@@ -145,6 +145,19 @@ def bounds_markdown(name: str, controllers: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _claims_apply(paper: dict) -> bool:
+    """The claims divide full-run metrics of both controllers: every one must be there (and non-zero);
+    a run cut short (shorter than 0.1 s, or diverged early) has none to divide."""
+    need = ("max_abs_Ep", "max_abs_Ef_after_0.1s", "max_torque_norm_after_0.1s", "rms_Ef_after_0.1s")
+    return all(
+        "wp" in c
+        and "proposed" in c
+        and all(c[k].get(key) for k in ("wp", "proposed") for key in need)
+        and c["wp"].get("contact_lost_s_after_0.1s") is not None
+        for c in paper.values()
+    )
+
+
 #: Scenarios beyond the paper whose bounds metrics.md checks.
 BEYOND_PAPER = ("panda_table",)
 
@@ -153,7 +166,7 @@ def write_outputs(results: dict, out: Path) -> None:
     (out / "metrics.json").write_text(json.dumps(results, indent=2))
     text = metrics_markdown(results)
     paper = {k: v for k, v in results.items() if k in PAPER_SCENARIOS}
-    if paper and all("wp" in c and "proposed" in c for c in paper.values()):
+    if paper and _claims_apply(paper):
         text = claims_markdown(paper) + "\n" + text
     for name in BEYOND_PAPER:
         if name in results and "proposed" in results[name]:

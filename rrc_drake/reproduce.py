@@ -2,6 +2,13 @@
 
 ``rrc-drake reproduce --out DIR`` runs the paper's three scenarios (examples/sim1a.yaml, sim1b.yaml,
 sim2.yaml), each with the proposed and the WP controller; ``rrc-drake simulate FILE --out DIR`` one file.
+
+Both check everything first: ``--out`` (:class:`~rrc_drake.outputs.OutputFolder`), the scenario
+(``LoadScenario``, ``CheckScenario``, θ(0)) and its plausibility
+(:func:`~rrc_drake.diagrams.plausibility.CheckPlausible`); only then do they run, writing into a staging
+folder that becomes ``DIR`` when everything is written (an interrupted or failed run leaves ``DIR`` as it
+was). A run that the runtime monitor stopped is still written, with ``"status": "diverged"`` in its metrics:
+:func:`diverged_runs` lists them (the command line exits 3 then).
 """
 
 from __future__ import annotations
@@ -26,15 +33,24 @@ from rrc_drake.diagrams.closed_loop import (
     SimulateClosedLoop,
 )
 from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario, Scenario, WallSurfaceCoordinates
+from rrc_drake.diagrams.plausibility import CheckPlausible
+from rrc_drake.diagrams.scenario import (
+    FAST_SIMULATOR,
+    LoadScenario,
+    Scenario,
+    ScenarioError,
+    WallSurfaceCoordinates,
+)
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.metrics import compute_metrics
 from rrc_drake.objectives import (
+    DidNotConvergeError,
     KinematicObjective,
     SerialChainKinematics,
     make_objective,
     max_manipulability_along,
 )
+from rrc_drake.outputs import OutputFolder
 from rrc_drake.report import BEYOND_PAPER, PAPER_SCENARIOS, write_outputs
 
 EXAMPLES = EXAMPLES_DIR
@@ -51,6 +67,11 @@ def _objective(scenario: Scenario) -> tuple[TaskKinematics, KinematicObjective] 
         return None
     kin = ScenarioKinematics(scenario)
     return kin, make_objective(configs[0].objective, kin)
+
+
+def _first_line(e: BaseException) -> str:
+    text = str(e).strip()
+    return text.splitlines()[0] if text else type(e).__name__
 
 
 def manipulability_series(
@@ -154,7 +175,12 @@ def run_scenario(
     found = _objective(scenario)
     if found is not None:
         kin, objective = found
-        idx, wmax = wmax_series(scenario, kin, objective, first, theta0)
+        try:
+            idx, wmax = wmax_series(scenario, kin, objective, first, theta0)
+        except (ValueError, np.linalg.LinAlgError, DidNotConvergeError) as e:  # an analysis, not the run
+            found = None
+            print(f"{scenario.name:>8s}: w_max(x_d(t)) not computed ({_first_line(e)}): no w/w_max metrics")
+    if found is not None:
         for name, run in runs.items():
             w = manipulability_series(kin, objective, run.signals["theta"])
             run.signals["w"] = w
@@ -169,50 +195,98 @@ def run_scenario(
         name: {
             **compute_metrics(run, w_runs.get(name), wmax, scenario.settle_time, limits),
             "configuration": configuration,
+            "expected_status": scenario.controllers[name].expected_status,
         }
         for name, run in runs.items()
     }
     return runs
 
 
-def reproduce(out: Path, animate: bool = False, reference: bool = False) -> dict:
+def _checked(scenario: Scenario) -> np.ndarray:
+    """θ(0) of a scenario that passed every check that can fail on input (nothing is written).
+
+    Raises:
+        ScenarioError: naming the field; also for an error of Drake or NumPy while the scenario's models are
+            built here (a set-up the checks above did not foresee is still bad input, not a crash).
+    """
+    try:
+        CheckScenario(scenario)
+        theta0 = InitialConfiguration(scenario)
+        CheckPlausible(scenario, theta0)
+    except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
+        if isinstance(e, ScenarioError):
+            raise
+        text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ScenarioError(f"scenario {scenario.name!r} cannot be set up: {text}") from e
+    return theta0
+
+
+def reproduce(out: Path | str, animate: bool = False, reference: bool = False, force: bool = False) -> dict:
     """The paper's three scenarios (proposed and WP) and the scenarios beyond the paper (the Panda table
-    task, proposed, JᵀF alone and WP); figures and metrics into ``out``."""
+    task, proposed, JᵀF alone and WP); figures and metrics into ``out``.
+
+    Args:
+        force: replace an ``out`` that holds earlier results (else that is an error).
+
+    Raises:
+        OutputError: a bad ``out``; ScenarioError: a bad scenario (both before anything runs).
+    """
     from rrc_drake.figures import write_paper_figures, write_scenario_figures
 
+    target = OutputFolder(out, force=force)
     results: dict = {}
     all_runs = {}
     start = time.perf_counter()
     names = PAPER_SCENARIOS + BEYOND_PAPER
     scenarios = [LoadScenario(filename=EXAMPLES / f"{name}.yaml") for name in names]
-    theta0s = []
-    for scenario in scenarios:  # everything that can fail on input, before anything is written
-        CheckScenario(scenario)
-        theta0s.append(InitialConfiguration(scenario))
-    out.mkdir(parents=True, exist_ok=True)
-    for name, scenario, theta0 in zip(names, scenarios, theta0s, strict=True):
-        all_runs[name] = (scenario, run_scenario(scenario, out, results, animate, reference, theta0))
-    write_outputs(results, out)
-    write_paper_figures({k: v for k, v in all_runs.items() if k in PAPER_SCENARIOS}, out / "figures")
-    for name in BEYOND_PAPER:
-        write_scenario_figures(*all_runs[name], out / "figures")
+    theta0s = [_checked(scenario) for scenario in scenarios]  # before anything is written
+    with target as stage:
+        for name, scenario, theta0 in zip(names, scenarios, theta0s, strict=True):
+            all_runs[name] = (scenario, run_scenario(scenario, stage, results, animate, reference, theta0))
+        write_outputs(results, stage)
+        write_paper_figures({k: v for k, v in all_runs.items() if k in PAPER_SCENARIOS}, stage / "figures")
+        for name in BEYOND_PAPER:
+            write_scenario_figures(*all_runs[name], stage / "figures")
     print(
-        f"wrote {out}/metrics.json, metrics.md, figures/, diagrams/, logs/ "
+        f"wrote {target.text}/metrics.json, metrics.md, figures/, diagrams/, logs/ "
         f"in {time.perf_counter() - start:.1f} s"
     )
     sys.stdout.flush()
     return results
 
 
-def simulate(path: Path, out: Path, animate: bool = False, reference: bool = False) -> dict:
+def simulate(
+    path: Path | str, out: Path | str, animate: bool = False, reference: bool = False, force: bool = False
+) -> dict:
+    """One scenario file: metrics, figures, diagrams, logs into ``out`` (see :func:`reproduce`)."""
     from rrc_drake.figures import write_scenario_figures
 
+    target = OutputFolder(out, force=force)
     scenario = LoadScenario(filename=path)
-    CheckScenario(scenario)  # all bad input is reported before anything is written
-    theta0 = InitialConfiguration(scenario)
-    out.mkdir(parents=True, exist_ok=True)
+    theta0 = _checked(scenario)  # all bad input is reported before anything is written
     results: dict = {}
-    runs = run_scenario(scenario, out, results, animate, reference, theta0)
-    write_outputs(results, out)
-    write_scenario_figures(scenario, runs, out / "figures")
+    with target as stage:
+        runs = run_scenario(scenario, stage, results, animate, reference, theta0)
+        write_outputs(results, stage)
+        write_scenario_figures(scenario, runs, stage / "figures")
     return results
+
+
+def diverged_runs(results: dict) -> list[str]:
+    """The runs of ``results`` (scenario → controller → metrics) whose status is not the one their scenario
+    documents (``controllers.<name>.expected_status``, "complete" by default), one line each:
+    "scenario/controller stopped at t = … s: reason" (or "… completed, expected to diverge")."""
+    lines = []
+    for scenario, controllers in results.items():
+        for controller, m in controllers.items():
+            status, expected = m.get("status", "complete"), m.get("expected_status", "complete")
+            if status == expected:
+                continue
+            if status == "complete":
+                lines.append(f"{scenario}/{controller} completed, but its scenario expects it to diverge")
+            else:
+                at = m.get("stopped_at_s")
+                when = f" at t = {at:.6g} s" if isinstance(at, (int, float)) else ""
+                reason = m.get("terminated_early") or m.get("status")
+                lines.append(f"{scenario}/{controller} stopped{when}: {reason}")
+    return lines

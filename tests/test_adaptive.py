@@ -425,7 +425,7 @@ def test_leakage_is_the_sigma_modification(size):
     expected = _reference_tracking(params, size, sequence, POSITION_INPUTS)
     system = AdaptivePositionController(size, params)
     context = system.CreateDefaultContext()
-    for k, (inputs, (u, K, I)) in enumerate(zip(sequence, expected, strict=True)):
+    for k, (inputs, (u, _K, I)) in enumerate(zip(sequence, expected, strict=True)):
         state = _step(system, context, inputs, k)
         np.testing.assert_allclose(state["F_p"], u, rtol=1e-12, atol=1e-9)
         for name in TRACKING_GAINS:

@@ -72,7 +72,7 @@ BAD = {
     "stiffness": (SIM2 + "plant:\n  wall: {stiffness: -5.0}\n", "stiffness"),
     "adaptation rate": (
         SIM2 + "    position: {K_pp: {k1: -3.0}}\n",
-        "controllers.wp.position: PositionLawParams.K_pp.k1",
+        "controllers.wp.position.K_pp.k1 = -3.0 must be ≥ 0",
     ),
     "model file": (SIM2 + "plant: {model_file: /no/such/arm.urdf}\n", "model_file"),
     "empty file": ("\n", "empty"),

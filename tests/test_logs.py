@@ -33,7 +33,7 @@ def test_decimation_keeps_the_metrics_signals_and_thins_the_adaptive_states(name
     states = ["adaptive_state"] + (["constraint_state"] if name == "sim2" else [])
     for key in states:
         t_dec = thin.signals[f"t_{key}"]
-        # Raw rows i = 10, 20, … hold what sample i − 1 computed: stamped t_{i−1}, equal to the full log's row.
+        # Raw rows i = 10, 20, … hold what sample i − 1 computed: stamped t_{i−1}, the full log's row.
         np.testing.assert_allclose(t_dec, full.t[9::10][: len(t_dec)], atol=1e-12)
         rows = np.searchsorted(full.t, t_dec - 1e-9)
         np.testing.assert_array_equal(thin.signals[key], full.signals[key][rows], err_msg=key)
@@ -46,5 +46,5 @@ def test_chunks_do_not_change_the_run(monkeypatch):
     monkeypatch.setattr("rrc_drake.diagrams.closed_loop.CHUNK_SAMPLES", 37)
     assert logs.CHUNK_SAMPLES == 10_000
     chunked = _run("sim1b", "wp", True, 1, duration=0.2)
-    for key in FULL_RATE + ("adaptive_state",):
+    for key in (*FULL_RATE, "adaptive_state"):
         np.testing.assert_array_equal(chunked.signals[key], whole.signals[key], err_msg=key)

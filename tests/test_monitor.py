@@ -56,5 +56,5 @@ def test_a_run_past_a_limit_stops_at_that_sample(fused):
 def test_bad_limits_name_the_field():
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
     scenario.limits = RuntimeLimits(max_joint_speed=0.0)
-    with pytest.raises(ScenarioError, match="limits.max_joint_speed"):
+    with pytest.raises(ScenarioError, match=r"limits\.max_joint_speed"):
         ValidateScenario(scenario)

@@ -67,7 +67,7 @@ def test_sizes_and_broadcast():
             DesiredTrajectoryParams(x0=[1.0, 2.0, 3.0]),
             r"x0 = \[1.0, 2.0, 3.0\] has 3 entries; expected 1 or 2",
         ),
-        (DesiredTrajectoryParams(P_d=[1.0, 2.0]), r"P_d = .* expected 1 or 1"),
+        (DesiredTrajectoryParams(P_d=[1.0, 2.0]), r"P_d = .* expected 1$"),
         (DesiredTrajectoryParams(omega=[float("nan")]), r"omega = \[nan\] must be finite"),
         (DesiredTrajectoryParams(A0=["a"]), r"A0 = \['a'\] is not a list of numbers"),
     ],

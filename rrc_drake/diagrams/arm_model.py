@@ -42,7 +42,9 @@ from pydrake.multibody.tree import (
     ModelInstanceIndex,
     PrismaticJoint,
     RevoluteJoint,
+    SpatialInertia,
 )
+from pydrake.systems.framework import Context
 
 from rrc_drake import FOUR_LINK_URDF
 
@@ -119,6 +121,27 @@ class BaseConfig:
 
 
 @dataclass
+class PayloadConfig:
+    """A point mass fixed to the tip frame (a tool or a grasped part the controller is not told about):
+    a solid sphere of 1 cm radius, whose own inertia is negligible against the arm's.
+
+    Attributes:
+        mass: [kg] ≥ 0 (0: no payload).
+        offset: its position in the tip frame (``tip.frame``) [m].
+    """
+
+    mass: float = 0.0
+    offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    def validate(self) -> None:
+        if not (isinstance(self.mass, (int, float)) and math.isfinite(self.mass) and self.mass >= 0):
+            raise ValueError(f"plant.payload.mass must be a number ≥ 0 [kg], got {self.mass!r}")
+        p = np.asarray(self.offset, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"plant.payload.offset must be 3 finite numbers [m], got {self.offset!r}")
+
+
+@dataclass
 class ArmModelConfig:
     """Where the arm comes from and how it is completed (the fields shared by every plant of the arm).
 
@@ -127,12 +150,23 @@ class ArmModelConfig:
         tip: the end-effector point and its contact sphere.
         locked_joints: names of joints welded at their default position.
         base: where the model's root body is welded to the world, if the model leaves it free.
+        payload: a point mass fixed to the tip frame (physical variation; none by default).
+        mass_scale: the links' masses and inertias scaled by this factor: one number for every link, or
+            one per moving link (n, from the base). Applied to a plant's context (:func:`SetArmParameters`).
+        damping_scale: the joints' viscous damping scaled by this factor: one number, or one per joint.
     """
 
     model_file: str = str(FOUR_LINK_URDF)
     tip: TipConfig = field(default_factory=TipConfig)
     locked_joints: list[str] = field(default_factory=list)
     base: BaseConfig = field(default_factory=BaseConfig)
+    payload: PayloadConfig = field(default_factory=PayloadConfig)
+    mass_scale: list[float] = field(default_factory=lambda: [1.0])
+    damping_scale: list[float] = field(default_factory=lambda: [1.0])
+
+    def is_nominal(self) -> bool:
+        """No payload and unit scales: the model as the file states it."""
+        return self.payload.mass == 0 and set(self.mass_scale) <= {1.0} and set(self.damping_scale) <= {1.0}
 
 
 def _example_robot_data_root() -> Path | None:
@@ -241,6 +275,10 @@ def _lock_joints(plant: MultibodyPlant, instance: ModelInstanceIndex, config: Ar
         for constraint in plant.GetConstraintIds():  # coupler (mimic) constraints block RemoveJoint
             plant.RemoveConstraint(constraint)
     for joint in joints:
+        for i in plant.GetJointActuatorIndices():  # a welded joint keeps no actuator
+            actuator = plant.get_joint_actuator(i)
+            if actuator.joint().index() == joint.index():
+                plant.RemoveJointActuator(actuator)
         _lock_joint(plant, joint)
 
 
@@ -308,7 +346,71 @@ def AddArmModel(plant: MultibodyPlant, config: ArmModelConfig) -> tuple[ModelIns
     _weld_free_base(plant, instance, config.base)
     _lock_joints(plant, instance, config)
     _add_missing_actuators(plant, instance, path)
-    return instance, _add_tip_frame(plant, instance, config.tip)
+    _scale_damping(plant, instance, config.damping_scale)
+    tip = _add_tip_frame(plant, instance, config.tip)
+    _add_payload(plant, instance, tip, config.payload)
+    return instance, tip
+
+
+def _per_joint(name: str, value: list[float], n: int) -> np.ndarray:
+    """A scale given as one number or n numbers, as an n-vector of positive finite numbers."""
+    v = np.atleast_1d(np.asarray(value, dtype=float)) if not isinstance(value, str) else np.zeros(0)
+    if v.ndim != 1 or v.size not in (1, n) or not np.all(np.isfinite(v)) or not np.all(v > 0):
+        raise ValueError(f"plant.{name} must be one positive number or {n} (one per joint), got {value!r}")
+    return np.broadcast_to(v, (n,)).copy()
+
+
+def _moving_joints(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list[Joint]:
+    joints = [plant.get_joint(i) for i in plant.GetJointIndices(instance)]
+    return [j for j in joints if j.num_velocities() == 1]
+
+
+def _scale_damping(plant: MultibodyPlant, instance: ModelInstanceIndex, scale: list[float]) -> None:
+    joints = _moving_joints(plant, instance)
+    factors = _per_joint("damping_scale", scale, len(joints))
+    for joint, factor in zip(joints, factors, strict=True):
+        joint.set_default_damping_vector(joint.default_damping_vector() * factor)
+
+
+#: The name of the payload body (:class:`PayloadConfig`).
+PAYLOAD_BODY_NAME = "rrc_payload"
+
+
+def _add_payload(
+    plant: MultibodyPlant, instance: ModelInstanceIndex, tip: Frame, payload: PayloadConfig
+) -> None:
+    payload.validate()
+    if payload.mass == 0:
+        return
+    body = plant.AddRigidBody(
+        PAYLOAD_BODY_NAME, instance, SpatialInertia.SolidSphereWithMass(float(payload.mass), 0.01)
+    )
+    X_TP = RigidTransform(np.asarray(payload.offset, dtype=float))
+    plant.WeldFrames(tip, body.body_frame(), X_TP)
+
+
+def SetArmParameters(plant: MultibodyPlant, context: Context, config: ArmModelConfig) -> None:
+    """Scales the moving links' masses and inertias in ``context`` by ``config.mass_scale``.
+
+    The links are the child bodies of the n moving joints, from the base; a scale multiplies the whole
+    spatial inertia (mass, centre of mass unchanged, rotational inertia), as a denser link of the same shape.
+    Drake keeps inertias as context parameters, so every plant of the arm whose dynamics matter (the
+    simulated one, the controller model of the model-based maps) gets this call on its own context.
+    """
+    joints = sorted(
+        (plant.get_joint(i) for i in plant.GetJointIndices() if plant.get_joint(i).num_velocities() == 1),
+        key=lambda j: j.velocity_start(),
+    )
+    factors = _per_joint("mass_scale", config.mass_scale, len(joints))
+    if np.all(factors == 1.0):
+        return
+    for joint, factor in zip(joints, factors, strict=True):
+        body = joint.child_body()
+        M = body.default_spatial_inertia()
+        scaled = SpatialInertia(
+            M.get_mass() * factor, M.get_com(), M.get_unit_inertia(), skip_validity_check=False
+        )
+        body.SetSpatialInertiaInBodyFrame(context, scaled)
 
 
 def CheckArm(plant: MultibodyPlant, config: ArmModelConfig) -> None:
@@ -318,7 +420,12 @@ def CheckArm(plant: MultibodyPlant, config: ArmModelConfig) -> None:
         ValueError: naming plant.model_file.
     """
     n = plant.num_velocities()
-    if n == 0 or plant.num_positions() != n:
+    if n == 0:
+        raise ValueError(
+            f"plant.model_file: {config.model_file!r} has no moving joint left (plant.locked_joints locks "
+            f"{len(config.locked_joints)}): the controllers need at least one"
+        )
+    if plant.num_positions() != n:
         raise ValueError(
             f"plant.model_file: {config.model_file!r} must be a fixed-base arm of one-dof joints "
             f"({plant.num_positions()} positions, {n} velocities; lock the others with plant.locked_joints)"

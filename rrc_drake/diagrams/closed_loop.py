@@ -26,6 +26,7 @@ to the sample at which they were computed: row k is the value applied over [t_k,
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -36,15 +37,29 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
+    Adder,
     ConstantVectorSource,
     LogVectorOutput,
     VectorLogSink,
     ZeroOrderHold,
 )
 
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
+from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, PayloadConfig, SetArmParameters
 from rrc_drake.diagrams.logs import CHUNK_SAMPLES, LogCollector
-from rrc_drake.diagrams.plant import AddArmAndWall, AddSensors, ArmAndWall, MakeControllerPlant, Sensors
+from rrc_drake.diagrams.measurement import (
+    AddMeasurements,
+    FillDelays,
+    InitializeMeasurements,
+    Measurements,
+)
+from rrc_drake.diagrams.plant import (
+    AddArmAndWall,
+    AddSensors,
+    ArmAndWall,
+    MakeControllerPlant,
+    PlantConfig,
+    Sensors,
+)
 from rrc_drake.diagrams.scenario import (
     ControllerConfig,
     Scenario,
@@ -82,6 +97,7 @@ class ClosedLoop(NamedTuple):
     controller_name: str
     visualizer: MeshcatVisualizer | None = None
     fused: FusedControlSystem | None = None
+    measurements: Measurements | None = None
 
 
 @dataclass
@@ -212,12 +228,13 @@ def MakeClosedLoop(
     theta0 = InitialConfiguration(scenario) if theta0 is None else np.asarray(theta0, dtype=float)
     if fused:
         return _MakeFusedClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat)
-    sensors = AddSensors(builder, arm, scenario.task_frame, theta0)
-    kin = sensors.kinematics  # shared with the maps: one kinematics evaluation per sample
     frame = scenario.task_frame
     l_p, l_o, j = frame.l_p, frame.l_o, frame.j
     period = config.period
-    state_port = arm.plant.get_state_output_port(arm.model_instance)
+    state_port = arm.plant.get_state_output_port(arm.model_instance)  # the plant's truth
+    meas = AddMeasurements(builder, arm, scenario.sensors, period, j)  # what the controller reads
+    sensors = AddSensors(builder, arm, frame, theta0, meas.joint_state, meas.contact_results)
+    kin = sensors.kinematics  # shared with the maps: one kinematics evaluation per sample
 
     trajectory = builder.AddNamedSystem("trajectory", DesiredTrajectory(l_p, j, scenario.trajectory))
     controller = builder.AddNamedSystem("cartesian_controller", _CartesianController(frame, config))
@@ -232,10 +249,16 @@ def MakeClosedLoop(
         for name in ("o_d", "odot_d", "oddot_d"):
             builder.Connect(zero_o.get_output_port(), controller.GetInputPort(name))
     if j:
-        builder.Connect(sensors.force.GetOutputPort("P"), controller.GetInputPort("P"))
+        P_measured = sensors.force.GetOutputPort("P")
+        if meas.force_noise is not None:
+            noisy = builder.AddNamedSystem("force_noise_adder", Adder(2, j))
+            builder.Connect(P_measured, noisy.get_input_port(0))
+            builder.Connect(meas.force_noise, noisy.get_input_port(1))
+            P_measured = noisy.get_output_port()
+        builder.Connect(P_measured, controller.GetInputPort("P"))
 
     hold = builder.AddNamedSystem("sample_and_hold", ZeroOrderHold(period, 2 * n))
-    builder.Connect(state_port, hold.get_input_port())
+    builder.Connect(meas.joint_state, hold.get_input_port())
 
     objective = MakeObjective(config, kin, theta0) if config.map == "constrained" else None
     ftot = builder.AddNamedSystem("ftot_map", _MakeMap(config, scenario, kin, arm))
@@ -258,7 +281,7 @@ def MakeClosedLoop(
             "kinematic_constraint",
             KinematicConstraint(kin, objective, null_space=_NullSpace(config, kin, theta0)),
         )
-        builder.Connect(state_port, constraint.GetInputPort("joint_state"))
+        builder.Connect(meas.joint_state, constraint.GetInputPort("joint_state"))
         r = constraint.GetOutputPort("psi").size()
         constraint_controller = builder.AddNamedSystem(
             "constraint_controller", AdaptiveConstraintController(r, config.constraint, period)
@@ -283,14 +306,17 @@ def MakeClosedLoop(
     log("T", ftot.GetOutputPort("T"))
     log("F", F_port)
     log("adaptive_state", controller.GetOutputPort("adaptive_state"))
+    truth = sensors
+    if not meas.trivial:  # the logs show the plant's truth, not the sensors' view
+        truth = AddSensors(builder, arm, frame, theta0, prefix="true_")
     if j:
-        log("P", sensors.force.GetOutputPort("P"))
+        log("P", truth.force.GetOutputPort("P"))
     monitor = builder.AddNamedSystem("runtime_monitor", RuntimeMonitor(n, j, config.period, scenario.limits))
     builder.Connect(state_port, monitor.GetInputPort("joint_state"))
     builder.Connect(ftot.GetOutputPort("T"), monitor.GetInputPort("T"))
     if j:
-        builder.Connect(sensors.force.GetOutputPort("P"), monitor.GetInputPort("P"))
-    log("y", sensors.task.GetOutputPort("y"))
+        builder.Connect(truth.force.GetOutputPort("P"), monitor.GetInputPort("P"))
+    log("y", truth.task.GetOutputPort("y"))
     if l_p:
         log("x_d", trajectory.GetOutputPort("x_d"))
     if j:
@@ -301,13 +327,22 @@ def MakeClosedLoop(
         visualizer = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
     diagram = builder.Build()
     diagram.set_name(f"{scenario.name}_{controller_name}")
-    return ClosedLoop(diagram, arm, sensors, loggers, theta0, controller_name, visualizer)
+    return ClosedLoop(diagram, arm, sensors, loggers, theta0, controller_name, visualizer, None, meas)
+
+
+def ControllerModelConfig(scenario: Scenario) -> PlantConfig:
+    """The plant the model-based maps and gravity compensation believe in: ``scenario.controller_model``,
+    or by default the nominal model of ``scenario.plant`` (no payload, unit mass and damping scales), so a
+    perturbed plant does not perturb the comparison controllers' model."""
+    if scenario.controller_model is not None:
+        return scenario.controller_model
+    return dataclasses.replace(scenario.plant, payload=PayloadConfig(), mass_scale=[1.0], damping_scale=[1.0])
 
 
 def _ControllerPlantFor(config: ControllerConfig, scenario: Scenario) -> MultibodyPlant | None:
     """The dynamic model for the model-based maps (8), (15), (27) and gravity compensation; else None."""
     if config.gravity_compensation or config.map in MODEL_BASED_MAPS:
-        return MakeControllerPlant(scenario.plant)
+        return MakeControllerPlant(ControllerModelConfig(scenario))
     return None
 
 
@@ -324,6 +359,7 @@ def _MakeMap(config: ControllerConfig, scenario: Scenario, kin: TaskKinematics, 
         rho=config.rho,
         effort_limits=arm.effort_limits,
         gravity_compensation=config.gravity_compensation,
+        configure=lambda plant, context: SetArmParameters(plant, context, ControllerModelConfig(scenario)),
     )
 
 
@@ -350,6 +386,7 @@ def _MakeFusedClosedLoop(
     """The fast configuration of :func:`MakeClosedLoop`: plant + one FusedControlSystem + two loggers."""
     config = scenario.controllers[controller_name]
     frame = scenario.task_frame
+    meas = AddMeasurements(builder, arm, scenario.sensors, config.period, frame.j)
     kin = TaskKinematics(arm.plant, arm.tip_frame, frame, theta0)
     constraint = constraint_controller = None
     if config.map == "constrained":
@@ -368,11 +405,18 @@ def _MakeFusedClosedLoop(
             constraint,
             constraint_controller,
             scenario.limits,
+            measured=not meas.trivial,
+            force_noise=meas.force_noise is not None,
         ),
     )
     state_port = arm.plant.get_state_output_port(arm.model_instance)
     builder.Connect(state_port, control.GetInputPort("joint_state"))
     builder.Connect(arm.plant.get_contact_results_output_port(), control.GetInputPort("contact_results"))
+    if not meas.trivial:
+        builder.Connect(meas.joint_state, control.GetInputPort("measured_joint_state"))
+        builder.Connect(meas.contact_results, control.GetInputPort("measured_contact_results"))
+    if meas.force_noise is not None:
+        builder.Connect(meas.force_noise, control.GetInputPort("force_noise"))
     # T = the first n entries of the fused state, cut in C++ (the "T" port would be a Python callback).
     state, n = control.GetOutputPort("control_state"), arm.plant.num_velocities()
     split = builder.AddNamedSystem(
@@ -390,7 +434,7 @@ def _MakeFusedClosedLoop(
         visualizer = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
     diagram = builder.Build()
     diagram.set_name(f"{scenario.name}_{controller_name}_fused")
-    return ClosedLoop(diagram, arm, None, loggers, theta0, controller_name, visualizer, control)
+    return ClosedLoop(diagram, arm, None, loggers, theta0, controller_name, visualizer, control, meas)
 
 
 def _StatePrefix(builder: DiagramBuilder, controller, size: int, name: str):
@@ -415,10 +459,15 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
     if settings.integrator not in ("explicit_euler", "runge_kutta2", "semi_explicit_euler"):
         integrator.set_target_accuracy(settings.accuracy)  # error-controlled schemes
     context = simulator.get_mutable_context()
+    if loop.measurements is not None:  # first: seeding the noise randomizes the whole context
+        InitializeMeasurements(loop.diagram, context, loop.measurements, scenario.sensors)
     plant = loop.arm.plant
     plant_context = plant.GetMyContextFromRoot(context)
+    SetArmParameters(plant, plant_context, scenario.plant)  # mass_scale (context parameters)
     plant.SetPositions(plant_context, loop.arm.model_instance, loop.theta0)
     plant.SetVelocities(plant_context, loop.arm.model_instance, np.zeros(len(loop.theta0)))
+    if loop.measurements is not None:
+        FillDelays(loop.measurements, context, np.concatenate([loop.theta0, np.zeros(len(loop.theta0))]))
     # The joint-state hold starts at the initial state (its default, θ = 0, is a singular pose).
     if loop.fused is None:
         hold = loop.diagram.GetSubsystemByName("sample_and_hold")

@@ -36,7 +36,7 @@ from pydrake.multibody.plant import (
     MultibodyPlantConfig,
 )
 from pydrake.multibody.tree import Body, Frame, ModelInstanceIndex
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, OutputPort
 
 from rrc_drake.diagrams.arm_model import AddArmModel, ArmModelConfig, CheckArm, EffortLimits, TipConfig
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
@@ -51,11 +51,19 @@ class WallConfig:
         stiffness: k [N/m], the effective normal stiffness, P = k·penetration (paper: 1e4).
         point: a point on the wall surface, world frame [m].
         normal: the wall's outward unit normal (pointing out of the wall, toward the robot), world frame.
+        visual_size: the drawn slab's extent along the surface [m] (illustration only; contact uses the
+            unbounded half-space).
+        visual_center: the slab's centre relative to ``point``, along the surface axes [m].
+        friction: Coulomb friction coefficient μ ≥ 0 of the tip on the wall (static = dynamic; 0: the
+            paper's frictionless wall). A physical variation: the controllers do not know it.
     """
 
     stiffness: float = 1.0e4
     point: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     normal: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
+    visual_size: list[float] = field(default_factory=lambda: [8.0, 1.0])
+    visual_center: list[float] = field(default_factory=lambda: [1.5, 0.0])
+    friction: float = 0.0
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.stiffness) and self.stiffness > 0):
@@ -66,6 +74,16 @@ class WallConfig:
         nrm = np.asarray(self.normal, dtype=float)
         if nrm.shape != (3,) or not np.all(np.isfinite(nrm)) or np.linalg.norm(nrm) < 1e-12:
             raise ValueError(f"WallConfig.normal must be 3 finite numbers, not all 0, got {self.normal!r}")
+        if not (
+            isinstance(self.friction, (int, float)) and np.isfinite(self.friction) and self.friction >= 0
+        ):
+            raise ValueError(f"plant.wall.friction must be a number ≥ 0, got {self.friction!r}")
+        for name in ("visual_size", "visual_center"):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.shape != (2,) or not np.all(np.isfinite(v)) or (name == "visual_size" and np.any(v <= 0)):
+                raise ValueError(
+                    f"plant.wall.{name} must be 2 finite numbers [m], got {getattr(self, name)!r}"
+                )
 
     @property
     def unit_normal(self) -> np.ndarray:
@@ -112,10 +130,13 @@ class ArmAndWall(NamedTuple):
     effort_limits: np.ndarray
 
 
-def _contact_material(stiffness: float, time_step: float) -> ProximityProperties:
+def _contact_material(stiffness: float, time_step: float, friction: float = 0.0) -> ProximityProperties:
+    """Point-contact material: stiffness [N/m], no dissipation, Coulomb μ (the same on both geometries, so
+    Drake's combination 2μ₁μ₂/(μ₁ + μ₂) keeps μ)."""
     props = ProximityProperties()
+    mu = float(friction)
     AddContactMaterial(
-        dissipation=0.0, point_stiffness=stiffness, friction=CoulombFriction(0.0, 0.0), properties=props
+        dissipation=0.0, point_stiffness=stiffness, friction=CoulombFriction(mu, mu), properties=props
     )
     if time_step > 0:
         props.AddProperty("material", "relaxation_time", 0.0)  # SAP: no contact damping
@@ -149,14 +170,14 @@ def _add_wall(plant: MultibodyPlant, config: PlantConfig, radius: float, k_each:
         RigidTransform(HalfSpace.MakePose(n_W, p_WS)),
         HalfSpace(),
         "wall",
-        _contact_material(k_each, config.time_step),
+        _contact_material(k_each, config.time_step, config.wall.friction),
     )
     # A slab for visualizers (illustration role only; contact uses the half-space above).
     X_WS = RigidTransform(HalfSpace.MakePose(n_W, np.asarray(config.wall.point, dtype=float)))
     plant.RegisterVisualGeometry(
         plant.world_body(),
-        X_WS.multiply(RigidTransform([1.5, 0.0, -0.025])),
-        Box(8.0, 1.0, 0.05),
+        X_WS.multiply(RigidTransform([*config.wall.visual_center, -0.025])),
+        Box(*config.wall.visual_size, 0.05),
         "wall_visual",
         np.array([0.55, 0.55, 0.55, 1.0]),
     )
@@ -220,7 +241,7 @@ def AddArmAndWall(
         tip.GetFixedPoseInBodyFrame(),
         Sphere(radius),
         "rrc_tip_sphere",
-        _contact_material(k_each, config.time_step),
+        _contact_material(k_each, config.time_step, config.wall.friction),
     )
     wall = _add_wall(plant, config, radius, k_each)
     plant.mutable_gravity_field().set_gravity_vector(np.asarray(config.gravity, dtype=float))
@@ -244,6 +265,9 @@ def AddSensors(
     arm: ArmAndWall,
     task_frame: TaskFrameConfig | None = None,
     theta_reference: np.ndarray | None = None,
+    joint_state: OutputPort | None = None,
+    contact_results: OutputPort | None = None,
+    prefix: str = "",
 ) -> Sensors:
     """Adds the task-space sensor (joint state → y_C, ẏ_C) and, for a task with a force subspace, the force
     sensor (contact results → P).
@@ -254,17 +278,22 @@ def AddSensors(
     Args:
         theta_reference: θ(0), whose tip orientation the orientation rows hold (see
             :class:`~rrc_drake.kinematics.TaskKinematics`).
+        joint_state, contact_results: what the sensors read (default: the plant's own ports; the
+            measurement chain of :mod:`rrc_drake.diagrams.measurement` gives noisy, delayed ones).
+        prefix: prepended to the two systems' names (a second, "true_" set of sensors for the logs).
     """
     task_frame = task_frame or TaskFrameConfig()
     kinematics = TaskKinematics(arm.plant, arm.tip_frame, task_frame, theta_reference)
-    task = builder.AddNamedSystem("task_space_sensor", TaskSpaceSensor(kinematics))
-    builder.Connect(arm.plant.get_state_output_port(arm.model_instance), task.GetInputPort("joint_state"))
+    task = builder.AddNamedSystem(f"{prefix}task_space_sensor", TaskSpaceSensor(kinematics))
+    joint_state = joint_state or arm.plant.get_state_output_port(arm.model_instance)
+    contact_results = contact_results or arm.plant.get_contact_results_output_port()
+    builder.Connect(joint_state, task.GetInputPort("joint_state"))
     force = None
     if task_frame.j:
         force = builder.AddNamedSystem(
-            "force_sensor", ContactForceSensor(arm.plant, arm.tip_body, task_frame)
+            f"{prefix}force_sensor", ContactForceSensor(arm.plant, arm.tip_body, task_frame)
         )
-        builder.Connect(arm.plant.get_contact_results_output_port(), force.GetInputPort("contact_results"))
+        builder.Connect(contact_results, force.GetInputPort("contact_results"))
     return Sensors(kinematics, task, force)
 
 

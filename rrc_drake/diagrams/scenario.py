@@ -4,6 +4,12 @@ In the style of Drake's ``LoadScenario`` (RussTedrake/manipulation): ``LoadScena
 uses ``pydrake.common.yaml.yaml_load_typed``; unknown fields are errors. A scenario holds one plant, one task
 and any number of named controllers (the paper compares "proposed" and "wp"), each run separately.
 
+The text is first checked strictly against the dataclasses (:mod:`rrc_drake.diagrams.strict_yaml`): Drake's
+loader cannot see a duplicated key, reads the string "0.05" as a number, and words a value of the wrong kind
+in Python's terms. Every problem is a :class:`ScenarioError` whose one-line message names the field by its
+dotted path (``controllers.proposed.position.K_pp.k1``) and says what is expected. The named controllers are
+exactly those of the file (Drake's default would merge them with the default "proposed" controller).
+
 The paper's three scenarios (section 5, SPEC §7) are `examples/sim1a.yaml`, `sim1b.yaml`, `sim2.yaml`.
 """
 
@@ -16,7 +22,9 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes
 
+from rrc_drake.diagrams.measurement import SensorConfig
 from rrc_drake.diagrams.plant import PlantConfig
+from rrc_drake.diagrams.strict_yaml import StrictYamlError, check_document, read_yaml_text
 from rrc_drake.kinematics import TaskFrameConfig
 from rrc_drake.objectives import NULL_SPACE_NAMES, OBJECTIVE_NAMES
 from rrc_drake.systems.adaptive import (
@@ -61,6 +69,9 @@ class ControllerConfig:
         period: controller sampling period [s] (the paper: 1 ms).
         gravity_compensation: add the model's gravity torque G(θ) to T. Model-based, like maps (8), (15),
             (27): there for comparison, never part of the model-free controllers.
+        expected_status: the outcome the scenario documents for this controller, "complete" (default) or
+            "diverged" (a comparison controller shown failing, e.g. JᵀF alone on the Panda): a run whose
+            status differs makes ``rrc-drake simulate``/``reproduce`` exit 3.
         position, orientation, force, constraint: the adaptive laws' parameters (SPEC §4 defaults;
             orientation: :class:`~rrc_drake.systems.adaptive.OrientationLawParams`).
     """
@@ -72,6 +83,7 @@ class ControllerConfig:
     null_space: str = "auto"
     period: float = 1e-3
     gravity_compensation: bool = False
+    expected_status: str = "complete"
     position: PositionLawParams = field(default_factory=PositionLawParams)
     orientation: OrientationLawParams = field(default_factory=OrientationLawParams)
     force: ForceLawParams = field(default_factory=ForceLawParams)
@@ -124,6 +136,10 @@ class Scenario:
             ``max_abs_Ef_after_0.1s``).
         limits: the runtime monitor's limits (:class:`~rrc_drake.systems.monitor.RuntimeLimits`): a run
             that passes one stops there and is reported as diverged.
+        sensors: sensor noise and delay (:class:`~rrc_drake.diagrams.measurement.SensorConfig`).
+        controller_model: the plant that the model-based maps (8), (15), (27) and gravity compensation
+            believe in; by default the nominal model of ``plant`` (no payload, unit mass and damping
+            scales), so perturbing the simulated plant does not perturb their model.
     """
 
     name: str = "scenario"
@@ -141,6 +157,8 @@ class Scenario:
     simulator: SimulatorSettings = field(default_factory=SimulatorSettings)
     settle_time: float = 0.1
     limits: RuntimeLimits = field(default_factory=RuntimeLimits)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    controller_model: PlantConfig | None = None
 
 
 #: The longest run a scenario may ask for [s]: at a 1 ms log period its logs take about 1 GB.
@@ -161,7 +179,7 @@ def WallSurfaceCoordinates(scenario: Scenario) -> np.ndarray:
 
 
 def _finite(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> None:
-    ok = isinstance(value, (int, float)) and math.isfinite(value)
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if ok and positive:
         ok = value > 0
     if ok and nonnegative:
@@ -178,6 +196,84 @@ def _vector(name: str, value, size: int) -> np.ndarray:
     return v
 
 
+#: A name that becomes part of output file names: no path separators, no leading dot.
+PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
+#: The parameter classes whose own messages start with their class name, and the section they sit in.
+_CLASS_PREFIX = re.compile(
+    r"\b(PositionLawParams|ConstraintLawParams|OrientationLawParams|ForceLawParams|DesiredTrajectoryParams"
+    r"|WallConfig)\."
+)
+
+
+def _in_section(where: str, e: BaseException) -> str:
+    """``e``'s first line with its parameter class's name replaced by the dotted section ``where``.
+
+    E.g. ("controllers.wp.position", "PositionLawParams.K_pp.k1 = -3.0 must be ≥ 0.0") →
+    "controllers.wp.position.K_pp.k1 = -3.0 must be ≥ 0.0".
+    """
+    return _CLASS_PREFIX.sub(f"{where}.", _first_line(e), count=1)
+
+
+def _check_trajectory_sizes(trajectory: DesiredTrajectoryParams, l_p: int, j: int) -> None:
+    """The list fields' sizes: one entry for every axis, or one per axis (a clear "expected" for each)."""
+    for name, size, axes in (
+        ("x0", l_p, "position"),
+        ("A0", l_p, "position"),
+        ("omega", l_p, "position"),
+        ("P_d", j, "force"),
+        ("Pdot_d", j, "force"),
+    ):
+        value = getattr(trajectory, name)
+        count = len(value) if isinstance(value, (list, tuple)) else 1
+        if size == 0 or count in (1, size):
+            continue
+        one_per = f" or {size} (one per {axes} axis)" if size > 1 else ""
+        raise ScenarioError(
+            f"trajectory.{name} has {count} entries; expected 1 (for every {axes} axis){one_per}: the task "
+            f"has {size} {axes} axis{'es' if size > 1 else ''}"
+        )
+
+
+#: The adaptive laws of a controller and the task size each acts on (the constraint law: r = n − m).
+_LAWS = ("position", "orientation", "force", "constraint")
+
+
+def _law_sizes(frame: TaskFrameConfig, num_joints: int | None) -> dict[str, int | None]:
+    r = num_joints - frame.m if num_joints is not None else None
+    return {"position": frame.l_p, "orientation": frame.l_o, "force": frame.j, "constraint": r}
+
+
+def _check_initial_values(where: str, law: str, params, size: int) -> None:
+    """Each gain's ``initial_values``: none, ``size`` (diagonal; d: the vector) or size² (full, row-major)."""
+    for name, gain in vars(params).items():
+        values = getattr(gain, "initial_values", None)
+        if values is None or size == 0:
+            continue
+        allowed = [0, size] if name in ("d_p", "d_f") else sorted({0, size, size * size})
+        if len(values) not in allowed:
+            counts = ", ".join(str(a) for a in allowed[:-1]) + f" or {allowed[-1]}"
+            raise ScenarioError(
+                f"{where}.{law}.{name}.initial_values has {len(values)} entries; expected {counts} "
+                f"(the {law} law acts on {size} coordinate{'s' if size > 1 else ''})"
+            )
+
+
+def _check_posture(where: str, posture: PostureParams, n: int) -> None:
+    """The posture objective's θ_nom and weights: none (θ(0), ones) or n finite numbers; weights > 0."""
+    for name in ("nominal", "weights"):
+        values = getattr(posture, name)
+        if len(values) not in (0, n):
+            raise ScenarioError(
+                f"{where}.posture.{name} has {len(values)} entries; expected 0 (the default) or n = {n}, one "
+                "per joint"
+            )
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            raise ScenarioError(f"{where}.posture.{name} must be finite numbers, got {values!r}")
+    if any(w <= 0 for w in posture.weights):
+        raise ScenarioError(f"{where}.posture.weights must be > 0, got {posture.weights!r}")
+
+
 def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
     """Checks the fields that the dataclasses alone cannot; raises :class:`ScenarioError` naming the field.
 
@@ -185,7 +281,7 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
         num_joints: n, if known, to check θ(0)'s size.
     """
     s = scenario
-    if not isinstance(s.name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", s.name):
+    if not isinstance(s.name, str) or not PLAIN_NAME.fullmatch(s.name):
         raise ScenarioError(f"name must be a plain file name (letters, digits, _ . -), got {s.name!r}")
     _finite("duration", s.duration, positive=True)
     if s.duration > MAX_DURATION_S:
@@ -195,6 +291,7 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
     _finite("settle_time", s.settle_time, nonnegative=True)
     try:
         s.limits.validate()
+        s.sensors.validate()
     except ValueError as e:
         raise ScenarioError(str(e)) from e
     try:
@@ -202,12 +299,14 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
         s.plant.wall.__post_init__()
         s.task_frame.__post_init__()
     except ValueError as e:
-        raise ScenarioError(str(e)) from e
+        raise ScenarioError(_in_section("plant.wall", e)) from e
     l_p, j = s.task_frame.l_p, s.task_frame.j
+    _check_trajectory_sizes(s.trajectory, l_p, j)
     try:
         s.trajectory.vectors(l_p, j)
     except ValueError as e:
-        raise ScenarioError(f"trajectory: {e}") from e
+        message = _in_section("trajectory", e)
+        raise ScenarioError(message if message.startswith("trajectory") else f"trajectory: {message}") from e
     if isinstance(s.theta0, str):
         if s.theta0 != "optimal":
             raise ScenarioError(f"theta0 must be a list of joint angles or 'optimal', got {s.theta0!r}")
@@ -216,19 +315,36 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
     elif num_joints is not None:
         _vector("theta0", s.theta0, num_joints)
     if not s.controllers:
-        raise ScenarioError("controllers must name at least one controller")
+        raise ScenarioError(
+            "controllers must name at least one controller, e.g. "
+            "controllers: {proposed: {map: jacobian_transpose}}"
+        )
+    sizes = _law_sizes(s.task_frame, num_joints)
     for name, c in s.controllers.items():
         where = f"controllers.{name}"
+        if c.expected_status not in ("complete", "diverged"):
+            raise ScenarioError(
+                f"{where}.expected_status must be 'complete' or 'diverged', got {c.expected_status!r}"
+            )
+        if not isinstance(name, str) or not PLAIN_NAME.fullmatch(name):
+            raise ScenarioError(
+                f"controllers: the name {name!r} must be a plain file name (letters, digits, _ . -): it "
+                "names the output files"
+            )
         if c.map not in MAP_NAMES:
             raise ScenarioError(f"{where}.map: unknown map {c.map!r}; one of {', '.join(MAP_NAMES)}")
         _finite(f"{where}.rho", c.rho, nonnegative=True)
-        for law in ("position", "force", "constraint"):
+        for law in _LAWS:
             try:
                 getattr(c, law).validate()
             except (ValueError, TypeError) as e:
-                raise ScenarioError(f"{where}.{law}: {e}") from e
+                raise ScenarioError(_in_section(f"{where}.{law}", e)) from e
+            if sizes[law] is not None and (law != "constraint" or c.map == "constrained"):
+                _check_initial_values(where, law, getattr(c, law), sizes[law])
         _finite(f"{where}.period", c.period, positive=True)
         if c.map == "constrained":
+            if c.objective == "posture" and num_joints is not None:
+                _check_posture(where, c.posture, num_joints)
             if c.objective not in OBJECTIVE_NAMES:
                 raise ScenarioError(
                     f"{where}.objective: unknown objective {c.objective!r}; "
@@ -275,15 +391,18 @@ def LoadScenario(*, filename: str | Path | None = None, data: str | None = None)
     """
     if (filename is None) == (data is None):
         raise ScenarioError("LoadScenario needs exactly one of filename= or data=")
-    if filename is not None:
-        path = Path(filename)
-        if not path.is_file():
-            raise ScenarioError(f"scenario file: no such file {str(filename)!r}")
-        data = path.read_text()
-    if not data or not data.strip():
-        raise ScenarioError("scenario: the YAML is empty")
     try:
-        scenario = yaml_load_typed(schema=Scenario, data=data)
+        if filename is not None:
+            data = read_yaml_text(Path(filename))
+        if not data or not data.strip():
+            raise StrictYamlError("the YAML is empty")
+        check_document(data, Scenario)  # what Drake's loader cannot see (module docstring)
+    except StrictYamlError as e:
+        message = str(e)
+        raise ScenarioError(message if message.startswith("scenario") else f"scenario: {message}") from e
+    try:
+        # The controllers are exactly the file's (by default Drake would keep the default "proposed" too).
+        scenario = yaml_load_typed(schema=Scenario, data=data, retain_map_defaults=False)
     except (RuntimeError, ValueError, TypeError) as e:
         raise ScenarioError(f"scenario: {_first_line(e)}") from e
     except Exception as e:  # the YAML parser's own errors (malformed text)

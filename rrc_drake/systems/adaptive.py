@@ -154,7 +154,10 @@ class AdaptiveGain:
             return np.diag(values) if width == size else values.reshape(size, 1)
         if width == size and values.size == size * size:
             return values.reshape(size, size)
-        expected = f"{size} (diagonal) or {size * size} (row-major)" if width == size else f"{size}"
+        if width != size or size == 1:
+            expected = f"{size}"
+        else:
+            expected = f"{size} (diagonal) or {size * size} (row-major)"
         raise ValueError(
             f"{name}.initial_values = {list(self.initial_values)!r} has {values.size} entries; "
             f"expected 0, {expected} for size {size}"

@@ -53,6 +53,10 @@ class FusedControlSystem(LeafSystem):
         constraint: for map (18): (ψ, ∂g/∂θ) = constraint(θ), with ``constraint_controller`` for (19).
         limits: the runtime monitor's limits (:mod:`rrc_drake.systems.monitor`), checked at every sample
             on θ̇_k, T_k and P_k; the first violation ends the simulation (``EventStatus``).
+        measured: the controller reads the inputs ``measured_joint_state`` and ``measured_contact_results``
+            (the sensors' noisy, delayed view, :mod:`rrc_drake.diagrams.measurement`) instead of the plant's;
+            the logged y, ẏ, P and the monitor still use the plant's ``joint_state`` and ``contact_results``.
+        force_noise: an input ``force_noise`` (j) [N] is added to the measured P.
     """
 
     def __init__(
@@ -66,6 +70,8 @@ class FusedControlSystem(LeafSystem):
         constraint: OptimalityConstraint | None = None,
         constraint_controller: AdaptiveConstraintController | None = None,
         limits: RuntimeLimits | None = None,
+        measured: bool = False,
+        force_noise: bool = False,
     ) -> None:
         super().__init__()
         self.limits = RuntimeLimits() if limits is None else limits
@@ -104,6 +110,15 @@ class FusedControlSystem(LeafSystem):
         self._contact_results = self.DeclareAbstractInputPort(
             name="contact_results", model_value=plant.get_contact_results_output_port().Allocate()
         )
+        self._measured_state = self._measured_contacts = self._force_noise = None
+        if measured:
+            self._measured_state = self.DeclareVectorInputPort(name="measured_joint_state", size=2 * n)
+            self._measured_contacts = self.DeclareAbstractInputPort(
+                name="measured_contact_results",
+                model_value=plant.get_contact_results_output_port().Allocate(),
+            )
+        if force_noise:
+            self._force_noise = self.DeclareVectorInputPort(name="force_noise", size=j)
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._Update)
         self.DeclareForcedDiscreteUpdateEvent(self._Update)
         T_slice = self.slices["T"]
@@ -133,11 +148,22 @@ class FusedControlSystem(LeafSystem):
         if not all_finite(s):
             return EventStatus.ReachedTermination(self, "the joint state is not finite (NaN or inf)")
         n, sl = self.n, self.slices
+        v_true = s[n:]
+        y_true = ydot_true = P_true = None
+        if self._measured_state is not None:  # log the plant's truth, control from the sensors' view
+            true = self._kin.evaluate(s[:n])
+            y_true, ydot_true = true.y.copy(), true.J @ v_true
+            P_true = self._measure_P(context, self._contact_results)
+            s = self._measured_state.Eval(context)
         q, v = s[:n], s[n:]
         sample = self._kin.evaluate(q)
         y = sample.y
         ydot = sample.J @ v
-        P = self._measure_P(context)
+        P = self._measure_P(context, self._measured_contacts or self._contact_results)
+        if P_true is None:
+            y_true, ydot_true, P_true = y, ydot, P
+        if self._force_noise is not None:  # the force sensor's noise, never in the logged P
+            P = P + self._force_noise.Eval(context)
         x_d, xdot_d, xddot_d, P_d = self._traj.sample(context.get_time())
         x = context.get_discrete_state(0).get_value()
         x_new = discrete_state.get_mutable_vector(0).get_mutable_value()
@@ -155,24 +181,25 @@ class FusedControlSystem(LeafSystem):
             T = self._map.command(sample.J, F, q, v, F_c=xk_new[: self.r], dg_dtheta=dg)
             x_new[sl["psi"]] = g
         x_new[sl["T"]] = T
-        x_new[sl["y"]] = y
-        x_new[sl["ydot"]] = ydot
-        x_new[sl["P"]] = P
-        reason = limit_violation(self.limits, v, T, P)
+        x_new[sl["y"]] = y_true
+        x_new[sl["ydot"]] = ydot_true
+        x_new[sl["P"]] = P_true
+        reason = limit_violation(self.limits, v_true, T, P_true)
         if reason:
             return EventStatus.ReachedTermination(self, reason)
         return EventStatus.Succeeded()
 
-    def _measure_P(self, context: Context) -> np.ndarray:
-        """P (j) from the contact results; empty for a task without a force subspace."""
+    def _measure_P(self, context: Context, port=None) -> np.ndarray:
+        """P (j) from the contact results on ``port`` (the plant's by default); empty without a force
+        subspace."""
         if self._sensor is None:
             return self._zeros_j
-        return self._sensor.measure(self._contact_results.Eval(context))
+        return self._sensor.measure((port or self._contact_results).Eval(context))
 
     def Measure(self, context: Context) -> dict[str, np.ndarray]:
         """y, P (and ψ) from this system's inputs in ``context`` now: the sample the next update takes."""
         q = self._joint_state.Eval(context)[: self.n]
-        out = {"y": self._kin.evaluate(q).y.copy(), "P": self._measure_P(context)}
+        out = {"y": self._kin.evaluate(q).y.copy(), "P": self._measure_P(context)}  # the plant's truth
         if self._constraint is not None:
             out["psi"] = self._constraint(q)[0]
         return out

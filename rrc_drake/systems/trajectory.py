@@ -258,7 +258,8 @@ class DesiredTrajectoryParams:
             v = _numbers(f"DesiredTrajectoryParams.{name}", value)
             if size != 0 and v.size not in (1, size):
                 raise ValueError(
-                    f"DesiredTrajectoryParams.{name} = {value!r} has {v.size} entries; expected 1 or {size}"
+                    f"DesiredTrajectoryParams.{name} = {value!r} has {v.size} entries; expected "
+                    + ("1" if size == 1 else f"1 or {size}")
                 )
             if not all(math.isfinite(x) for x in v):
                 raise ValueError(f"DesiredTrajectoryParams.{name} = {value!r} must be finite")

@@ -1,0 +1,382 @@
+"""Plausibility of a valid scenario, before it runs: set-ups that cannot work are refused with their reason.
+
+Why: every field of a scenario can be valid on its own and the whole still impossible. Such runs used to
+start and exit 0 after minutes: θ(0) at a singular pose (the arm stretched, torques of 7e11 N·m), a
+trajectory beyond the arm's reach, a pulling force set-point against a wall that can only push, a 1e-7 s
+period (84 s and 541 MB for 0.05 s simulated), a wall stiffness of 1e30 N/m (88 s to reach 10 ms), gains of
+1e30. :func:`CheckPlausible` refuses them, each with a :class:`~rrc_drake.diagrams.scenario.ScenarioError`
+whose message names the field and gives the reason (the number that fails and the bound it fails):
+
+- **Sampling and cost**: the controller period is at least :data:`MIN_PERIOD_S`; a run has at most
+  :data:`MAX_SAMPLES` controller samples and at most :data:`MAX_STEPS` integration steps of the scenario's
+  own settings (``max_step``, a discrete plant's ``time_step``); the accuracy is not below
+  :data:`MIN_ACCURACY`; the logs of all controllers fit in half of this machine's memory; the sensors'
+  delay is shorter than the run and their seed fits the random generator.
+- **Stiffness**: the wall's contact period 2π√(m/k), with m the arm's whole mass (an upper bound of the
+  tip's effective mass, so the estimate is lenient), is at least two controller periods: a sampled force
+  controller cannot act on a contact that oscillates faster than it samples, and the integrator would need
+  steps far below the contact period.
+- **Gains**: no parameter of an adaptive law in use, and not ρ, beyond :data:`MAX_GAIN` in magnitude (the
+  paper's largest is 3.6e6): such gains make the closed loop impossibly stiff.
+- **Trajectory**: at least :data:`MIN_SAMPLES_PER_CYCLE` controller samples per cycle of the position
+  profile; a positive force set-point over the whole run (a wall pushes, it cannot pull) and below
+  ``limits.max_contact_force``; every sampled x_d(t) (with the tip on the wall) inside the arm's reach.
+- **θ(0)**: the task Jacobian has full rank m there (σ_min/σ_max ≥ :data:`MIN_SINGULAR_RATIO`), and the arm
+  has at least m joints.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import os
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import RevoluteJoint
+
+from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop, ScenarioKinematics
+from rrc_drake.diagrams.plant import MakeControllerPlant
+from rrc_drake.diagrams.scenario import Scenario, ScenarioError, WallSurfaceCoordinates
+from rrc_drake.systems.trajectory import DesiredTrajectory
+
+__all__ = ["ArmReach", "CheckPlausible", "LogMemoryEstimate"]
+
+#: The shortest controller period [s] (100 kHz): no arm controller samples faster, and each sample costs
+#: tens of µs of wall time (the paper's period is 1 ms).
+MIN_PERIOD_S = 1e-5
+#: Controller samples of one run: each is one Python update (~0.1 ms of wall time) and one row of logs.
+MAX_SAMPLES = 20_000_000
+#: Integration steps of one run at the scenario's largest step (max_step, or a discrete plant's time_step).
+MAX_STEPS = 20_000_000
+#: The smallest error-controlled accuracy: below it, double-precision round-off of the state dominates.
+MIN_ACCURACY = 1e-14
+#: The largest |gain| (and |ρ|): beyond it the closed loop is impossibly stiff to integrate.
+MAX_GAIN = 1e12
+#: The fewest controller samples per cycle of the desired position (the Nyquist rate is 2).
+MIN_SAMPLES_PER_CYCLE = 20
+#: σ_min/σ_max of J at θ(0) below this is a singular pose.
+MIN_SINGULAR_RATIO = 1e-6
+#: The sampled times of x_d(t) for the reach check.
+REACH_SAMPLES = 201
+#: The logs' memory over their raw size: the log buffers, their copy into arrays, the derived signals.
+LOG_MEMORY_FACTOR = 3.0
+#: The share of the machine's memory the logs may take.
+MEMORY_SHARE = 0.5
+
+
+def CheckPlausible(scenario: Scenario, theta0: np.ndarray) -> None:
+    """Refuses a validated scenario (``CheckScenario``) that cannot run sensibly (module docstring).
+
+    Args:
+        theta0: θ(0) (``InitialConfiguration(scenario)``).
+
+    Raises:
+        ScenarioError: naming the field and the reason.
+    """
+    _check_sampling(scenario)
+    _check_gains(scenario)
+    _check_force_setpoints(scenario)
+    _check_trajectory_rate(scenario)
+    plant = MakeControllerPlant(scenario.plant)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.asarray(theta0, dtype=float))
+    _check_stiffness(scenario, plant, context)
+    _check_rank(scenario, plant, theta0)
+    _check_reach(scenario, plant, context)
+    _check_memory(scenario, theta0)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Sampling, integration cost, memory
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _check_sampling(s: Scenario) -> None:
+    for name, c in s.controllers.items():
+        if s.duration < c.period:
+            raise ScenarioError(
+                f"duration = {s.duration:g} s is shorter than controllers.{name}.period = {c.period:g} s: "
+                "the run would end before the controller's first sample after t = 0"
+            )
+        if c.period < MIN_PERIOD_S:
+            raise ScenarioError(
+                f"controllers.{name}.period = {c.period:g} s is below {MIN_PERIOD_S:g} s: no arm controller "
+                "samples faster than 100 kHz, and each sample costs tens of µs of wall time (the paper's "
+                "period is 1 ms)"
+            )
+        samples = s.duration / c.period
+        if samples > MAX_SAMPLES:
+            raise ScenarioError(
+                f"duration / controllers.{name}.period = {s.duration:g} s / {c.period:g} s = {samples:.3g} "
+                f"samples, more than {MAX_SAMPLES:.3g}: each is a controller update (~0.1 ms of wall time) "
+                "and a row of logs; shorten the duration or lengthen the period"
+            )
+    sensors = getattr(s, "sensors", None)
+    delay = getattr(sensors, "delay_samples", 0)
+    samples = min(s.duration / c.period for c in s.controllers.values())
+    if isinstance(delay, int) and delay > samples:
+        raise ScenarioError(
+            f"sensors.delay_samples = {delay} is more than the run's {samples:.0f} controller samples: the "
+            "controller would never see a measurement (and the delay line would hold them all)"
+        )
+    seed = getattr(sensors, "seed", 0)
+    if isinstance(seed, int) and not 0 <= seed < 2**32:
+        raise ScenarioError(f"sensors.seed = {seed} must be below 2^32 (the random generator's seed)")
+    sim = s.simulator
+    if sim.accuracy < MIN_ACCURACY:
+        raise ScenarioError(
+            f"simulator.accuracy = {sim.accuracy:g} is below {MIN_ACCURACY:g}: double-precision round-off "
+            "of the state is larger, so the error-controlled integrator cannot reach it"
+        )
+    for field, step in (("simulator.max_step", sim.max_step), ("plant.time_step", s.plant.time_step)):
+        if step > 0 and s.duration / step > MAX_STEPS:
+            raise ScenarioError(
+                f"{field} = {step:g} s makes {s.duration / step:.3g} integration steps over duration = "
+                f"{s.duration:g} s, more than {MAX_STEPS:.3g}"
+            )
+
+
+def _physical_memory() -> int | None:
+    """This machine's memory [bytes], or None where the system does not say."""
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def LogMemoryEstimate(scenario: Scenario, theta0: np.ndarray) -> tuple[float, int]:
+    """(bytes, logged numbers per sample) of all controllers' logs over the whole run, roughly.
+
+    The numbers per sample are those of the loggers of each controller's fast closed loop (built, not run);
+    one row per controller sample; times :data:`LOG_MEMORY_FACTOR`.
+    """
+    total_bytes, widest = 0.0, 0
+    for name, c in scenario.controllers.items():
+        try:
+            loop = MakeClosedLoop(scenario, name, theta0, fused=True)
+        except ScenarioError:
+            raise
+        except (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgError) as e:
+            text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise ScenarioError(f"controllers.{name}: cannot be built at θ(0): {text}") from e
+        width = sum(sink.get_input_port().size() for sink in loop.loggers.values()) + 1  # + the time
+        rows = math.floor(scenario.duration / c.period) + 1
+        total_bytes += rows * width * 8 * LOG_MEMORY_FACTOR
+        widest = max(widest, width)
+    return total_bytes, widest
+
+
+def _check_memory(s: Scenario, theta0: np.ndarray) -> None:
+    need, width = LogMemoryEstimate(s, theta0)
+    have = _physical_memory()
+    if have is not None and need > MEMORY_SHARE * have:
+        raise ScenarioError(
+            f"duration = {s.duration:g} s: the logs of {len(s.controllers)} controller(s) would take about "
+            f"{need / 1e9:.3g} GB ({width} numbers per sample), more than half of this machine's "
+            f"{have / 1e9:.3g} GB; shorten the duration (or thin the adaptive states: "
+            "simulator.log_decimation)"
+        )
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Stiffness and gains
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _check_stiffness(s: Scenario, plant: MultibodyPlant, context) -> None:
+    mass = float(plant.CalcTotalMass(context))
+    if not mass > 0:
+        return  # a massless model: no natural period to compare
+    k = s.plant.wall.stiffness
+    contact_period = 2 * math.pi * math.sqrt(mass / k)
+    period = min(c.period for c in s.controllers.values())
+    if contact_period < 2 * period:
+        k_max = mass * (math.pi / period) ** 2
+        raise ScenarioError(
+            f"plant.wall.stiffness = {k:g} N/m: the contact's natural period 2π√(m/k) = "
+            f"{contact_period:.3g} s (m = {mass:.3g} kg, the arm's mass) is shorter than two controller "
+            f"periods ({2 * period:g} s), "
+            f"so the sampled force control cannot act on it and the integration becomes impossibly stiff; "
+            f"at this period k must stay below {k_max:.3g} N/m (the paper's wall: 1e4 N/m)"
+        )
+
+
+def _numbers(prefix: str, params: object) -> list[tuple[str, float]]:
+    """(dotted name, value) of every number in a parameter dataclass, nested ones and lists included."""
+    out: list[tuple[str, float]] = []
+    for f in dataclasses.fields(params):
+        value = getattr(params, f.name)
+        name = f"{prefix}.{f.name}"
+        if dataclasses.is_dataclass(value):
+            out += _numbers(name, value)
+        elif isinstance(value, (list, tuple)):
+            out += [(f"{name}[{i}]", float(v)) for i, v in enumerate(value) if isinstance(v, (int, float))]
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            out.append((name, float(value)))
+    return out
+
+
+def _laws_in_use(s: Scenario, map_name: str) -> list[str]:
+    """The adaptive laws a controller runs: none for an empty subspace; the constraint law for (18) only."""
+    frame = s.task_frame
+    used = {
+        "position": frame.l_p,
+        "orientation": frame.l_o,
+        "force": frame.j,
+        "constraint": map_name == "constrained",
+    }
+    return [law for law, size in used.items() if size]
+
+
+def _check_gains(s: Scenario) -> None:
+    for name, c in s.controllers.items():
+        where = f"controllers.{name}"
+        numbers = [(f"{where}.rho", float(c.rho))]
+        for law in _laws_in_use(s, c.map):
+            numbers += _numbers(f"{where}.{law}", getattr(c, law))
+        for field, value in numbers:
+            if abs(value) > MAX_GAIN:
+                raise ScenarioError(
+                    f"{field} = {value:g} is beyond ±{MAX_GAIN:g}: a gain this large makes the closed loop "
+                    "impossibly stiff to integrate (the paper's largest adaptation rate is 3.6e6)"
+                )
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The trajectory
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _check_force_setpoints(s: Scenario) -> None:
+    frame = s.task_frame
+    if frame.j == 0:
+        return
+    v = s.trajectory.vectors(frame.l_p, frame.j)
+    end = v["P_d"] + v["Pdot_d"] * s.duration
+    for i in range(frame.j):
+        for when, value, field in ((0.0, v["P_d"][i], "P_d"), (s.duration, end[i], "Pdot_d")):
+            if not value > 0:
+                raise ScenarioError(
+                    f"trajectory.{field}: the desired force P_d[{i}](t = {when:g} s) = {value:g} N is not "
+                    "positive; the wall can only push (unilateral contact), so the force set-point must stay "
+                    "> 0 over the whole run"
+                )
+            if value > s.limits.max_contact_force:
+                raise ScenarioError(
+                    f"trajectory.{field}: the desired force P_d[{i}](t = {when:g} s) = {value:g} N is beyond "
+                    f"limits.max_contact_force = {s.limits.max_contact_force:g} N, which stops the run"
+                )
+
+
+def _check_trajectory_rate(s: Scenario) -> None:
+    frame, traj = s.task_frame, s.trajectory
+    if frame.l_p == 0:
+        return
+    period = min(c.period for c in s.controllers.values())
+    cycle_min = MIN_SAMPLES_PER_CYCLE * period
+    if traj.profile == "cosine":
+        v = traj.vectors(frame.l_p, frame.j)
+        for i, (A0, omega) in enumerate(zip(v["A0"], v["omega"], strict=True)):
+            cycle = 2 * math.pi / abs(omega) if omega != 0 else math.inf
+            if A0 != 0 and cycle < cycle_min:
+                raise ScenarioError(
+                    f"trajectory.omega[{i}] = {omega:g} rad/s: one cycle lasts {cycle:.3g} s, fewer than "
+                    f"{MIN_SAMPLES_PER_CYCLE} controller samples ({cycle_min:g} s); the controller cannot "
+                    f"follow it (|ω| must stay below {2 * math.pi / cycle_min:.3g} rad/s)"
+                )
+    elif traj.profile == "circle" and traj.circle.period < cycle_min:
+        raise ScenarioError(
+            f"trajectory.circle.period = {traj.circle.period:g} s is shorter than {MIN_SAMPLES_PER_CYCLE} "
+            f"controller samples ({cycle_min:g} s); the controller cannot follow it"
+        )
+    elif traj.profile == "waypoints":
+        gaps = np.diff(np.asarray(traj.waypoints.times, dtype=float))
+        if gaps.size and gaps.min() < period:
+            raise ScenarioError(
+                f"trajectory.waypoints.times: two knots are {gaps.min():g} s apart, less than one controller "
+                f"period ({period:g} s); the controller cannot follow them"
+            )
+
+
+def ArmReach(plant: MultibodyPlant, context) -> tuple[np.ndarray, float] | None:
+    """(the first joint's origin in world, the arm's reach) at the context's θ; None for non-revolute arms.
+
+    The reach is the sum of the distances between consecutive revolute-joint origins along the chain to the
+    tip point, and from the last to the tip: each is fixed in one body, so the sum bounds the distance from
+    the first joint's origin (fixed in world) to the tip at every θ (triangle inequality).
+    """
+    tip = plant.GetFrameByName(TIP_FRAME_NAME)
+    parent_joint = {}
+    for index in plant.GetJointIndices():
+        joint = plant.get_joint(index)
+        parent_joint[int(joint.child_body().index())] = joint
+    points = [tip.CalcPoseInWorld(context).translation()]
+    body = tip.body()
+    world = int(plant.world_body().index())
+    while int(body.index()) != world:
+        joint = parent_joint.get(int(body.index()))
+        if joint is None:
+            return None  # a floating body: no fixed base
+        if joint.num_velocities() > 0:
+            if not isinstance(joint, RevoluteJoint):
+                return None  # a prismatic (or other) joint: the reach depends on its travel
+            points.append(joint.frame_on_child().CalcPoseInWorld(context).translation())
+        body = joint.parent_body()
+    if len(points) < 2:
+        return None
+    reach = float(sum(np.linalg.norm(a - b) for a, b in itertools.pairwise(points)))
+    return points[-1], reach
+
+
+def _check_reach(s: Scenario, plant: MultibodyPlant, context) -> None:
+    frame = s.task_frame
+    l_p, j = frame.l_p, frame.j
+    if l_p + j == 0:
+        return  # an orientation-only task: no point to reach
+    found = ArmReach(plant, context)
+    if found is None:
+        return
+    base, reach = found
+    R = np.vstack([frame.R_CW[:l_p], frame.R_force])  # the task's translational rows
+    b = R @ (base - frame.p_WCo)  # the base in task coordinates
+    z = WallSurfaceCoordinates(s)  # the tip on the wall surface
+    trajectory = DesiredTrajectory(l_p, j, s.trajectory)
+    times = np.linspace(0.0, s.duration, REACH_SAMPLES)
+    if s.trajectory.profile == "waypoints":
+        knots = np.asarray(s.trajectory.waypoints.times, dtype=float)
+        times = np.union1d(times, knots[knots <= s.duration])
+    for t in times:
+        y = np.concatenate([trajectory.x_d(float(t)), z])
+        distance = float(np.linalg.norm(y - b))  # ≤ the distance of any point with these task coordinates
+        if distance >= reach * (1 - 1e-3):
+            what = "x_d(t) with the tip on the wall" if j else "x_d(t)"
+            raise ScenarioError(
+                f"trajectory: {what} at t = {t:.4g} s is {distance:.4g} m from the arm's first joint, at or "
+                f"beyond its reach of {reach:.4g} m (the sum of its link lengths; at full stretch the arm is "
+                "singular): move x0/A0 (or the circle, the waypoints) inside the workspace"
+            )
+
+
+# ----------------------------------------------------------------------------------------------------------
+# θ(0)
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _check_rank(s: Scenario, plant: MultibodyPlant, theta0: np.ndarray) -> None:
+    m, n = s.task_frame.m, plant.num_velocities()
+    if m > n:
+        raise ScenarioError(
+            f"task_frame: the task has m = {m} coordinates but the arm only n = {n} joints; it needs m ≤ n"
+        )
+    J = ScenarioKinematics(s, theta0).evaluate(np.asarray(theta0, dtype=float)).J
+    sigma = np.linalg.svd(J, compute_uv=False)
+    ratio = float(sigma[-1] / sigma[0]) if sigma[0] > 0 else 0.0
+    if not ratio >= MIN_SINGULAR_RATIO:
+        where = "theta0 ('optimal' from theta0_start)" if isinstance(s.theta0, str) else "theta0"
+        raise ScenarioError(
+            f"{where}: θ(0) is a singular pose of the task Jacobian (σ_min/σ_max = {ratio:.3g} < "
+            f"{MIN_SINGULAR_RATIO:g}, rank < m = {m}): the arm is stretched or folded; choose another theta0"
+        )
