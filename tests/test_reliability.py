@@ -540,8 +540,14 @@ def test_a_run_stopped_at_its_first_sample_is_one_line(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "stopped at t = 0 s" in err, err
 
 
-def test_wmax_that_cannot_be_computed_costs_only_its_metric(tmp_path, capsys):
+def test_wmax_that_cannot_be_computed_costs_only_its_metric(tmp_path, capsys, monkeypatch):
     """The w_max analysis after the runs (an optimization along x_d(t)) may fail; the runs are kept."""
+    from rrc_drake.objectives import DidNotConvergeError
+
+    def fails(*args, **kwargs):
+        raise DidNotConvergeError("(29) did not converge from the start pose")
+
+    monkeypatch.setattr("rrc_drake.reproduce.max_manipulability_along", fails)
     arch = "theta0: [1.5707963267948966, -1.5707963267948966, 0.0, -1.5707963267948966]"
     text = SHORT.replace("map: jacobian_transpose", "map: constrained\n    null_space: partitioned")
     path = tmp_path / "arch.yaml"

@@ -251,7 +251,9 @@ def test_chain_state_dJ_with_orientation_rows(panda):
         state = chain.evaluate(q)
         grad = Manipulability("joint").evaluate(state, order=1).grad
         w = lambda x: Manipulability("joint").evaluate(chain.evaluate(x), order=0).G  # noqa: E731
-        np.testing.assert_allclose(grad, central_difference(w, q), rtol=1e-6, atol=1e-9)
+        # h = 1e-5: w's round-off (≈ 1e-15 relative, w ≈ 0.5) over 2h stays near 1e-10, and the O(h²)
+        # truncation too; at h = 1e-6 the reference itself carries ≈ 1.5e-9 of round-off.
+        np.testing.assert_allclose(grad, central_difference(w, q, h=1e-5), rtol=1e-6, atol=1e-9)
 
 
 def test_second_derivatives_of_orientation_rows_are_refused(panda):

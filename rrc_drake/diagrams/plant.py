@@ -38,7 +38,14 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import Body, Frame, ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder, OutputPort
 
-from rrc_drake.diagrams.arm_model import AddArmModel, ArmModelConfig, CheckArm, EffortLimits, TipConfig
+from rrc_drake.diagrams.arm_model import (
+    AddArmModel,
+    ArmModelConfig,
+    CheckArm,
+    EffortLimits,
+    SetArmParameters,
+    TipConfig,
+)
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 from rrc_drake.systems.sensors import ContactForceSensor, TaskSpaceSensor
 
@@ -154,6 +161,7 @@ def _validate_model(config: PlantConfig) -> None:
     AddArmModel(probe, config)
     probe.Finalize()
     CheckArm(probe, config)
+    SetArmParameters(probe, probe.CreateDefaultContext(), config)  # mass_scale's size and values
 
 
 #: A callback that adds bodies, frames, geometry or welds to the plant before it is finalized.

@@ -32,10 +32,10 @@ def matTvec(A, x, out):  # pragma: no cover
 
 
 @njit(cache=True)
-def cholesky_solve(H, B, X):  # pragma: no cover
-    """X = H⁻¹ B for a symmetric positive definite H (n×n), B (n×k). Returns False if H is not SPD."""
+def cholesky(H, L):  # pragma: no cover
+    """L (lower triangular) with H = L Lᵀ for a symmetric positive definite H; False if H is not SPD."""
     n = H.shape[0]
-    L = np.zeros((n, n))
+    L[:, :] = 0.0
     for j in range(n):
         s = H[j, j]
         for k in range(j):
@@ -48,6 +48,16 @@ def cholesky_solve(H, B, X):  # pragma: no cover
             for k in range(j):
                 s -= L[i, k] * L[j, k]
             L[i, j] = s / L[j, j]
+    return True
+
+
+@njit(cache=True)
+def cholesky_solve(H, B, X):  # pragma: no cover
+    """X = H⁻¹ B for a symmetric positive definite H (n×n), B (n×k). Returns False if H is not SPD."""
+    n = H.shape[0]
+    L = np.empty((n, n))
+    if not cholesky(H, L):
+        return False
     for col in range(B.shape[1]):
         for i in range(n):  # L z = b
             s = B[i, col]

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import abc
 import functools
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -32,8 +31,8 @@ from typing import Literal
 
 import numpy as np
 
+from rrc_drake.kernels import objectives as kernels
 from rrc_drake.kinematics import TaskKinematics
-from rrc_drake.objectives._linalg import _inv_det
 from rrc_drake.objectives.tensors import ChainState
 
 
@@ -98,10 +97,28 @@ class Manipulability(KinematicObjective):
         return Y
 
     def evaluate(self, state: ChainState, order: int = 2) -> ObjectiveValue:
-        Jt = self._column_transform(state.J)  # J̃ = J L (m×n)
-        Q = Jt @ Jt.T
-        Qi, detQ = _inv_det(Q)
-        w = math.sqrt(detQ) if detQ > 0.0 else 0.0
+        """w, ∂w/∂θ, ∂²w/∂θ² (the module docstring's formulas) from the compiled kernel
+        :func:`rrc_drake.kernels.objectives.manipulability`."""
+        n = state.n
+        L = _column_matrix(self.measure, n)
+        if order >= 2:
+            state.require_second_derivatives()
+        grad = np.empty(n) if order >= 1 else _EMPTY
+        hess = np.empty((n, n)) if order >= 2 else _EMPTY2
+        dJ = state.dJ if order >= 1 else np.empty((state.m, n, n))
+        w = kernels.manipulability(
+            np.ascontiguousarray(state.J),
+            np.ascontiguousarray(dJ),
+            state.a_c,
+            state.J_W_c,
+            state.R_c,
+            L,
+            order,
+            grad,
+            hess,
+        )
+        if w < 0.0:  # J̃J̃ᵀ singular
+            w = 0.0
         if order == 0:
             return ObjectiveValue(w)
         if w <= self.min_value:
@@ -109,27 +126,19 @@ class Manipulability(KinematicObjective):
                 f"manipulability w = {w:.3g} ≤ {self.min_value:g}: the arm is singular at θ = {state.q}, "
                 "where ∂w/∂θ is undefined"
             )
-        n, m = state.n, state.m
-        D = self._column_transform(state.dJ).transpose(2, 0, 1)  # D[k] = ∂J̃/∂θ_k (n, m, n)
-        P = Jt.T @ Qi  # J̃ᵀQ⁻¹ (n×m)
-        K = D @ P  # K[k] = ∂J̃/∂θ_k J̃ᵀQ⁻¹ (n, m, m)
-        Kf = K.reshape(n, m * m)
-        u = Kf[:, :: m + 1].sum(axis=1)  # u_k = tr K_k = ∂ln w/∂θ_k
-        grad = w * u
-        if order < 2:
-            return ObjectiveValue(w, grad)
-        # The Hessian terms of the module docstring: tr(K_kK_q), tr(K_qᵀQ⁻¹K_kQ), tr(Q⁻¹ ∂J̃_k ∂J̃_qᵀ),
-        # and tr(∂²J̃_kq P) = Σ (L P)ᵀ[i, l] ∂²J[i, l]/∂θ_k∂θ_q since ∂²J̃ = ∂²J L.
-        KfT = K.transpose(0, 2, 1).reshape(n, m * m)
-        Mf = (Qi @ K @ Q).reshape(n, m * m)
-        Df = D.reshape(n, m * n)
-        QiDf = (Qi @ D).reshape(n, m * n)
-        LP = P if self.measure == "joint" else planar_absolute_angle_transform(n) @ P
-        T2 = state.contract_d2J(LP.T)
-        inner = u[:, None] * u[None, :] - Kf @ KfT.T - Kf @ Mf.T + QiDf @ Df.T + T2
-        hess = w * inner
-        hess = 0.5 * (hess + hess.T)
-        return ObjectiveValue(w, grad, hess)
+        return ObjectiveValue(w, grad, hess if order >= 2 else None)
+
+
+_EMPTY = np.empty(0)
+_EMPTY2 = np.empty((0, 0))
+
+
+@functools.lru_cache(maxsize=64)
+def _column_matrix(measure: str, n: int) -> np.ndarray:
+    """L of the measure: I (joint angles) or S⁻¹ (a planar arm's absolute link angles), n×n."""
+    L = np.eye(n) if measure == "joint" else np.ascontiguousarray(planar_absolute_angle_transform(n))
+    L.setflags(write=False)
+    return L
 
 
 class JointRangeObjective(KinematicObjective):

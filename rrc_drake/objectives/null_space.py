@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from rrc_drake.kernels import objectives as kernels
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives._linalg import _eye, _inv_det
 from rrc_drake.objectives.tensors import SerialChainKinematics
@@ -98,12 +99,12 @@ class PartitionedNullspace(NullspaceBasis):
 
     def derivative_times(self, J: np.ndarray, dJ: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # (∂A/∂θ_k v)_a = −λ·(∂J₂/∂θ_k − ∂J₁/∂θ_k X)[:, a] with λ = J₁⁻ᵀv₁; with Λ = Σ_i λ_i ∂J_i/∂θ (n×n):
-        # (∂A/∂θ) v = −(Λ[m:, :] − Xᵀ Λ[:m, :]).
+        # (∂A/∂θ) v = −(Λ[m:, :] − Xᵀ Λ[:m, :]); the compiled kernel rrc_drake.kernels.objectives.
         m, n = J.shape
-        A, J1inv, X = self._A(J)
-        lam = J1inv.T @ v[:m]
-        Lam = (lam @ dJ.reshape(m, n * n)).reshape(n, n)
-        return A, X.T @ Lam[:m] - Lam[m:]
+        J1inv = self._inverse(J)  # checks the conditioning of J₁
+        A, dAv = np.empty((n - m, n)), np.empty((n - m, n))
+        kernels.partitioned_times(_c(J), _c(dJ), _c(v), _c(J1inv), A, dAv)
+        return A, dAv
 
 
 class ProjectedNullspace(NullspaceBasis):
@@ -123,6 +124,7 @@ class ProjectedNullspace(NullspaceBasis):
                 f"ProjectedNullspace needs a finite r×n matrix B with r < n, got shape {B.shape}"
             )
         self.B = B
+        self._B = np.ascontiguousarray(B)
 
     @classmethod
     def at_reference(cls, J_ref: np.ndarray) -> ProjectedNullspace:
@@ -171,15 +173,19 @@ class ProjectedNullspace(NullspaceBasis):
         return A, dA
 
     def derivative_times(self, J: np.ndarray, dJ: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # −(A U + B J⁺ V), s = J⁺ᵀv, U[j, k] = (∂J_kᵀ s)_j, V[i, k] = (∂J_k N v)_i: the compiled kernel
+        # rrc_drake.kernels.objectives.
+        self._check(J)
         m, n = J.shape
-        Jp = self._pinv(J)
-        BJp = self.B @ Jp
-        A = self.B - BJp @ J
-        s = Jp.T @ v  # J⁺ᵀ v (m,)
-        Nv = v - Jp @ (J @ v)
-        U = (s @ dJ.reshape(m, n * n)).reshape(n, n)  # U[j, k] = (∂J_kᵀ s)_j
-        V = dJ.transpose(0, 2, 1) @ Nv  # V[i, k] = (∂J_k N v)_i
-        return A, -(A @ U + BJp @ V)
+        A, dAv = np.empty((n - m, n)), np.empty((n - m, n))
+        if not kernels.projected_times(_c(J), _c(dJ), self._B, _c(v), A, dAv):
+            raise np.linalg.LinAlgError("J Jᵀ is singular: J has lost rank")
+        return A, dAv
+
+
+def _c(x: np.ndarray) -> np.ndarray:
+    """A C-contiguous float array (the kernels' layout), without a copy when it is one already."""
+    return np.ascontiguousarray(x, dtype=float)
 
 
 #: Null-space bases by name (:func:`make_null_space`).

@@ -29,6 +29,7 @@ from functools import lru_cache
 import numpy as np
 from pydrake.multibody.tree import RevoluteJoint
 
+from rrc_drake.kernels import objectives as kernels
 from rrc_drake.kinematics import TaskKinematics
 
 # _LEVI_CIVITA[k, r, c] = ε_{r k c}, so that skew(a)[r, c] = Σ_k a_k ε_{r k c} and skew(a) b = a × b.
@@ -54,10 +55,6 @@ def _sorted_index_maps(n: int) -> tuple[np.ndarray, np.ndarray]:
     pair.setflags(write=False)
     triple.setflags(write=False)
     return pair, triple
-
-
-#: Up to this n, ChainState.contract_d2J forms ∂²J (n³) and contracts it; beyond, the O(n²) sums are faster.
-_DENSE_CONTRACTION_MAX_N = 12
 
 
 @lru_cache(maxsize=64)
@@ -131,34 +128,16 @@ def _tip_jacobian_derivatives(
 def _contract_second_derivatives(
     a: np.ndarray, J_W: np.ndarray, skew_a: np.ndarray, C: np.ndarray, V: np.ndarray
 ) -> np.ndarray:
-    """T[k, q] = Σ_l V_l · ∂²J_l/∂θ_k∂θ_q (n×n) in O(n²), without forming the n³ tensor.
+    """T[k, q] = Σ_l V_l · ∂²J_l/∂θ_k∂θ_q (n×n) in O(n²), without forming the n³ tensor: the compiled
+    kernel :func:`rrc_drake.kernels.objectives.contract_second_derivatives` (its docstring has the sums).
+    ``skew_a`` and ``C`` are accepted for the older signature and not used."""
+    out = np.empty((a.shape[0], a.shape[0]))
+    kernels.contract_second_derivatives(_c(a), _c(J_W), _c(V), out)
+    return out
 
-    With i = min(k, q), j = max(k, q), ∂²J_l/∂θ_k∂θ_q = a_s1 × (a_s2 × J_s3) for s = sorted(l, i, j); split
-    the sum over l:
-      l ≤ i:      V_l·(a_l × C_ij)            = C_ij · Σ_{l≤i} V_l × a_l
-      i < l ≤ j:  V_l·(a_i × C_lj)            = a_i · Σ_{i<l≤j} C_lj × V_l
-      l > j:      V_l·(a_i × (a_j × J_l))     = a_jᵀ(Σ_{l>j} V_l J_lᵀ)a_i − (a_i·a_j) Σ_{l>j} V_l·J_l
-    with C_ij = a_i × J_j.
-    """
-    n = a.shape[0]
-    skew_V = _skew(V)
-    # l ≤ i
-    W = np.cumsum((skew_V @ a[:, :, None])[:, :, 0], axis=0)  # Σ_{l≤i} V_l × a_l (n×3)
-    U = (W[:, None, :] @ C)[:, 0, :]  # [i, j]
-    # i < l ≤ j: Cum[l', :, j] = Σ_{l≤l'} C_lj × V_l = −Σ skew(V_l) C_lj
-    Cum = np.cumsum(skew_V @ C, axis=0)  # minus Cum (n, 3, n)
-    Cum_jj = Cum.reshape(-1)[_diagonal_index(n)]  # Cum[j, :, j] (n×3)
-    U -= a @ Cum_jj.T - (a[:, None, :] @ Cum)[:, 0, :]
-    # l > j
-    J_l = J_W.T  # (n, 3)
-    cs = np.cumsum(V[:, :, None] * J_l[:, None, :], axis=0)
-    P_after = cs[-1] - cs  # Σ_{l>j} V_l J_lᵀ (n, 3, 3)
-    cs = np.cumsum((V * J_l).sum(axis=1))
-    s_after = cs[-1] - cs  # Σ_{l>j} V_l·J_l
-    Y = (a[:, None, :] @ P_after)[:, 0, :]  # Y[j] = a_jᵀ P_after[j]
-    U += a @ Y.T - (a @ a.T) * s_after
-    # T[k, q] = U[min(k, q), max(k, q)]
-    return U.reshape(n * n)[_sorted_index_maps(n)[0]]
+
+def _c(x: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=float)
 
 
 def tip_derivative_tensors(
@@ -282,9 +261,9 @@ class ChainState:
     def dJ(self) -> np.ndarray:
         """∂J_C/∂θ (m×n×n) [m/rad²], dJ[i, j, k] = ∂J[i, j]/∂θ_k."""
         if self._dJ is None:
-            self._ensure(1)
             n = self.n
-            self._dJ = (self.R_CW @ self._dJ_W.reshape(3, n * n)).reshape(self.m, n, n)
+            self._dJ = np.empty((self.m, n, n))
+            kernels.first_derivatives(self.a_c, self.J_W_c, self.R_c, self._dJ)
             if self.S_w is not None:
                 self._dJ += (self.S_w @ axis_derivatives(self.a).reshape(3, n * n)).reshape(self.m, n, n)
         return self._dJ
@@ -307,19 +286,27 @@ class ChainState:
         return self._d2J
 
     def contract_d2J(self, M: np.ndarray) -> np.ndarray:
-        """Σ_ij M[i, j] ∂²J[i, j]/∂θ_k∂θ_q (n×n), for M (m×n).
-
-        Small arms (n ≤ 12) contract the n³ tensor (fewer numpy calls); larger ones use the O(n²) sums of
-        :func:`_contract_second_derivatives` and never form it.
-        """
-        self._translational_only("second derivatives ∂²J/∂θ²")
-        n = self.n
+        """Σ_ij M[i, j] ∂²J[i, j]/∂θ_k∂θ_q (n×n), for M (m×n): the O(n²) kernel, never the n³ tensor."""
+        self.require_second_derivatives()
         V = M.T @ self.R_CW  # V_l = R_CWᵀ M[:, l] (n×3)
-        if n <= _DENSE_CONTRACTION_MAX_N:
-            self._ensure(2)
-            return (V.T.reshape(3 * n) @ self._d2J_W.reshape(3 * n, n * n)).reshape(n, n)
-        self._ensure(1)
-        return _contract_second_derivatives(self.a, self.J_W, self._skew_a, self._C, V)
+        return _contract_second_derivatives(self.a, self.J_W, None, None, V)
+
+    def require_second_derivatives(self) -> None:
+        """Raises ValueError for orientation rows, whose second derivatives are not implemented."""
+        self._translational_only("second derivatives ∂²J/∂θ²")
+
+    @property
+    def a_c(self) -> np.ndarray:
+        """``a`` as a C-contiguous array (the kernels' layout)."""
+        return _c(self.a)
+
+    @property
+    def J_W_c(self) -> np.ndarray:
+        return _c(self.J_W)
+
+    @property
+    def R_c(self) -> np.ndarray:
+        return _c(self.R_CW)
 
 
 class SerialChainKinematics:

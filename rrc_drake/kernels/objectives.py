@@ -1,0 +1,327 @@
+"""The kinematic constraint's heavy parts as compiled kernels: manipulability (28) with its exact gradient
+and Hessian, and the null-space bases of (23)–(24) with (∂A/∂θ)·v (see :mod:`rrc_drake.objectives`).
+
+Notation of :mod:`rrc_drake.objectives.tensors` and :mod:`~rrc_drake.objectives.measures`: a (n×3) world
+joint axes, J_W (3×n) the translational tip Jacobian, R (m×3) the task rows, J = R J_W, dJ[i, j, k] =
+∂J[i, j]/∂θ_k, L the measure's column transform (I, or S⁻¹ for the planar absolute-angle measure), J̃ = J L,
+Q = J̃J̃ᵀ, P = J̃ᵀQ⁻¹, K_k = ∂J̃/∂θ_k P, u_k = tr K_k::
+
+    w = √det Q,   ∂w/∂θ_k = w u_k,
+    ∂²w/∂θ_k∂θ_q = w [u_k u_q − tr(K_k K_q) − tr(K_qᵀ Q⁻¹K_k Q) + tr(Q⁻¹ ∂J̃_k ∂J̃_qᵀ)
+                      + Σ_l V_l·∂²J_W,l/∂θ_k∂θ_q]
+
+with V = (L P) R (n×3); the last sum is :func:`contract_second_derivatives`, O(n²).
+"""
+
+import numpy as np
+from numba import njit
+
+from rrc_drake.kernels.linalg import cholesky, cholesky_solve, lu_solve
+
+
+@njit(cache=True)
+def _cross(a, b, out):  # pragma: no cover (compiled)
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def first_derivatives(a, J_W, R, dJ):  # pragma: no cover
+    """dJ[i, j, k] = R_i · (a_min(j,k) × J_W,max(j,k)) (m×n×n)."""
+    n = a.shape[0]
+    m = R.shape[0]
+    c = np.empty(3)
+    for j in range(n):
+        for k in range(j, n):
+            _cross(a[j], J_W[:, k], c)  # j ≤ k: a_j × J_k
+            for i in range(m):
+                v = R[i, 0] * c[0] + R[i, 1] * c[1] + R[i, 2] * c[2]
+                dJ[i, j, k] = v
+                dJ[i, k, j] = v
+
+
+@njit(cache=True)
+def contract_second_derivatives(a, J_W, V, out):  # pragma: no cover
+    """out[k, q] = Σ_l V_l · ∂²J_W,l/∂θ_k∂θ_q (n×n) in O(n²) (see rrc_drake.objectives.tensors):
+    with i = min(k, q), j = max(k, q) and C_ij = a_i × J_j, the sum over l splits into l ≤ i:
+    C_ij·Σ_{l≤i} V_l × a_l; i < l ≤ j: a_i·Σ_{i<l≤j} C_lj × V_l;
+    l > j: (a_j·V_l)(a_i·J_l) − (a_i·a_j)(V_l·J_l).
+    """
+    n = a.shape[0]
+    C = np.empty((n, n, 3))  # C[i, j] = a_i × J_j
+    for i in range(n):
+        for j in range(n):
+            _cross(a[i], J_W[:, j], C[i, j])
+    W = np.zeros((n, 3))  # W[i] = Σ_{l≤i} V_l × a_l
+    t = np.empty(3)
+    acc = np.zeros(3)
+    for l in range(n):
+        _cross(V[l], a[l], t)
+        acc += t
+        W[l] = acc
+    Cum = np.zeros((n, n, 3))  # Cum[l', j] = Σ_{l≤l'} C_lj × V_l
+    for j in range(n):
+        acc[:] = 0.0
+        for l in range(n):
+            _cross(C[l, j], V[l], t)
+            acc += t
+            Cum[l, j] = acc
+    S = np.zeros((n, 3, 3))  # S[j] = Σ_{l>j} V_l J_lᵀ
+    s = np.zeros(n)  # s[j] = Σ_{l>j} V_l · J_l
+    for j in range(n - 2, -1, -1):
+        l = j + 1
+        for r in range(3):
+            for c in range(3):
+                S[j, r, c] = S[l, r, c] + V[l, r] * J_W[c, l]
+        s[j] = s[l] + V[l, 0] * J_W[0, l] + V[l, 1] * J_W[1, l] + V[l, 2] * J_W[2, l]
+    for i in range(n):
+        for j in range(i, n):
+            u = W[i, 0] * C[i, j, 0] + W[i, 1] * C[i, j, 1] + W[i, 2] * C[i, j, 2]
+            for c in range(3):
+                u += a[i, c] * (Cum[j, j, c] - Cum[i, j, c])
+            aSa = 0.0
+            for r in range(3):
+                for c in range(3):
+                    aSa += a[j, r] * S[j, r, c] * a[i, c]
+            u += aSa - (a[i, 0] * a[j, 0] + a[i, 1] * a[j, 1] + a[i, 2] * a[j, 2]) * s[j]
+            out[i, j] = u
+            out[j, i] = u
+
+
+@njit(cache=True)
+def manipulability(J, dJ, a, J_W, R, L, order, grad, hess):  # pragma: no cover
+    """w (returned) and, for order ≥ 1 / 2, ∂w/∂θ into ``grad`` and ∂²w/∂θ² into ``hess``. Returns −1.0 if
+    J̃J̃ᵀ is singular."""
+    m, n = J.shape
+    Jt = np.empty((m, n))  # J̃ = J L (loops: no BLAS in these kernels)
+    for i in range(m):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += J[i, k] * L[k, j]
+            Jt[i, j] = acc
+    Q = np.empty((m, m))
+    for x in range(m):
+        for y in range(m):
+            acc = 0.0
+            for j in range(n):
+                acc += Jt[x, j] * Jt[y, j]
+            Q[x, y] = acc
+    Qi = np.empty((m, m))
+    Lq = np.empty((m, m))
+    if not cholesky(Q, Lq):  # Q = J̃J̃ᵀ is SPD unless J̃ lost rank
+        return -1.0
+    w = 1.0
+    for x in range(m):
+        w *= Lq[x, x]  # √det Q = Π L_xx
+    if not cholesky_solve(Q, np.eye(m), Qi):
+        return -1.0
+    if order == 0:
+        return w
+    P = np.empty((n, m))  # J̃ᵀ Q⁻¹
+    for j in range(n):
+        for y in range(m):
+            acc = 0.0
+            for x in range(m):
+                acc += Jt[x, j] * Qi[x, y]
+            P[j, y] = acc
+    D = np.empty((n, m, n))  # D[k] = ∂J̃/∂θ_k = dJ[:, :, k] L
+    for k in range(n):
+        for i in range(m):
+            for j in range(n):
+                acc = 0.0
+                for c in range(n):
+                    acc += dJ[i, c, k] * L[c, j]
+                D[k, i, j] = acc
+    K = np.empty((n, m, m))
+    u = np.empty(n)
+    for k in range(n):
+        tr = 0.0
+        for x in range(m):
+            for y in range(m):
+                acc = 0.0
+                for j in range(n):
+                    acc += D[k, x, j] * P[j, y]
+                K[k, x, y] = acc
+            tr += K[k, x, x]
+        u[k] = tr
+        grad[k] = w * tr
+    if order < 2:
+        return w
+    Mq = np.empty((n, m, m))  # Q⁻¹ K_k Q
+    QiD = np.empty((n, m, n))  # Q⁻¹ D_k
+    for k in range(n):
+        tmp = np.empty((m, m))
+        for x in range(m):
+            for y in range(m):
+                acc = 0.0
+                for z in range(m):
+                    acc += Qi[x, z] * K[k, z, y]
+                tmp[x, y] = acc
+        for x in range(m):
+            for y in range(m):
+                acc = 0.0
+                for z in range(m):
+                    acc += tmp[x, z] * Q[z, y]
+                Mq[k, x, y] = acc
+            for j in range(n):
+                acc = 0.0
+                for z in range(m):
+                    acc += Qi[x, z] * D[k, z, j]
+                QiD[k, x, j] = acc
+    LP = np.empty((n, m))
+    for j in range(n):
+        for y in range(m):
+            acc = 0.0
+            for c in range(n):
+                acc += L[j, c] * P[c, y]
+            LP[j, y] = acc
+    V = np.empty((n, 3))
+    for j in range(n):
+        for c in range(3):
+            acc = 0.0
+            for y in range(m):
+                acc += LP[j, y] * R[y, c]
+            V[j, c] = acc
+    T2 = np.empty((n, n))
+    contract_second_derivatives(a, J_W, V, T2)
+    for k in range(n):
+        for q in range(k, n):
+            t_kk = 0.0
+            t_m = 0.0
+            for x in range(m):
+                for y in range(m):
+                    t_kk += K[k, x, y] * K[q, y, x]
+                    t_m += K[q, x, y] * Mq[k, x, y]
+            t_d = 0.0
+            for x in range(m):
+                for j in range(n):
+                    t_d += QiD[k, x, j] * D[q, x, j]
+            hkq = w * (u[k] * u[q] - t_kk - t_m + t_d + T2[k, q])
+            # symmetrize as the numpy form did: ½(H + Hᵀ) with the (q, k) term
+            t_kk2 = 0.0
+            t_m2 = 0.0
+            for x in range(m):
+                for y in range(m):
+                    t_kk2 += K[q, x, y] * K[k, y, x]
+                    t_m2 += K[k, x, y] * Mq[q, x, y]
+            t_d2 = 0.0
+            for x in range(m):
+                for j in range(n):
+                    t_d2 += QiD[q, x, j] * D[k, x, j]
+            hqk = w * (u[q] * u[k] - t_kk2 - t_m2 + t_d2 + T2[q, k])
+            hess[k, q] = 0.5 * (hkq + hqk)
+            hess[q, k] = hess[k, q]
+    return w
+
+
+@njit(cache=True)
+def partitioned_times(J, dJ, v, J1inv, A, dAv):  # pragma: no cover
+    """(24) A = [−Xᵀ | I_r], X = J₁⁻¹J₂, and (∂A/∂θ)·v = Xᵀ Λ[:m] − Λ[m:] with λ = J₁⁻ᵀ v₁,
+    Λ[j, k] = Σ_i λ_i ∂J[i, j]/∂θ_k; J1inv = J₁⁻¹ (m×m) is given (its conditioning is checked by the
+    caller)."""
+    m, n = J.shape
+    r = n - m
+    X = np.empty((m, r))
+    for i in range(m):
+        for b in range(r):
+            acc = 0.0
+            for c in range(m):
+                acc += J1inv[i, c] * J[c, m + b]
+            X[i, b] = acc
+    for b in range(r):
+        for i in range(m):
+            A[b, i] = -X[i, b]
+        for c in range(r):
+            A[b, m + c] = 1.0 if b == c else 0.0
+    lam = np.empty(m)
+    for i in range(m):
+        acc = 0.0
+        for c in range(m):
+            acc += J1inv[c, i] * v[c]
+        lam[i] = acc
+    Lam = np.zeros((n, n))
+    for i in range(m):
+        for j in range(n):
+            for k in range(n):
+                Lam[j, k] += lam[i] * dJ[i, j, k]
+    for b in range(r):
+        for k in range(n):
+            acc = -Lam[m + b, k]
+            for i in range(m):
+                acc += X[i, b] * Lam[i, k]
+            dAv[b, k] = acc
+
+
+@njit(cache=True)
+def projected_times(J, dJ, B, v, A, dAv):  # pragma: no cover
+    """A = B(I − J⁺J), J⁺ = Jᵀ(JJᵀ)⁻¹, and (∂A/∂θ)·v = −(A U + B J⁺ V) with s = J⁺ᵀv, N v = v − J⁺Jv,
+    U[j, k] = Σ_i s_i ∂J[i, j]/∂θ_k, V[i, k] = Σ_j ∂J[i, j]/∂θ_k (Nv)_j. Returns False if JJᵀ is singular."""
+    m, n = J.shape
+    r = B.shape[0]
+    JJt = np.empty((m, m))
+    for x in range(m):
+        for y in range(m):
+            acc = 0.0
+            for j in range(n):
+                acc += J[x, j] * J[y, j]
+            JJt[x, y] = acc
+    inv = np.empty((m, m))
+    if not lu_solve(JJt, np.eye(m), inv):
+        return False
+    Jp = np.empty((n, m))
+    for j in range(n):
+        for y in range(m):
+            acc = 0.0
+            for x in range(m):
+                acc += J[x, j] * inv[x, y]
+            Jp[j, y] = acc
+    BJp = np.empty((r, m))
+    for b in range(r):
+        for y in range(m):
+            acc = 0.0
+            for j in range(n):
+                acc += B[b, j] * Jp[j, y]
+            BJp[b, y] = acc
+    for b in range(r):
+        for j in range(n):
+            acc = B[b, j]
+            for y in range(m):
+                acc -= BJp[b, y] * J[y, j]
+            A[b, j] = acc
+    s = np.empty(m)
+    for y in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += Jp[j, y] * v[j]
+        s[y] = acc
+    Jv = np.empty(m)
+    for y in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += J[y, j] * v[j]
+        Jv[y] = acc
+    Nv = np.empty(n)
+    for j in range(n):
+        acc = v[j]
+        for y in range(m):
+            acc -= Jp[j, y] * Jv[y]
+        Nv[j] = acc
+    U = np.zeros((n, n))
+    Vm = np.zeros((m, n))
+    for i in range(m):
+        for j in range(n):
+            for k in range(n):
+                d = dJ[i, j, k]
+                U[j, k] += s[i] * d
+                Vm[i, k] += d * Nv[j]
+    for b in range(r):
+        for k in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += A[b, j] * U[j, k]
+            for y in range(m):
+                acc += BJp[b, y] * Vm[y, k]
+            dAv[b, k] = -acc
+    return True
