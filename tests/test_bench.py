@@ -1,11 +1,14 @@
-"""Smoke test of the benchmark (issue 6): it runs end to end with tiny sample counts and writes bench.json
-with the agreed keys, for the fast (fused) configuration and the modular diagram. No timing is asserted
-(wall times depend on the machine)."""
+"""Smoke test of the benchmark (issues 6, 10): it runs end to end in --quick mode and writes bench.json with
+the agreed keys, for the fast (fused) configuration and the modular diagram; every measurement of the
+registry fills its keys; the targets' verdicts. No timing is asserted (wall times depend on the machine)."""
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -14,15 +17,27 @@ import pytest
 from rrc_drake.bench import (
     EXAMPLES,
     FAST_SIMULATOR,
+    FAST_TOLERANCE,
+    MEASUREMENTS,
+    QUICK,
+    Bench,
+    BenchConfig,
     FusedUpdateTimer,
+    Measurement,
+    Target,
     UpdateTimer,
     compare_runs,
     describe_settings,
     folded_pose,
     format_table,
     run_benchmark,
+    run_measurements,
+    scaling_ratio,
+    targets,
     update_timers,
+    verdict,
 )
+from rrc_drake.bench.context import get
 from rrc_drake.diagrams.closed_loop import InitialConfiguration, MakeClosedLoop, RunResult, SimulateClosedLoop
 from rrc_drake.diagrams.scenario import LoadScenario
 
@@ -40,12 +55,16 @@ def test_folded_pose_puts_the_tip_on_the_wall() -> None:
         folded_pose(5)
 
 
-def _check_issue_keys(block: dict, scaling_n: list[int]) -> None:
+RUN_KEYS = {"sim1b_proposed", "sim1b_wp", "sim2_proposed", "sim2_wp", "panda_proposed"}
+NEW_KEYS = {"closed_loop_vs_plant_sim1b", "jit_compile_s"}  # issue 10, item 5
+
+
+def _check_issue_keys(block: dict, scaling_n: list[int], runs: set[str] = RUN_KEYS) -> None:
     assert set(block["update_us"]) == {"proposed", "wp", "constrained"}
     for stats in block["update_us"].values():
         assert set(stats) == {"median", "p95"}
         assert 0 < stats["median"] <= stats["p95"]
-    assert set(block["realtime_factor"]) == {"sim1b_proposed", "sim1b_wp", "sim2_proposed"}
+    assert set(block["realtime_factor"]) == runs
     assert all(v > 0 for v in block["realtime_factor"].values())
     assert set(block["scaling"]) == {"n", "proposed_us", "wp_us", "constrained_us"}
     assert block["scaling"]["n"] == scaling_n
@@ -54,25 +73,24 @@ def _check_issue_keys(block: dict, scaling_n: list[int]) -> None:
         assert len(values) == len(scaling_n) and all(v is not None and v > 0 for v in values)
 
 
-def test_run_benchmark_smoke(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def quick_bench(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, dict, str]:
+    """One benchmark in --quick mode (QUICK: the settings of rrc-drake bench --quick), shared by the tests
+    that read its result (every measurement runs once: the cold compile alone takes seconds)."""
+    out = tmp_path_factory.mktemp("bench_quick")
     lines: list[str] = []
-    result = run_benchmark(
-        tmp_path,
-        repeats=1,
-        update_samples=12,
-        run_duration=0.02,
-        scaling_n=(4,),
-        scaling_duration=0.02,
-        profile_samples=10,
-        reference_runs=False,
-        log=lines.append,
-    )
-    saved = json.loads((tmp_path / "bench.json").read_text())
-    assert set(saved) == ISSUE_KEYS | {"profile", "configuration", "diagram", "fast_vs_reference"}
+    result = run_benchmark(out, **asdict(QUICK), log=lines.append)
+    return result, json.loads((out / "bench.json").read_text()), "\n".join(lines)
+
+
+def test_run_benchmark_smoke(quick_bench: tuple[dict, dict, str]) -> None:
+    result, saved, text = quick_bench
+    scaling_n = list(QUICK.scaling_n)
+    assert set(saved) == ISSUE_KEYS | NEW_KEYS | {"profile", "configuration", "diagram", "fast_vs_reference"}
     # The issue's keys: the fast configuration; the modular diagram's under "diagram", same structure.
-    _check_issue_keys(saved, [4])
+    _check_issue_keys(saved, scaling_n, RUN_KEYS | {"plant_only_sim1b"})
     assert set(saved["diagram"]) == ISSUE_KEYS  # no reference runs: no realtime_factor_reference
-    _check_issue_keys(saved["diagram"], [4])
+    _check_issue_keys(saved["diagram"], scaling_n)
     assert set(saved["configuration"]) == {"fast", "diagram"}
     assert saved["configuration"]["fast"] == "fused + runge_kutta3 1e-4 max_step 1e-2"
     assert saved["fast_vs_reference"] is None  # skipped with reference_runs=False
@@ -80,12 +98,11 @@ def test_run_benchmark_smoke(tmp_path: Path) -> None:
     assert set(profile["stages_us"]) == {"proposed", "wp", "constrained"}  # the modular diagram's
     assert "kinematic constraint" in profile["stages_us"]["constrained"]
     for c in ("fast", "diagram"):
-        assert set(profile["runs"][c]) == {"sim1b_proposed", "sim1b_wp", "sim2_proposed"}
+        assert set(profile["runs"][c]) == RUN_KEYS
         assert set(profile["cprofile_top"][c]) == {"proposed", "wp", "constrained"}
         assert profile["cprofile_top"][c]["proposed"]
     assert any("fused.py" in row["function"] for row in profile["cprofile_top"]["fast"]["proposed"])
     assert result["update_us"]["proposed"]["median"] == saved["update_us"]["proposed"]["median"]
-    text = "\n".join(lines)
     assert "controller update" in text and "real-time factor" in text and "scaling" in text
     assert "fused + runge_kutta3" in text and "diagram median" in text
     assert "fast vs reference accuracy: skipped" in text
@@ -165,6 +182,177 @@ def test_format_table_names_what_dominates_a_missed_target() -> None:
     assert "NOT MET" in text and "dominated by: adaptive laws" in text
     assert "fast proposed (16) misses its target; dominated by (cProfile, own time): fused.py" in text
     assert "fused + runge_kutta3 1e-4 max_step 1e-2" in text
+
+
+def test_every_measurement_fills_its_keys_in_quick_mode(quick_bench: tuple[dict, dict, str]) -> None:
+    """The registry is the benchmark: names are unique, each measurement's keys are filled (in --quick
+    mode the reference runs are skipped: fast_vs_reference is null, there is no realtime_factor_reference)."""
+    _, saved, _ = quick_bench
+    names = [m.name for m in MEASUREMENTS]
+    assert len(set(names)) == len(names)
+    assert {"update_us", "realtime_factor", "realtime_factor.plant_only_sim1b", "scaling"} <= set(names)
+    assert {"closed_loop_vs_plant_sim1b", "fast_vs_reference", "jit_compile_s", "profile.runs"} <= set(names)
+    for m in MEASUREMENTS:
+        assert any(k == m.name or k.startswith(f"{m.name}.") for k in m.keys), m.name  # named by its key
+        assert all(names.index(r) < names.index(m.name) for r in m.requires), m.name
+        for path in m.keys:
+            if m.name == "fast_vs_reference":
+                continue  # below, with reference runs
+            assert get(saved, path, None) is not None, f"{m.name}: {path}"
+    assert saved["fast_vs_reference"] is None
+
+
+def test_new_keys_of_issue_10(quick_bench: tuple[dict, dict, str]) -> None:
+    _, saved, text = quick_bench
+    rtf = saved["realtime_factor"]
+    assert list(rtf)[-1] == "plant_only_sim1b"
+    assert rtf["plant_only_sim1b"] > 0 and rtf["panda_proposed"] > 0 and rtf["sim2_wp"] > 0
+    assert saved["diagram"]["realtime_factor"]["panda_proposed"] > 0
+    # The plant alone has no control configuration: its real-time factor is the fast block's only.
+    assert "plant_only_sim1b" not in saved["diagram"]["realtime_factor"]
+    assert saved["closed_loop_vs_plant_sim1b"] == pytest.approx(
+        rtf["sim1b_proposed"] / rtf["plant_only_sim1b"]
+    )
+    jit = saved["profile"]["jit_compile"]
+    assert saved["jit_compile_s"] == pytest.approx(jit["cold_s"] - jit["warm_s"])
+    assert jit["cold_s"] > 0 and jit["warm_s"] > 0 and "NUMBA_CACHE_DIR" in jit["method"]
+    # The Panda's runs are cut to the quick duration too.
+    assert saved["profile"]["runs"]["fast"]["panda_proposed"]["sim_s"] == pytest.approx(QUICK.run_duration)
+    assert "closed loop / plant alone" in text and "jit_compile_s" in text and "plant_only_sim1b" in text
+    assert "targets (issue 10, item 6; fast configuration):" in text
+
+
+def test_fast_vs_reference_on_short_runs(tmp_path: Path) -> None:
+    """With reference runs (runs just past the paper scenarios' 0.1 s settle time): every run compared at
+    the tolerance 1e-3, the diagram's real-time factors at the scenarios' own settings. The measurement
+    pulls in the runs it needs (realtime_factor) and nothing else."""
+    config = BenchConfig(repeats=1, run_duration=0.12, reference_runs=True)
+    bench = Bench.create(tmp_path, config, log=lambda _: None)
+    assert run_measurements(bench, ["fast_vs_reference"]) == ["realtime_factor", "fast_vs_reference"]
+    fvr = bench.result["fast_vs_reference"]
+    assert fvr["tolerance"] == FAST_TOLERANCE == 1e-3
+    assert set(fvr["runs"]) == RUN_KEYS and fvr["worst_run"] in RUN_KEYS
+    assert set(bench.result["diagram"]["realtime_factor_reference"]) == RUN_KEYS
+    assert bench.result["update_us"] == {}  # not run
+    for key in ("sim1b_proposed", "sim2_wp"):
+        assert fvr["runs"][key]["worst_rel_diff"] < 1e-2, key  # the fast settings agree closely
+    text = format_table(bench.result)
+    assert "(tolerance 0.1 %)" in text and "all within 0.1 %:" in text and "pass: " in text
+
+
+def test_run_measurements_checks_declared_keys(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    from rrc_drake.bench import measurements
+
+    calls: list[str] = []
+
+    def first(bench: Bench) -> dict:
+        calls.append("first")
+        return {"a.b": 1}
+
+    def second(bench: Bench) -> dict:
+        calls.append("second")
+        return {"a.c": bench.result["a"]["b"] + 1, "oops": 0}
+
+    registry = (
+        Measurement("first", first, ("a.b",)),
+        Measurement("second", second, ("a.c",), requires=("first",)),
+    )
+    monkeypatch.setattr(measurements, "MEASUREMENTS", registry)
+    bench = Bench(tmp_path, BenchConfig(), lambda _: None, {}, {})
+    with pytest.raises(ValueError, match="undeclared keys: oops"):
+        run_measurements(bench, ["second"])
+    assert calls == ["first", "second"] and bench.result == {"a": {"b": 1}}
+    with pytest.raises(KeyError, match="no measurement 'third'"):
+        run_measurements(bench, ["third"])
+
+
+def test_cold_compile_time_uses_a_fresh_numba_cache(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Both subprocesses get the same fresh NUMBA_CACHE_DIR (not the project's), deleted afterwards."""
+    from rrc_drake.bench import jit
+
+    seen: list[str] = []
+
+    def fake_run(cmd, env, **kwargs):
+        seen.append(env["NUMBA_CACHE_DIR"])
+        assert Path(env["NUMBA_CACHE_DIR"]).is_dir() and cmd[1:3] == ["-c", jit.SCRIPT]
+        seconds = 7.5 if len(seen) == 1 else 0.5
+        return subprocess.CompletedProcess(cmd, 0, stdout=f'noise\n{{"seconds": {seconds}}}\n', stderr="")
+
+    monkeypatch.setattr(jit.subprocess, "run", fake_run)
+    assert jit.cold_compile_time() == {"cold_s": 7.5, "warm_s": 0.5, "compile_s": 7.0}
+    assert len(seen) == 2 and seen[0] == seen[1] and not Path(seen[0]).exists()
+    assert os.environ.get("NUMBA_CACHE_DIR") != seen[0]
+
+    def failing_run(cmd, env, **kwargs):
+        return subprocess.CompletedProcess(cmd, 1, stdout="", stderr="Traceback\nImportError: no numba\n")
+
+    monkeypatch.setattr(jit.subprocess, "run", failing_run)
+    with pytest.raises(RuntimeError, match="ImportError: no numba"):
+        jit.cold_compile_time()
+
+
+def test_verdicts_of_the_targets() -> None:
+    assert (verdict(True), verdict(False), verdict(None)) == ("met", "NOT MET", "n/a")
+    at_most, at_least = Target("update", 20.0, True), Target("rtf", 25.0, False)
+    assert at_most.cell(19.9) == "≤  20  met" and at_most.cell(20.1) == "≤  20  NOT MET"
+    assert at_least.cell(25.0) == "≥  25  met" and at_least.cell(3.0) == "≥  25  NOT MET"
+    assert at_most.cell(None) == "≤  20  n/a" and at_most.met(float("nan")) is None
+    assert Target("ratio", 0.6, False).cell(0.7) == "≥ 0.6  met"
+    result = {
+        "update_us": {k: {"median": m, "p95": m} for k, m in (("proposed", 15.0), ("wp", 35.0))},
+        "realtime_factor": {"sim1b_proposed": 30.0, "sim1b_wp": 10.0, "plant_only_sim1b": 40.0},
+        "closed_loop_vs_plant_sim1b": 0.75,
+        "scaling": {"n": [4, 32], "proposed_us": [10, 30], "wp_us": [1, 1], "constrained_us": [40.0, 100.0]},
+        "jit_compile_s": 4.0,
+        "profile": {"jit_compile": {"cold_s": 5.0, "warm_s": 1.0}},
+        "fast_vs_reference": {
+            "tolerance": 1e-3,
+            "agree": False,
+            "runs": {
+                "sim1b_proposed": {
+                    "worst_rel_diff": 2e-4,
+                    "worst_metric": "m",
+                    "fast": 1,
+                    "reference": 1,
+                    "agree": True,
+                },
+                "panda_proposed": {
+                    "worst_rel_diff": 3e-3,
+                    "worst_metric": "m",
+                    "fast": 1,
+                    "reference": 1,
+                    "agree": False,
+                },
+            },
+        },
+    }
+    rows = {t.label: (t, v) for t, v in targets(result)}
+    assert len(rows) == 9  # 3 updates, 3 real-time factors, closed loop vs plant, scaling, compile time
+    assert rows["update proposed (16) [µs]"][1] == 15.0 and rows["update constrained (18) [µs]"][1] is None
+    assert rows["constrained update, n = 32 / n = 4 [×]"][1] == pytest.approx(2.5)
+    assert scaling_ratio(result["scaling"], "proposed") == 3.0 and scaling_ratio({"n": [4]}, "wp") is None
+    met = {label: t.met(v) for label, (t, v) in rows.items()}
+    assert met["update proposed (16) [µs]"] and not met["update WP (27) [µs]"]
+    assert met["update constrained (18) [µs]"] is None and met["real-time factor sim2_proposed [×]"] is None
+    assert met["real-time factor sim1b_proposed [×]"] and not met["real-time factor sim1b_wp [×]"]
+    assert met["closed loop vs plant alone, sim1b"] and met["cold numba compile [s]"]
+    assert not met["constrained update, n = 32 / n = 4 [×]"]
+    text = format_table(result)
+    assert "targets (issue 10, item 6; fast configuration): 4 of 9 met" in text
+    assert "≤  20  met" in text and "≤  30  NOT MET" in text and "≥  25  met" in text
+    assert "closed loop / plant alone        0.75" in text and "≥ 0.6  met" in text
+    assert "fast constrained n = 32 / n = 4: 2.50× (target ≤ 2×: NOT MET)" in text
+    assert "fast proposed n = 32 / n = 4: 3.00×" in text  # no target for the proposed map
+    assert "4.00 s (cold 5.00 s − warm 1.00 s)   ≤  10  met" in text
+    assert "(tolerance 0.1 %)" in text
+    assert "all within 0.1 %: NOT MET (pass: sim1b_proposed; fail: panda_proposed)" in text
+
+
+def test_compare_runs_tolerance_is_one_in_a_thousand() -> None:
+    assert compare_runs(_fake_run(1.0005), _fake_run())["agree"]
+    off = compare_runs(_fake_run(1.002), _fake_run())
+    assert not off["agree"] and off["worst_rel_diff"] == pytest.approx(0.002)
+    assert compare_runs(_fake_run(1.002), _fake_run(), tolerance=0.01)["agree"]
 
 
 def test_slice_selector_cuts_exact_slices_and_keeps_narrow_prerequisites() -> None:

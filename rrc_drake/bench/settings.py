@@ -1,0 +1,70 @@
+"""What the benchmark measures and against what: the cases, the simulator settings, the targets."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rrc_drake import EXAMPLES_DIR
+from rrc_drake.diagrams.scenario import FAST_SIMULATOR as _FAST_SIMULATOR
+from rrc_drake.diagrams.scenario import SimulatorSettings
+
+EXAMPLES = EXAMPLES_DIR
+
+#: The fast simulator settings: RK3 with error control loose enough that every controller period is one
+#: integration step (3 derivative evaluations per ms); the metrics of the six paper runs stay within 0.02 %
+#: of the reference-accuracy runs (runge_kutta3, 1e-6 or 1e-8; see the report of issue 6).
+FAST_SIMULATOR = _FAST_SIMULATOR  # the fast configuration (rrc_drake.diagrams.scenario)
+
+#: The targets of issue 10 (item 6), for the fast configuration: update medians [µs] (≤) ...
+UPDATE_TARGET_US = {"proposed": 20.0, "wp": 30.0, "constrained": 40.0}
+#: ... real-time factors [×] (≥) ...
+RTF_TARGET = {"sim1b_proposed": 25.0, "sim1b_wp": 20.0, "sim2_proposed": 18.0}
+#: ... the closed loop vs the plant alone (≥): realtime_factor.sim1b_proposed / .plant_only_sim1b ...
+CLOSED_LOOP_VS_PLANT_TARGET = 0.6
+#: ... the update of SCALING_TARGET_CONTROLLER at the largest n ≤ SCALING_TARGET × its cost at the smallest
+#: n ...
+SCALING_TARGET = 2.0
+SCALING_TARGET_CONTROLLER = "constrained"
+#: ... and the first run's compile time from a cold numba cache [s] (≤).
+JIT_COMPILE_TARGET_S = 10.0
+
+#: The fast configuration's metrics agree with the reference-accuracy runs within this relative difference.
+FAST_TOLERANCE = 1e-3
+#: Metrics of compute_metrics that are not compared (they are timings).
+UNCOMPARED_METRICS = ("wall_time_s", "sim_time_s")
+
+#: The scenario files (examples/NAME.yaml) that the cases use.
+SCENARIOS = ("sim1b", "sim2", "panda_table")
+#: (name in bench.json, scenario file, controller) of the timed updates.
+UPDATE_CASES = (("proposed", "sim1b", "proposed"), ("wp", "sim1b", "wp"), ("constrained", "sim2", "proposed"))
+#: (name in bench.json, scenario file, controller) of the timed runs.
+RUN_CASES = (
+    ("sim1b_proposed", "sim1b", "proposed"),
+    ("sim1b_wp", "sim1b", "wp"),
+    ("sim2_proposed", "sim2", "proposed"),
+    ("sim2_wp", "sim2", "wp"),
+    ("panda_proposed", "panda_table", "proposed"),
+)
+#: The run whose logged torques drive the plant alone (realtime_factor.plant_only_sim1b).
+PLANT_ONLY_RUN = "sim1b_proposed"
+SCALING_N = (4, 8, 16, 32)
+SCALING_CONTROLLERS = ("proposed", "wp", "constrained")
+WARMUP = 5
+#: The two configurations, in the order they are reported.
+CONFIGURATIONS = ("fast", "diagram")
+
+
+def conf_key(configuration: str, key: str) -> str:
+    """The dotted bench.json path of ``key`` for a configuration: the fast one's at the top, the modular
+    diagram's under ``diagram``."""
+    return key if configuration == "fast" else f"diagram.{key}"
+
+
+def _sci(x: float) -> str:
+    """1e-4, 2.5e-3 (short scientific notation for the configuration strings)."""
+    return np.format_float_scientific(x, trim="-", exp_digits=1)
+
+
+def describe_settings(settings: SimulatorSettings) -> str:
+    """E.g. "runge_kutta3 1e-4 max_step 1e-2"."""
+    return f"{settings.integrator} {_sci(settings.accuracy)} max_step {_sci(settings.max_step)}"
