@@ -666,3 +666,17 @@ def test_repeatable_runs_from_fresh_contexts():
     t, x = runs[0][2].sample_times(), runs[0][2].data()[0]
     e_max = np.abs(1.1 - 0.1 * np.cos(5.0 * t) - x).max()
     assert e_max < 1e-3, f"max |E_p| = {e_max:.2e} m (measured 5.3e-4 m)"
+
+
+def test_orientation_gains_are_unpacked_under_their_own_names():
+    """With position and orientation rows the two tracking laws' gains do not overwrite each other."""
+    from rrc_drake.systems.adaptive import OrientationLawParams
+
+    system = AdaptiveCartesianController(
+        5, 1, PositionLawParams(), ForceLawParams(), 1e-3, OrientationLawParams(), num_orientation=3
+    )
+    state = system.UnpackAdaptiveState(system.initial_state)
+    np.testing.assert_array_equal(state["K_pp"], 444.0 * np.eye(2))  # the position law's K(0), l_p = 2
+    np.testing.assert_array_equal(state["o_K_pp"], 300.0 * np.eye(3))  # the orientation law's, l_o = 3
+    assert state["F_p"].shape == (2,) and state["F_o"].shape == (3,) and state["F_f"].shape == (1,)
+    assert state["K_I"].shape == (1, 1) and "o_K_I" not in state

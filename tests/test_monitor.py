@@ -37,13 +37,15 @@ def test_limit_violation(v, T, P, match):
 @pytest.mark.parametrize("fused", [False, True])
 def test_a_run_past_a_limit_stops_at_that_sample(fused):
     """sim1b's first torque is ‖T₀‖ ≈ 115 N·m (the 10 N force error); with max_torque_norm = 100 the run
-    stops at t = 0, with status diverged; with 120 it runs to its end."""
+    stops with status diverged — the fused system checks T_k in the update that computes it (t = 0), the
+    modular diagram's monitor publishes before the update at t_k and so sees T_k at t_{k+1} (t = 1 ms);
+    with 120 it runs to its end."""
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
     scenario.duration = 0.05
     scenario.simulator = dataclasses.replace(FAST_SIMULATOR, log_period=1e-3)
     scenario.limits = RuntimeLimits(max_torque_norm=100.0)
     run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=fused), scenario)
-    assert run.status == "diverged" and run.stopped_at_s is not None and run.stopped_at_s <= 2e-3
+    assert run.status == "diverged" and run.stopped_at_s == pytest.approx(0.0 if fused else 1e-3, abs=1e-12)
     assert "torque norm 115" in run.terminated_early
     metrics = compute_metrics(run)
     assert metrics["status"] == "diverged" and metrics["stopped_at_s"] == run.stopped_at_s

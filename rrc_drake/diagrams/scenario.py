@@ -65,7 +65,7 @@ class ControllerConfig:
         posture: the ``posture`` objective's parameters.
         null_space: how A of (23) is built: "partitioned" (eq (24)), "projected" (smooth orthonormal-at-
             θ(0) basis, for poses where J₁ is singular), or "auto" (the default): "partitioned" where (24) is
-            well defined at θ(0), else "projected".
+            well defined at θ(0) and its A is of moderate size (‖A‖₂ ≤ 3), else "projected".
         period: controller sampling period [s] (the paper: 1 ms).
         gravity_compensation: add the model's gravity torque G(θ) to T. Model-based, like maps (8), (15),
             (27): there for comparison, never part of the model-free controllers.
@@ -124,8 +124,9 @@ class Scenario:
     Attributes:
         name: scenario name (used for output files).
         duration: simulated time [s].
-        theta0: θ(0) [rad] (n numbers), or "optimal": the maximizer of the first controller's objective with
-            the tip at the trajectory's start, found by integrating (29) from ``theta0_start``.
+        theta0: θ(0) [rad] (n numbers), or "optimal": the maximizer of the objective of the first controller
+            with map "constrained", with the tip at the trajectory's start, found by integrating (29) from
+            ``theta0_start``.
         theta0_start: the starting pose [rad] of that integration.
         plant: the arm and the wall.
         task_frame: the constraint frame C.

@@ -26,7 +26,6 @@ import abc
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -36,7 +35,6 @@ from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives.tensors import ChainState
 
 
-@lru_cache(maxsize=64)
 @functools.lru_cache(maxsize=64)
 def planar_absolute_angle_transform(n: int) -> np.ndarray:
     """S⁻¹ (n×n): θ = S⁻¹φ for absolute link angles φ = Sθ (S lower-triangular ones); J_φ = J S⁻¹.

@@ -432,6 +432,7 @@ class _TrackingLaw:
         """Offset of [I | G] in this law's block."""
         law = self.law
         self._args = (self.W_p, self.W_v, law.G0, law.k1, law.k2, law.decay, law.h)
+        self.gain_prefix = "o_" if output_name == "F_o" else ""
 
     def update(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
         """Reads the inputs at t_k and the block z; writes the new block into z_new; returns u_k.
@@ -479,6 +480,7 @@ class _ForceLaw:
         self.matrix_offset = size
         law = self.law
         self._args = (self.W_pf, self.W_If, law.G0, law.k1, law.k2, law.decay, law.h)
+        self.gain_prefix = ""
 
     def update(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
         """Reads the inputs at t_k and the block z; writes the new block into z_new; returns u_k (+ P_d).
@@ -617,7 +619,8 @@ class _AdaptiveLawSystem(LeafSystem):
     def UnpackAdaptiveState(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Splits a discrete-state vector (n,), or a log of them (n, N), into named arrays.
 
-        Names: each law's held output ("F_p", "F_f", "F_c"); per gain g ("d_p", "K_pp", …, "d_f", "K_I", …),
+        Names: each law's held output ("F_p", "F_o", "F_f", "F_c"); per gain g ("d_p", "K_pp", …, "d_f",
+        "K_I", …; the orientation law's gains carry the prefix "o_", e.g. "o_K_pp"),
         "g" is the gain G_k that produced the held output and "I_g" the integral I_{k+1} = Σ_{i≤k} h r_i s_iᵀ
         to be used at the next sample; "int_E_f" is X_{k+1} = Σ_{i≤k} h E_f,i.
 
@@ -638,9 +641,10 @@ class _AdaptiveLawSystem(LeafSystem):
             a = z_sl.start + law.matrix_offset
             n, shape = law.law.n, (law.size, law.law.p, *tail)
             I, G = x[a : a + n].reshape(shape), x[a + n : a + 2 * n].reshape(shape)
+            prefix = law.gain_prefix  # "o_" for the orientation law: its gains share the position law's names
             for gain, cols in law.law.column_slices().items():
-                out[gain] = G[:, cols]
-                out[f"I_{gain}"] = I[:, cols]
+                out[f"{prefix}{gain}"] = G[:, cols]
+                out[f"I_{prefix}{gain}"] = I[:, cols]
         return out
 
 
