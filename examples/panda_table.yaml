@@ -19,8 +19,8 @@ plant:
     stiffness: 1.0e4           # [N/m]
     point: [0.0, 0.0, 0.249]
     normal: [0.0, 0.0, 1.0]
-    visual_size: [1.0, 1.0]    # [m]: the drawn table top (contact uses the unbounded half-space)
-    visual_center: [0.4, 0.0]
+    visual_size: [0.8, 0.8]    # [m]: the drawn table top (contact uses the unbounded half-space)
+    visual_center: [0.55, 0.0]
 task_frame:
   axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]   # x, y (position), -z (force, into the table)
   num_position: 2

@@ -159,6 +159,11 @@ def run_scenario(
         run = SimulateClosedLoop(loop, scenario)
         runs[name] = run
         if meshcat is not None:
+            from rrc_drake.animation import FrameCamera
+
+            # A view that shows the motion (2-D side view for planar arms); after every run, since the
+            # Delete() below clears the view and the drawn desired path.
+            FrameCamera(meshcat, scenario, theta0, run.signals["theta"], x_d=run.signals.get("x_d"))
             (out / "animations").mkdir(parents=True, exist_ok=True)
             (out / "animations" / f"{scenario.name}_{name}.html").write_text(meshcat.StaticHtml())
             meshcat.Delete()

@@ -28,7 +28,7 @@ from pydrake.geometry import (
     SceneGraph,
     Sphere,
 )
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
     CoulombFriction,
@@ -180,8 +180,14 @@ def _add_wall(plant: MultibodyPlant, config: PlantConfig, radius: float, k_each:
         "wall",
         _contact_material(k_each, config.time_step, config.wall.friction),
     )
-    # A slab for visualizers (illustration role only; contact uses the half-space above).
-    X_WS = RigidTransform(HalfSpace.MakePose(n_W, np.asarray(config.wall.point, dtype=float)))
+    # A slab for visualizers (illustration role only; contact uses the half-space above). Its first side runs
+    # along world x projected onto the surface (HalfSpace.MakePose's frame would turn it toward y).
+    u = np.array([1.0, 0.0, 0.0]) - n_W[0] * n_W
+    if np.linalg.norm(u) < 1e-6:  # a wall facing ±x: its first side along world y
+        u = np.array([0.0, 1.0, 0.0]) - n_W[1] * n_W
+    u /= np.linalg.norm(u)
+    R_WS = RotationMatrix(np.column_stack([u, np.cross(n_W, u), n_W]))
+    X_WS = RigidTransform(R_WS, np.asarray(config.wall.point, dtype=float))
     plant.RegisterVisualGeometry(
         plant.world_body(),
         X_WS.multiply(RigidTransform([*config.wall.visual_center, -0.025])),
