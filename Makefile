@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= out
 
-.PHONY: reproduce test bench endurance lint clean
+.PHONY: reproduce test bench endurance studies lint clean check-browser
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,19 @@ bench: $(VENV)/.installed
 
 endurance: $(VENV)/.installed
 	$(BIN)/python -m rrc_drake.endurance --duration 600 --out $(OUT)
+
+# Parameter studies on dask.distributed (rrc_drake/sweep, examples/sweeps/): resumable, rerun to continue.
+STUDIES := robustness maps rho
+studies: $(VENV)/.installed
+	@for s in $(STUDIES); do \
+		$(BIN)/python -m rrc_drake.sweep examples/sweeps/$$s.yaml --out $(OUT)/studies/$$s || exit $$?; \
+	done
+
+# Not part of `make test`: renders every animation of $(OUT)/animations (written first by
+# `rrc-drake reproduce --animate --force` if there are none) in headless Chromium and saves a screenshot
+# next to each HTML file. CHROMIUM=/path/to/chromium if it is not on the PATH.
+check-browser: $(VENV)/.installed
+	$(BIN)/python examples/check_browser.py --out $(OUT)
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .

@@ -1,4 +1,4 @@
-"""Command-line interface: ``rrc-drake reproduce | simulate | bench``.
+"""Command-line interface: ``rrc-drake reproduce | simulate | bench | sweep``.
 
 Exit status, each with at most one line on stderr (no traceback):
 
@@ -78,6 +78,11 @@ def _parser() -> argparse.ArgumentParser:
         help="update cost, real-time factors, scaling, profile (see rrc-drake bench --help)",
         add_help=False,
     )
+    sub.add_parser(
+        "sweep",
+        help="a scenario over a grid of overrides on dask.distributed (see rrc-drake sweep --help)",
+        add_help=False,
+    )
     return parser
 
 
@@ -110,6 +115,10 @@ def _bench(argv: list[str]) -> int:
 def _run(argv: list[str]) -> int:
     if argv[:1] == ["bench"]:  # the benchmark has its own options (rrc-drake bench --help)
         return _bench(argv[1:])
+    if argv[:1] == ["sweep"]:  # the sweep has its own options (rrc-drake sweep --help)
+        from rrc_drake.sweep import main as sweep_main
+
+        return sweep_main(argv[1:])
     args = _parser().parse_args(argv)
     from rrc_drake.reproduce import diverged_runs, reproduce, simulate
 

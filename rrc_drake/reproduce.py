@@ -175,6 +175,7 @@ def run_scenario(
             flush=True,
         )
     w_runs: dict[str, np.ndarray] = {}
+    wmax_by_run: dict[str, np.ndarray] = {}
     wmax = None
     first = next(iter(runs.values()))
     found = _objective(scenario)
@@ -191,14 +192,20 @@ def run_scenario(
             run.signals["w"] = w
             run.signals["w_max_t"] = run.t[idx]
             run.signals["w_max"] = wmax
-            w_runs[name] = w[idx]
+            # w_max is sampled on the first run's time grid: a run that stopped early covers a prefix.
+            covered = idx < len(w)
+            w_runs[name] = w[idx[covered]]
+            if not covered.all():
+                wmax_by_run[name] = wmax[covered]
     (out / "logs").mkdir(parents=True, exist_ok=True)
     for name, run in runs.items():
         np.savez_compressed(out / "logs" / f"{scenario.name}_{name}.npz", **run.signals)
     limits = EffortLimits(MakeControllerPlant(scenario.plant))
     results[scenario.name] = {
         name: {
-            **compute_metrics(run, w_runs.get(name), wmax, scenario.settle_time, limits),
+            **compute_metrics(
+                run, w_runs.get(name), wmax_by_run.get(name, wmax), scenario.settle_time, limits
+            ),
             "configuration": configuration,
             "expected_status": scenario.controllers[name].expected_status,
         }
