@@ -11,7 +11,6 @@ but a few comparisons), and, in the modular diagram, :class:`RuntimeMonitor`, a 
 publish event reads the plant state, the torque and the force sensor.
 """
 
-
 import math
 from dataclasses import dataclass
 
@@ -64,7 +63,7 @@ def _worst(v, T, P):  # pragma: no cover (compiled)
 
 
 def limit_violation(limits: RuntimeLimits, v: np.ndarray, T: np.ndarray, P: np.ndarray) -> str:
-    """"" if the sample is within ``limits``, else the reason (the first violated limit, with its value).
+    """ "" if the sample is within ``limits``, else the reason (the first violated limit, with its value).
 
     Args:
         v: θ̇ (n,) [rad/s]; T: the applied torque (n,) [N·m]; P: the contact force (j,) [N].
