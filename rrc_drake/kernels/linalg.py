@@ -11,6 +11,39 @@ from numba import njit
 
 
 @njit(cache=True)
+def matmul(A, B, out):  # pragma: no cover (compiled)
+    """out = A B."""
+    for r in range(A.shape[0]):
+        for c in range(B.shape[1]):
+            acc = 0.0
+            for k in range(A.shape[1]):
+                acc += A[r, k] * B[k, c]
+            out[r, c] = acc
+
+
+@njit(cache=True)
+def matmul_at(A, B, out):  # pragma: no cover
+    """out = Aᵀ B."""
+    for r in range(A.shape[1]):
+        for c in range(B.shape[1]):
+            acc = 0.0
+            for k in range(A.shape[0]):
+                acc += A[k, r] * B[k, c]
+            out[r, c] = acc
+
+
+@njit(cache=True)
+def matmul_bt(A, B, out):  # pragma: no cover
+    """out = A Bᵀ."""
+    for r in range(A.shape[0]):
+        for c in range(B.shape[0]):
+            acc = 0.0
+            for k in range(A.shape[1]):
+                acc += A[r, k] * B[c, k]
+            out[r, c] = acc
+
+
+@njit(cache=True)
 def matvec(A, x, out):  # pragma: no cover (compiled)
     """out = A x."""
     for r in range(A.shape[0]):

@@ -15,7 +15,7 @@ singular (the wrappers raise with the reason).
 import numpy as np
 from numba import njit
 
-from rrc_drake.kernels.linalg import cholesky_solve, lu_solve, matTvec
+from rrc_drake.kernels.linalg import cholesky_solve, lu_solve, matmul, matmul_at, matTvec
 
 
 @njit(cache=True)
@@ -36,16 +36,10 @@ def constrained(J, F, dg, F_c, rho, T):  # pragma: no cover
 
 @njit(cache=True)
 def _X_and_Linv(J, H, X, Linv):  # pragma: no cover
-    ok = cholesky_solve(H, J.T.copy(), X)
-    if not ok:
+    """X = H⁻¹Jᵀ (a Cholesky solve) and Λ⁻¹ = J X; False if H is not positive definite."""
+    if not cholesky_solve(H, J.T.copy(), X):
         return False
-    m, n = J.shape
-    for a in range(m):
-        for b in range(m):
-            acc = 0.0
-            for i in range(n):
-                acc += J[a, i] * X[i, b]
-            Linv[a, b] = acc
+    matmul(J, X, Linv)
     return True
 
 
@@ -57,12 +51,7 @@ def min_torque(J, H, F, T):  # pragma: no cover
     if not _X_and_Linv(J, H, X, Linv):
         return 1
     XtX = np.empty((m, m))
-    for a in range(m):
-        for b in range(m):
-            acc = 0.0
-            for i in range(n):
-                acc += X[i, a] * X[i, b]
-            XtX[a, b] = acc
+    matmul_at(X, X, XtX)
     rhs = np.empty((m, 1))
     for a in range(m):
         acc = 0.0

@@ -16,7 +16,7 @@ with V = (L P) R (n×3); the last sum is :func:`contract_second_derivatives`, O(
 import numpy as np
 from numba import njit
 
-from rrc_drake.kernels.linalg import cholesky, cholesky_solve, lu_solve
+from rrc_drake.kernels.linalg import cholesky, cholesky_solve, lu_solve, matmul, matmul_at, matmul_bt
 
 
 @njit(cache=True)
@@ -94,20 +94,10 @@ def manipulability(J, dJ, a, J_W, R, L, order, grad, hess):  # pragma: no cover
     """w (returned) and, for order ≥ 1 / 2, ∂w/∂θ into ``grad`` and ∂²w/∂θ² into ``hess``. Returns −1.0 if
     J̃J̃ᵀ is singular."""
     m, n = J.shape
-    Jt = np.empty((m, n))  # J̃ = J L (loops: no BLAS in these kernels)
-    for i in range(m):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += J[i, k] * L[k, j]
-            Jt[i, j] = acc
+    Jt = np.empty((m, n))  # J̃ = J L
+    matmul(J, L, Jt)
     Q = np.empty((m, m))
-    for x in range(m):
-        for y in range(m):
-            acc = 0.0
-            for j in range(n):
-                acc += Jt[x, j] * Jt[y, j]
-            Q[x, y] = acc
+    matmul_bt(Jt, Jt, Q)
     Qi = np.empty((m, m))
     Lq = np.empty((m, m))
     if not cholesky(Q, Lq):  # Q = J̃J̃ᵀ is SPD unless J̃ lost rank
@@ -120,30 +110,16 @@ def manipulability(J, dJ, a, J_W, R, L, order, grad, hess):  # pragma: no cover
     if order == 0:
         return w
     P = np.empty((n, m))  # J̃ᵀ Q⁻¹
-    for j in range(n):
-        for y in range(m):
-            acc = 0.0
-            for x in range(m):
-                acc += Jt[x, j] * Qi[x, y]
-            P[j, y] = acc
+    matmul_at(Jt, Qi, P)
     D = np.empty((n, m, n))  # D[k] = ∂J̃/∂θ_k = dJ[:, :, k] L
     for k in range(n):
-        for i in range(m):
-            for j in range(n):
-                acc = 0.0
-                for c in range(n):
-                    acc += dJ[i, c, k] * L[c, j]
-                D[k, i, j] = acc
-    K = np.empty((n, m, m))
+        matmul(dJ[:, :, k], L, D[k])
+    K = np.empty((n, m, m))  # K[k] = D[k] P
     u = np.empty(n)
     for k in range(n):
+        matmul(D[k], P, K[k])
         tr = 0.0
         for x in range(m):
-            for y in range(m):
-                acc = 0.0
-                for j in range(n):
-                    acc += D[k, x, j] * P[j, y]
-                K[k, x, y] = acc
             tr += K[k, x, x]
         u[k] = tr
         grad[k] = w * tr
@@ -151,39 +127,15 @@ def manipulability(J, dJ, a, J_W, R, L, order, grad, hess):  # pragma: no cover
         return w
     Mq = np.empty((n, m, m))  # Q⁻¹ K_k Q
     QiD = np.empty((n, m, n))  # Q⁻¹ D_k
+    tmp = np.empty((m, m))
     for k in range(n):
-        tmp = np.empty((m, m))
-        for x in range(m):
-            for y in range(m):
-                acc = 0.0
-                for z in range(m):
-                    acc += Qi[x, z] * K[k, z, y]
-                tmp[x, y] = acc
-        for x in range(m):
-            for y in range(m):
-                acc = 0.0
-                for z in range(m):
-                    acc += tmp[x, z] * Q[z, y]
-                Mq[k, x, y] = acc
-            for j in range(n):
-                acc = 0.0
-                for z in range(m):
-                    acc += Qi[x, z] * D[k, z, j]
-                QiD[k, x, j] = acc
+        matmul(Qi, K[k], tmp)
+        matmul(tmp, Q, Mq[k])
+        matmul(Qi, D[k], QiD[k])
     LP = np.empty((n, m))
-    for j in range(n):
-        for y in range(m):
-            acc = 0.0
-            for c in range(n):
-                acc += L[j, c] * P[c, y]
-            LP[j, y] = acc
-    V = np.empty((n, 3))
-    for j in range(n):
-        for c in range(3):
-            acc = 0.0
-            for y in range(m):
-                acc += LP[j, y] * R[y, c]
-            V[j, c] = acc
+    matmul(L, P, LP)
+    V = np.empty((n, 3))  # (L P) R
+    matmul(LP, R, V)
     T2 = np.empty((n, n))
     contract_second_derivatives(a, J_W, V, T2)
     for k in range(n):
@@ -223,13 +175,8 @@ def partitioned_times(J, dJ, v, J1inv, A, dAv):  # pragma: no cover
     caller)."""
     m, n = J.shape
     r = n - m
-    X = np.empty((m, r))
-    for i in range(m):
-        for b in range(r):
-            acc = 0.0
-            for c in range(m):
-                acc += J1inv[i, c] * J[c, m + b]
-            X[i, b] = acc
+    X = np.empty((m, r))  # J₁⁻¹ J₂
+    matmul(J1inv, J[:, m:], X)
     for b in range(r):
         for i in range(m):
             A[b, i] = -X[i, b]
@@ -261,29 +208,14 @@ def projected_times(J, dJ, B, v, A, dAv):  # pragma: no cover
     m, n = J.shape
     r = B.shape[0]
     JJt = np.empty((m, m))
-    for x in range(m):
-        for y in range(m):
-            acc = 0.0
-            for j in range(n):
-                acc += J[x, j] * J[y, j]
-            JJt[x, y] = acc
+    matmul_bt(J, J, JJt)
     inv = np.empty((m, m))
     if not lu_solve(JJt, np.eye(m), inv):
         return False
-    Jp = np.empty((n, m))
-    for j in range(n):
-        for y in range(m):
-            acc = 0.0
-            for x in range(m):
-                acc += J[x, j] * inv[x, y]
-            Jp[j, y] = acc
+    Jp = np.empty((n, m))  # J⁺ = Jᵀ (JJᵀ)⁻¹
+    matmul_at(J, inv, Jp)
     BJp = np.empty((r, m))
-    for b in range(r):
-        for y in range(m):
-            acc = 0.0
-            for j in range(n):
-                acc += B[b, j] * Jp[j, y]
-            BJp[b, y] = acc
+    matmul(B, Jp, BJp)
     for b in range(r):
         for j in range(n):
             acc = B[b, j]

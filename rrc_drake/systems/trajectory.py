@@ -336,7 +336,7 @@ class _Circle(_Profile):
         return x, xdot, xddot
 
 
-class _Waypoints:
+class _Waypoints(_Profile):
     """The waypoint spline (module docstring). x_d, ẋ_d, ẍ_d are the rows of one stacked Drake
     PiecewisePolynomial [spline; derivative(1); derivative(2)], so a sample is one Drake evaluation."""
 
@@ -369,15 +369,6 @@ class _Waypoints:
             return self._last.copy(), self._zeros.copy(), self._zeros.copy()
         x, xdot, xddot = self._stacked.value(t).reshape(3, self._l)
         return x, xdot, xddot
-
-    def x_d(self, t: float) -> np.ndarray:
-        return self.sample(t)[0]
-
-    def xdot_d(self, t: float) -> np.ndarray:
-        return self.sample(t)[1]
-
-    def xddot_d(self, t: float) -> np.ndarray:
-        return self.sample(t)[2]
 
 
 class DesiredTrajectory(LeafSystem):
