@@ -2,8 +2,10 @@
 
 ``python -m rrc_drake.endurance --duration 600 --out DIR`` (``make endurance``) runs sim1b's scenario (the
 cosine profile keeps oscillating: x_d(t) = 2.8 − 0.8 cos(1.25 t)) with the proposed controller, in the fast
-configuration with ``simulator.log_decimation`` = 100, once with the paper's law and once with the
-σ-modification (``leakage``) on laws (4) and (5). Each case runs in its own Python process, so its peak
+configuration with ``simulator.log_decimation`` = 10 (the run's metrics come from every sample; the stored
+logs, and so the per-window maxima and the gain and pose series below, from every tenth: 10 ms), once with
+the paper's law and once with the σ-modification (``leakage``)
+on laws (4) and (5). Each case runs in its own Python process, so its peak
 resident memory (``ru_maxrss``) is its own. Written to ``DIR/endurance.json`` and printed:
 
 - peak memory [MB] and wall time;
@@ -45,7 +47,7 @@ def run_case(duration: float, leakage: float, window: float) -> dict:
     """One endurance run in this process (see the module docstring)."""
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
     scenario.duration = duration
-    scenario.simulator = dataclasses.replace(FAST_SIMULATOR, log_period=1e-3, log_decimation=100)
+    scenario.simulator = dataclasses.replace(FAST_SIMULATOR, log_period=1e-3, log_decimation=10)
     config = scenario.controllers["proposed"]
     config.position.leakage = leakage
     config.force.leakage = leakage
@@ -55,7 +57,7 @@ def run_case(duration: float, leakage: float, window: float) -> dict:
     wall = time.perf_counter() - start
     s = run.signals
     gains = loop.fused.controller.UnpackAdaptiveState(s["adaptive_state"].T)
-    first = int(np.searchsorted(s["t_adaptive_state"], window)) - 1
+    first = int(np.searchsorted(s["t"], window)) - 1
     gain_drift = {}
     for name in ("K_I", "K_pf", "K_pp", "d_p", "d_f"):
         series = gains[name][0, 0]  # l = j = 1: the scalar gain per logged sample

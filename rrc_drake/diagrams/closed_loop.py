@@ -45,7 +45,7 @@ from pydrake.systems.primitives import (
 )
 
 from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, PayloadConfig, SetArmParameters
-from rrc_drake.diagrams.logs import CHUNK_SAMPLES, LogCollector
+from rrc_drake.diagrams.logs import CHUNK_SAMPLES, LogCollector, Thinned
 from rrc_drake.diagrams.measurement import (
     AddMeasurements,
     FillDelays,
@@ -68,6 +68,7 @@ from rrc_drake.diagrams.scenario import (
     WallSurfaceCoordinates,
 )
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
+from rrc_drake.metrics import FullRateMetrics
 from rrc_drake.objectives import (
     DidNotConvergeError,
     KinematicObjective,
@@ -112,6 +113,10 @@ class RunResult:
     sim_time_s: float = 0.0
     terminated_early: str = ""
     stopped_at_s: float | None = None
+    full_rate: FullRateMetrics | None = None
+    """The metrics' sums over every sample, accumulated while the run streamed (rrc_drake.metrics)."""
+    decimated: bool = False
+    """Whether ``signals`` keep one sample in ``simulator.log_decimation`` (> 1)."""
 
     @property
     def status(self) -> str:
@@ -479,9 +484,17 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
         loop.visualizer.StartRecording()
     terminated, stopped_at = "", None
     period = scenario.controllers[loop.controller_name].period
-    columns = {"control_state": loop.fused.full_rate_columns()} if loop.fused is not None else {}
-    capacity = int(scenario.duration / period) + 2
-    collector = LogCollector(loop.loggers, settings.log_decimation, columns, capacity)
+    collector = LogCollector(loop.loggers)
+    full = FullRateMetrics(loop.theta0, scenario.settle_time, loop.arm.effort_limits)
+    thin = Thinned(settings.log_decimation)
+
+    def consume(t: np.ndarray, rows: dict, final: dict | None = None) -> None:
+        """Names one aligned chunk's signals, adds every sample to the metrics, keeps 1 in d."""
+        if len(t):
+            named = _NamedSignals(loop, scenario, t, rows, final)
+            full.add(named)
+            thin.add(named)
+
     start = time.perf_counter()
     try:  # the runtime monitor ends a run that went bad at its first bad sample (systems.monitor)
         simulator.Initialize()
@@ -489,18 +502,25 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
         while context.get_time() < scenario.duration:  # chunks end on sample instants (diagrams.logs)
             chunk += CHUNK_SAMPLES
             status = simulator.AdvanceTo(min(chunk * period, scenario.duration))
-            collector.drain(context)
+            consume(*collector.drain(context))
             if status.reason() != status.ReturnReason.kReachedBoundaryTime:
                 terminated = status.message()
                 break
     except (RuntimeError, ValueError) as e:  # e.g. a map refusing a singular Jacobian, Drake's integrator
         terminated = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        collector.drain(context)
+        consume(*collector.drain(context))
     if terminated:
         stopped_at = context.get_time()
     wall = time.perf_counter() - start
     if loop.visualizer is not None:
         loop.visualizer.PublishRecording()
+    t, rows, repeated = collector.finish(context)
+    final = None
+    if repeated and loop.fused is not None and full.samples:
+        # The run ended on this sample, whose update did not happen: the held rows repeat the one before;
+        # the measured y, P, ψ are those of the final state, as a sensor on the plant would log them.
+        final = loop.fused.Measure(loop.fused.GetMyContextFromRoot(context))
+    consume(t, rows, final)
     result = RunResult(
         scenario.name,
         loop.controller_name,
@@ -509,45 +529,45 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
         sim_time_s=context.get_time(),
         terminated_early=terminated,
         stopped_at_s=stopped_at,
+        full_rate=full,
+        decimated=settings.log_decimation > 1,
     )
-    t, signals = collector.signals(context, period)
-    result.signals["t"] = t
-    result.signals.update(signals)
-    # Tracking errors E_p = x_d − x, E_f = P_d − P from the logged signals (the same numbers as Adder/Gain
-    # signals in the diagram, x_d + (−x) = x_d − x exactly, without two more systems and loggers per sample).
-    frame_sizes = (scenario.task_frame.l_p, scenario.task_frame.j)
+    result.signals.update(thin.signals())
+    return result
+
+
+def _NamedSignals(
+    loop: ClosedLoop, scenario: Scenario, t: np.ndarray, rows: dict[str, np.ndarray], final: dict | None
+) -> dict[str, np.ndarray]:
+    """The named signals of aligned log rows (the diagram's logger names, E_p, E_o, E_f, θ, θ̇).
+
+    Args:
+        final: y, P (ψ) to put in the last row (the fused system's measurement of the final state).
+    """
+    signals = {"t": t, **rows}
+    frame = scenario.task_frame
     if loop.fused is not None:
         # The fused system logs its samples (y_k, P_k, F_k, T_k …) in one state vector; x_d, P_d are the
         # trajectory's functions of time, evaluated at the log times.
-        state = result.signals.pop("control_state")
-        samples = result.signals.pop("control_state_samples", None)
-        result.signals.update(
-            loop.fused.Unpack(state) if samples is None else loop.fused.Unpack(samples, state)
-        )
-        if samples is not None:
-            result.signals["t_adaptive_state"] = result.signals.pop("t_control_state")
-            if "constraint_state" in result.signals:
-                result.signals["t_constraint_state"] = result.signals["t_adaptive_state"]
-        # The last row of a held signal repeats the one before (module docstring); the measured y, P, ψ
-        # at the final time are those of the final state, as a sensor on the plant would log them.
-        if len(t) > 1 and context.get_time() == t[-1]:  # else the update at t[-1] gave them
-            for key, value in loop.fused.Measure(loop.fused.GetMyContextFromRoot(context)).items():
-                result.signals[key][-1] = value
+        signals.update(loop.fused.Unpack(signals.pop("control_state")))
+        for key, value in (final or {}).items():
+            signals[key] = signals[key].copy()
+            signals[key][-1] = value
         traj = loop.fused.trajectory
-        result.signals["x_d"] = _sampled(traj.x_d, t, frame_sizes[0])
-        result.signals["P_d"] = _sampled(traj.P_d, t, frame_sizes[1])
-    frame = scenario.task_frame
-    l_p, l = frame.l_p, frame.l
-    y = result.signals["y"]
+        signals["x_d"] = _sampled(traj.x_d, t, frame.l_p)
+        signals["P_d"] = _sampled(traj.P_d, t, frame.j)
     for name in ("P", "P_d", "x_d"):  # a subspace of size 0 has no sensor, no set-point and no logger
-        result.signals.setdefault(name, np.zeros((len(t), 0)))
-    result.signals["E_p"] = result.signals["x_d"] - y[:, :l_p]
-    result.signals["E_o"] = -y[:, l_p:l]  # the orientation rows track x_o = 0 (rrc_drake.kinematics)
-    result.signals["E_f"] = result.signals["P_d"] - result.signals["P"]
+        signals.setdefault(name, np.zeros((len(t), 0)))
+    # Tracking errors E_p = x_d − x, E_f = P_d − P from the logged signals (the same numbers as Adder/Gain
+    # signals in the diagram, x_d + (−x) = x_d − x exactly, without two more systems and loggers per sample).
+    y = signals["y"]
+    signals["E_p"] = signals["x_d"] - y[:, : frame.l_p]
+    signals["E_o"] = -y[:, frame.l_p : frame.l]  # the orientation rows track x_o = 0 (rrc_drake.kinematics)
+    signals["E_f"] = signals["P_d"] - signals["P"]
     n = len(loop.theta0)
-    result.signals["theta"] = result.signals["state"][:, :n]
-    result.signals["thetadot"] = result.signals["state"][:, n:]
-    return result
+    signals["theta"] = signals["state"][:, :n]
+    signals["thetadot"] = signals["state"][:, n:]
+    return signals
 
 
 def _sampled(fn, t: np.ndarray, size: int) -> np.ndarray:

@@ -99,9 +99,8 @@ class SimulatorSettings:
         accuracy: the error-controlled integrator's target accuracy.
         max_step: the largest integration step [s].
         log_period: sampling period of the loggers [s] (it must equal the controller period).
-        log_decimation: keep the adaptive laws' states (gains, integrals) every this many samples (≥ 1);
-            the signals that the metrics use (joint state, T, F, y, P, ψ) are always kept at every sample.
-            For long runs: the adaptive states are most of what a run logs.
+        log_decimation: keep one sample in this many (≥ 1) of every logged signal, for long runs; the
+            metrics are accumulated from every sample while the run streams (rrc_drake.diagrams.logs).
     """
 
     integrator: str = "runge_kutta3"
