@@ -2,8 +2,8 @@
 
 ``python -m rrc_drake.endurance --duration 600 --out DIR`` (``make endurance``) runs sim1b's scenario (the
 cosine profile keeps oscillating: x_d(t) = 2.8 − 0.8 cos(1.25 t)) with the proposed controller, in the fast
-configuration with ``simulator.log_decimation`` = 10 (the run's metrics come from every sample; the stored
-logs, and so the per-window maxima and the gain and pose series below, from every tenth: 10 ms), once with
+configuration with ``simulator.log_decimation`` = 100 (the run's metrics come from every sample; the stored
+logs, and so the per-window maxima and the gain and pose series below, from every 100th: 0.1 s), once with
 the paper's law and once with the σ-modification (``leakage``)
 on laws (4) and (5). Each case runs in its own Python process, so its peak
 resident memory (``ru_maxrss``) is its own. Written to ``DIR/endurance.json`` and printed:
@@ -31,6 +31,7 @@ import numpy as np
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
 from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
+from rrc_drake.metrics import compute_metrics
 
 
 def _windows(t: np.ndarray, values: dict[str, np.ndarray], window: float) -> list[dict]:
@@ -47,7 +48,7 @@ def run_case(duration: float, leakage: float, window: float) -> dict:
     """One endurance run in this process (see the module docstring)."""
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
     scenario.duration = duration
-    scenario.simulator = dataclasses.replace(FAST_SIMULATOR, log_period=1e-3, log_decimation=10)
+    scenario.simulator = dataclasses.replace(FAST_SIMULATOR, log_period=1e-3, log_decimation=100)
     config = scenario.controllers["proposed"]
     config.position.leakage = leakage
     config.force.leakage = leakage
@@ -66,7 +67,11 @@ def run_case(duration: float, leakage: float, window: float) -> dict:
     period = 2 * math.pi / omega
     phases = np.searchsorted(run.t, np.arange(0.0, run.t[-1], period))  # θ(0), then once per period
     theta = s["theta"][phases]
+    full = compute_metrics(run, settle_time=scenario.settle_time, effort_limits=loop.arm.effort_limits)
     return {
+        "metrics_every_sample": {
+            k: full[k] for k in ("max_abs_Ep", "max_abs_Ef_after_0.1s", "rms_Ef_after_0.1s")
+        },
         "duration_s": duration,
         "leakage_per_s": leakage,
         "status": run.status,
@@ -120,7 +125,9 @@ def main(argv: list[str] | None = None) -> int:
             f"{result['wall_time_s']:.0f} s wall ({result['realtime_factor']:.1f}x); max|E_p| per window "
             f"{worst[0]:.3g} … {worst[-1]:.3g} mm; K_I {result['gains']['K_I']['end_of_first_window']:.4g} → "
             f"{result['gains']['K_I']['end']:.4g}; θ drift at equal phase "
-            f"{result['theta_at_phase']['max_change_rad']:.3g} rad",
+            f"{result['theta_at_phase']['max_change_rad']:.3g} rad; every sample: max|E_p| "
+            f"{result['metrics_every_sample']['max_abs_Ep'] * 1e3:.3g} mm, max|E_f| after 0.1 s "
+            f"{result['metrics_every_sample']['max_abs_Ef_after_0.1s']:.3g} N",
             flush=True,
         )
     args.out.mkdir(parents=True, exist_ok=True)
