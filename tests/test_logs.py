@@ -56,7 +56,7 @@ def test_decimation_thins_the_logs_and_keeps_the_full_rate_metrics(name, control
 
 def test_streamed_metrics_equal_the_metrics_of_the_whole_log():
     """The metrics accumulated while a run streams equal those recomputed from its (full) logs."""
-    scenario, run = _run("sim1b", "wp", True, 1, 0.3)
+    _, run = _run("sim1b", "wp", True, 1, 0.3)
     streamed = compute_metrics(run, settle_time=0.1)
     run.full_rate = None  # recompute from run.signals
     again = compute_metrics(run, settle_time=0.1)
