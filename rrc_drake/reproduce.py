@@ -171,7 +171,7 @@ def run_scenario(
         print(
             f"{scenario.name:>8s} {name:>9s}: simulated {run.sim_time_s:6.3f} s in {run.wall_time_s:6.2f} s "
             f"wall ({run.sim_time_s / max(run.wall_time_s, 1e-9):5.2f}x real time)"
-            + (f"  TERMINATED: {run.terminated_early}" if run.terminated_early else ""),
+            + (f"  {_stop_label(scenario, name)}: {run.terminated_early}" if run.terminated_early else ""),
             flush=True,
         )
     w_runs: dict[str, np.ndarray] = {}
@@ -282,6 +282,12 @@ def simulate(
         write_outputs(results, stage)
         write_scenario_figures(scenario, runs, stage / "figures")
     return results
+
+
+def _stop_label(scenario: Scenario, controller: str) -> str:
+    """How a stopped run is announced: as documented by its scenario (expected_status) or not."""
+    expected = scenario.controllers[controller].expected_status == "diverged"
+    return "STOPPED (as its scenario expects)" if expected else "TERMINATED"
 
 
 def diverged_runs(results: dict) -> list[str]:
