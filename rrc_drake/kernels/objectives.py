@@ -138,8 +138,9 @@ def manipulability(J, dJ, a, J_W, R, L, order, grad, hess):  # pragma: no cover
     matmul(LP, R, V)
     T2 = np.empty((n, n))
     contract_second_derivatives(a, J_W, V, T2)
+    inner = np.empty((n, n))  # the bracket of the module docstring's ∂²w/∂θ_k∂θ_q, for every (k, q)
     for k in range(n):
-        for q in range(k, n):
+        for q in range(n):
             t_kk = 0.0
             t_m = 0.0
             for x in range(m):
@@ -150,21 +151,10 @@ def manipulability(J, dJ, a, J_W, R, L, order, grad, hess):  # pragma: no cover
             for x in range(m):
                 for j in range(n):
                     t_d += QiD[k, x, j] * D[q, x, j]
-            hkq = w * (u[k] * u[q] - t_kk - t_m + t_d + T2[k, q])
-            # symmetrize as the numpy form did: ½(H + Hᵀ) with the (q, k) term
-            t_kk2 = 0.0
-            t_m2 = 0.0
-            for x in range(m):
-                for y in range(m):
-                    t_kk2 += K[q, x, y] * K[k, y, x]
-                    t_m2 += K[k, x, y] * Mq[q, x, y]
-            t_d2 = 0.0
-            for x in range(m):
-                for j in range(n):
-                    t_d2 += QiD[q, x, j] * D[k, x, j]
-            hqk = w * (u[q] * u[k] - t_kk2 - t_m2 + t_d2 + T2[q, k])
-            hess[k, q] = 0.5 * (hkq + hqk)
-            hess[q, k] = hess[k, q]
+            inner[k, q] = u[k] * u[q] - t_kk - t_m + t_d + T2[k, q]
+    for k in range(n):  # ½(H + Hᵀ): the bracket is symmetric only up to rounding
+        for q in range(n):
+            hess[k, q] = 0.5 * (w * inner[k, q] + w * inner[q, k])
     return w
 
 
