@@ -181,28 +181,14 @@ def test_fast_configuration_metrics_match_the_reference(controller):
 
 @pytest.mark.parametrize("fused", [False, True])
 @pytest.mark.parametrize("name", ["sim1b", "sim2"])
-def test_model_free_controllers_never_read_the_dynamics(monkeypatch, name, fused):
+def test_model_free_controllers_never_read_the_dynamics(forbid_dynamics, name, fused):
     """SPEC §3: the proposed controllers (maps (16), (18)) run without H, C(q,v)v, gravity or damping."""
-    from pydrake.multibody.plant import MultibodyPlant
-    from pydrake.multibody.tree import RevoluteJoint
-
-    def forbidden(*args, **kwargs):
-        raise AssertionError("a model-free controller read the dynamic model")
-
     scenario = LoadScenario(filename=EXAMPLES / f"{name}.yaml")
     scenario.duration = 0.05
     from rrc_drake.diagrams.closed_loop import InitialConfiguration
 
     theta0 = InitialConfiguration(scenario)  # off-line kinematics (29), before the patch
-    for method in (
-        "CalcMassMatrix",
-        "CalcMassMatrixViaInverseDynamics",
-        "CalcBiasTerm",
-        "CalcGravityGeneralizedForces",
-        "CalcInverseDynamics",
-    ):
-        monkeypatch.setattr(MultibodyPlant, method, forbidden)
-    monkeypatch.setattr(RevoluteJoint, "default_damping", forbidden)
+    forbid_dynamics()
     run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", theta0, fused=fused), scenario)
     assert not run.terminated_early and abs(run.signals["E_f"][-1, 0]) < 10.0
     # The check itself bites: the WP map (model-based) fails under the same patch.

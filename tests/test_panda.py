@@ -254,25 +254,11 @@ def test_panda_fused_equals_modular():
 
 
 @pytest.mark.parametrize("fused", [False, True], ids=["modular", "fused"])
-def test_panda_model_free_controllers_never_read_the_dynamics(monkeypatch, fused):
+def test_panda_model_free_controllers_never_read_the_dynamics(forbid_dynamics, fused):
     """SPEC §3 on the Panda under gravity: 'proposed' (18) and 'jt' (16) run without H, C(q,v)v, gravity
     or damping; the same controller with gravity_compensation fails under the same patch."""
-    from pydrake.multibody.plant import MultibodyPlant
-    from pydrake.multibody.tree import RevoluteJoint
-
-    def forbidden(*args, **kwargs):
-        raise AssertionError("a model-free controller read the dynamic model")
-
     scenario = _panda_scenario(0.02)
-    for method in (
-        "CalcMassMatrix",
-        "CalcMassMatrixViaInverseDynamics",
-        "CalcBiasTerm",
-        "CalcGravityGeneralizedForces",
-        "CalcInverseDynamics",
-    ):
-        monkeypatch.setattr(MultibodyPlant, method, forbidden)
-    monkeypatch.setattr(RevoluteJoint, "default_damping", forbidden)
+    forbid_dynamics()
     for controller in ("proposed", "jt"):
         run = SimulateClosedLoop(MakeClosedLoop(scenario, controller, fused=fused), scenario)
         assert not run.terminated_early and run.sim_time_s == pytest.approx(0.02)

@@ -15,7 +15,7 @@ singular (the wrappers raise with the reason).
 import numpy as np
 from numba import njit
 
-from rrc_drake.kernels.linalg import cholesky_solve, lu_solve, matmul, matmul_at, matTvec
+from rrc_drake.kernels.linalg import cholesky_solve, lu_solve, matmul, matmul_at, matTvec, matvec
 
 
 @njit(cache=True)
@@ -53,19 +53,11 @@ def min_torque(J, H, F, T):  # pragma: no cover
     XtX = np.empty((m, m))
     matmul_at(X, X, XtX)
     rhs = np.empty((m, 1))
-    for a in range(m):
-        acc = 0.0
-        for b in range(m):
-            acc += Linv[a, b] * F[b]
-        rhs[a, 0] = acc
+    matvec(Linv, F, rhs[:, 0])
     z = np.empty((m, 1))
     if not lu_solve(XtX, rhs, z):
         return 3
-    for i in range(n):
-        acc = 0.0
-        for a in range(m):
-            acc += X[i, a] * z[a, 0]
-        T[i] = acc
+    matvec(X, z[:, 0], T)
     return 0
 
 
@@ -77,19 +69,13 @@ def null_space_compensation(J, H, F, v, T):  # pragma: no cover
     if not _X_and_Linv(J, H, X, Linv):
         return 1
     Xtv = np.empty((m, 1))
-    for a in range(m):
-        acc = 0.0
-        for i in range(n):
-            acc += X[i, a] * v[i]
-        Xtv[a, 0] = acc
+    matTvec(X, v, Xtv[:, 0])
     w = np.empty((m, 1))
     if not lu_solve(Linv, Xtv, w):
         return 2
+    matTvec(J, F - w[:, 0], T)  # Jᵀ(F − Λ Xᵀ v)
     for i in range(n):
-        acc = v[i]
-        for a in range(m):
-            acc += J[a, i] * (F[a] - w[a, 0])
-        T[i] = acc
+        T[i] += v[i]
     return 0
 
 

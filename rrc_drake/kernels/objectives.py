@@ -16,7 +16,16 @@ with V = (L P) R (n×3); the last sum is :func:`contract_second_derivatives`, O(
 import numpy as np
 from numba import njit
 
-from rrc_drake.kernels.linalg import cholesky, cholesky_solve, lu_solve, matmul, matmul_at, matmul_bt
+from rrc_drake.kernels.linalg import (
+    cholesky,
+    cholesky_solve,
+    lu_solve,
+    matmul,
+    matmul_at,
+    matmul_bt,
+    matTvec,
+    matvec,
+)
 
 
 @njit(cache=True)
@@ -212,24 +221,14 @@ def projected_times(J, dJ, B, v, A, dAv):  # pragma: no cover
             for y in range(m):
                 acc -= BJp[b, y] * J[y, j]
             A[b, j] = acc
-    s = np.empty(m)
-    for y in range(m):
-        acc = 0.0
-        for j in range(n):
-            acc += Jp[j, y] * v[j]
-        s[y] = acc
+    s = np.empty(m)  # J⁺ᵀ v
+    matTvec(Jp, v, s)
     Jv = np.empty(m)
-    for y in range(m):
-        acc = 0.0
-        for j in range(n):
-            acc += J[y, j] * v[j]
-        Jv[y] = acc
-    Nv = np.empty(n)
+    matvec(J, v, Jv)
+    Nv = np.empty(n)  # (I − J⁺J) v
+    matvec(Jp, Jv, Nv)
     for j in range(n):
-        acc = v[j]
-        for y in range(m):
-            acc -= Jp[j, y] * Jv[y]
-        Nv[j] = acc
+        Nv[j] = v[j] - Nv[j]
     U = np.zeros((n, n))
     Vm = np.zeros((m, n))
     for i in range(m):
