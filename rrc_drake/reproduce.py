@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.diagrams.arm_model import EffortLimits
+from rrc_drake.diagrams.arm_model import ArmModelNotes, EffortLimits
 from rrc_drake.diagrams.closed_loop import (
     CheckScenario,
     InitialConfiguration,
@@ -148,6 +148,9 @@ def run_scenario(
     if theta0 is None:
         theta0 = InitialConfiguration(scenario)  # shared by all controllers of the scenario
     runs: dict[str, RunResult] = {}
+    notes = list(ArmModelNotes(scenario.plant))  # Drake's warnings about the model, once, in words
+    for note in notes:
+        print(f"{scenario.name:>8s} model: {note}", flush=True)
     meshcat = _meshcat() if animate else None
     for name in scenario.controllers:
         # The modular diagram's graph is written in both configurations: it shows the data flow.
@@ -208,6 +211,7 @@ def run_scenario(
             ),
             "configuration": configuration,
             "expected_status": scenario.controllers[name].expected_status,
+            "model_notes": notes,
         }
         for name, run in runs.items()
     }

@@ -91,19 +91,20 @@ def test_cli_bad_model_url_exits_2_with_one_line(tmp_path, capsys, case):
     assert not out.exists()
 
 
-def test_panda_urdf_is_refused_for_contact_with_a_pointer_to_panda_collision():
-    """panda.urdf's collision meshes are .stl, which Drake's point contact cannot use."""
-    with pytest.raises(ValueError, match=r"plant\.model_file") as info:
-        AddArmAndWall(DiagramBuilder(), panda_config(PANDA_URDF))
-    assert "panda_collision.urdf" in str(info.value) and ".stl" in str(info.value)
+def test_panda_urdf_link_collisions_are_refused_naming_the_links():
+    """panda.urdf's collision meshes are .stl, which Drake's point contact cannot use: with
+    plant.link_collisions the error names the links and the remedy (without: tests/test_model_geometry.py)."""
+    with pytest.raises(ValueError, match=r"^plant\.link_collisions") as info:
+        AddArmAndWall(DiagramBuilder(), panda_config(PANDA_URDF, link_collisions=True))
+    assert "'panda_link1' (link1.stl)" in str(info.value) and "convex .obj" in str(info.value)
 
 
 def test_panda_urdf_refusal_leaves_the_builder_empty():
     """AddArmAndWall's contract: "Nothing is added to ``builder`` then" (a later Build() would abort on the
     duplicate names 'plant' and 'scene_graph' if the caller retried with another model)."""
     builder = DiagramBuilder()
-    with pytest.raises(ValueError, match=r"plant\.model_file"):
-        AddArmAndWall(builder, panda_config(PANDA_URDF))
+    with pytest.raises(ValueError, match=r"plant\.link_collisions"):
+        AddArmAndWall(builder, panda_config(PANDA_URDF, link_collisions=True))
     assert [system.get_name() for system in builder.GetSystems()] == []
 
 

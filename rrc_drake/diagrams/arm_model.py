@@ -47,6 +47,8 @@ from pydrake.multibody.tree import (
 from pydrake.systems.framework import Context
 
 from rrc_drake import FOUR_LINK_URDF
+from rrc_drake.diagrams.model_geometry import CheckCollisionMeshes, ParseModel
+from rrc_drake.diagrams.model_notes import NotesFor, ParseOnce
 
 #: The frame the project adds at the task's end-effector point E (the tip frame's origin plus the offset).
 TIP_FRAME_NAME = "rrc_tip"
@@ -154,6 +156,10 @@ class ArmModelConfig:
         mass_scale: the links' masses and inertias scaled by this factor: one number for every link, or
             one per moving link (n, from the base). Applied to a plant's context (:func:`SetArmParameters`).
         damping_scale: the joints' viscous damping scaled by this factor: one number, or one per joint.
+        reflected_inertia: the motors' inertia reflected through their gears, ρ²·I_r [kg·m²], added to
+            each joint's diagonal of the mass matrix (Drake's actuator rotor inertia and gear ratio): one
+            number for every actuated joint, or one per actuated joint (from the base); empty: none (or the
+            model's own). A data sheet's rotor inertia I_r times the gear ratio ρ squared.
     """
 
     model_file: str = str(FOUR_LINK_URDF)
@@ -163,6 +169,7 @@ class ArmModelConfig:
     payload: PayloadConfig = field(default_factory=PayloadConfig)
     mass_scale: list[float] = field(default_factory=lambda: [1.0])
     damping_scale: list[float] = field(default_factory=lambda: [1.0])
+    reflected_inertia: list[float] = field(default_factory=list)
 
     def is_nominal(self) -> bool:
         """No payload and unit scales: the model as the file states it."""
@@ -317,25 +324,34 @@ def _add_tip_frame(plant: MultibodyPlant, instance: ModelInstanceIndex, tip: Tip
     return plant.AddFrame(FixedOffsetFrame(TIP_FRAME_NAME, frame.body().body_frame(), X_BE))
 
 
-def AddArmModel(plant: MultibodyPlant, config: ArmModelConfig) -> tuple[ModelInstanceIndex, Frame]:
+def AddArmModel(
+    plant: MultibodyPlant, config: ArmModelConfig, link_collisions: bool = False
+) -> tuple[ModelInstanceIndex, Frame]:
     """Parses the arm into ``plant`` (not finalized) and completes it (module docstring).
+
+    Args:
+        link_collisions: keep the model's own collision geometry (``plant.link_collisions``); without it
+            the model is parsed without its ``<collision>`` elements (:mod:`.model_geometry`).
 
     Returns:
         (the model instance, the added tip frame :data:`TIP_FRAME_NAME`).
 
     Raises:
-        ValueError: naming the field (plant.model_file, plant.locked_joints, plant.tip.frame).
+        ValueError: naming the field (plant.model_file, plant.link_collisions, plant.locked_joints,
+            plant.reflected_inertia, plant.tip.frame).
     """
     parser = MakeParser(plant)
     path = ResolveModelFile(config.model_file, parser)
+    if link_collisions:
+        CheckCollisionMeshes(path, config.model_file)
     try:
-        models = parser.AddModels(str(path))
+        models = ParseOnce(path, lambda: ParseModel(parser, path, link_collisions))
     except Exception as e:  # Drake raises RuntimeError with the parser's message
         hint = ""
-        if "MakeConvexHull" in str(e):  # e.g. panda.urdf's .stl collision meshes, in a plant with contact
+        if "MakeConvexHull" in str(e):  # a collision mesh Drake's contact cannot read
             hint = (
-                "; point contact needs collision meshes as .obj, .vtk or .gltf (or primitive shapes): use a "
-                "model with those (example-robot-data's panda_collision.urdf for the Panda)"
+                "; Drake's contact reads collision meshes only as .obj, .vtk or .gltf: give the links convex "
+                ".obj collision meshes or primitive shapes, or set plant.link_collisions: false"
             )
         raise ValueError(
             f"plant.model_file: cannot parse {config.model_file!r}: {_first_line(e)}{hint}"
@@ -347,9 +363,24 @@ def AddArmModel(plant: MultibodyPlant, config: ArmModelConfig) -> tuple[ModelIns
     _lock_joints(plant, instance, config)
     _add_missing_actuators(plant, instance, path)
     _scale_damping(plant, instance, config.damping_scale)
+    _set_reflected_inertia(plant, instance, config.reflected_inertia)
     tip = _add_tip_frame(plant, instance, config.tip)
     _add_payload(plant, instance, tip, config.payload)
     return instance, tip
+
+
+def ArmModelNotes(config: ArmModelConfig) -> tuple[str, ...]:
+    """What the simulation makes of the model, for the run's report: the summary of Drake's parser
+    warnings about the model file (:mod:`.model_notes`, once per file) and the reflected inertia given."""
+    path = ResolveModelFile(config.model_file)
+    notes = NotesFor(path)
+    if notes is None:  # not parsed yet in this process: parse it once (no SceneGraph, no geometry)
+        AddArmModel(MultibodyPlant(0.0), config)
+        notes = NotesFor(path) or ()
+    if config.reflected_inertia:
+        values = ", ".join(f"{v:.4g}" for v in config.reflected_inertia)
+        notes += (f"reflected rotor inertia [{values}] kg·m² added to the joints (plant.reflected_inertia)",)
+    return notes
 
 
 def _per_joint(name: str, value: list[float], n: int) -> np.ndarray:
@@ -370,6 +401,47 @@ def _scale_damping(plant: MultibodyPlant, instance: ModelInstanceIndex, scale: l
     factors = _per_joint("damping_scale", scale, len(joints))
     for joint, factor in zip(joints, factors, strict=True):
         joint.set_default_damping_vector(joint.default_damping_vector() * factor)
+
+
+def CheckReflectedInertia(value: list[float], n: int | None = None) -> np.ndarray:
+    """``plant.reflected_inertia`` as numbers ≥ 0 [kg·m²]: one, or n (one per actuated joint) if n is given.
+
+    Raises:
+        ValueError: naming plant.reflected_inertia.
+    """
+    try:
+        v = np.asarray(value, dtype=float) if not isinstance(value, (str, bool)) else np.zeros((0, 0))
+    except (TypeError, ValueError):
+        v = np.zeros((0, 0))
+    sized = n is None or v.size in (0, 1, n)
+    if v.ndim != 1 or not sized or not np.all(np.isfinite(v)) or np.any(v < 0):
+        count = "" if n is None else f" or {n} (one per actuated joint, from the base)"
+        raise ValueError(
+            f"plant.reflected_inertia must be a list of one number ≥ 0 [kg·m²]{count}, got {value!r}"
+        )
+    return v
+
+
+def _set_reflected_inertia(plant: MultibodyPlant, instance: ModelInstanceIndex, value: list[float]) -> None:
+    """Each joint's actuator gets rotor inertia I_r = the given reflected inertia and gear ratio ρ = 1.
+
+    Drake adds ρ²·I_r to the joint's diagonal entry of the mass matrix (JointActuator's reflected inertia)
+    and uses ρ for nothing else: the actuation input and its effort limit stay the joint-side torque. Only
+    the product matters, so the data sheet's rotor inertia × gear ratio² is stored with ρ = 1. An empty
+    list keeps the model's own values (none for a plain URDF).
+    """
+    joints = _moving_joints(plant, instance)
+    inertia = CheckReflectedInertia(value, len(joints))
+    if inertia.size == 0:
+        return
+    actuators = {
+        int(plant.get_joint_actuator(i).joint().index()): plant.get_joint_actuator(i)
+        for i in plant.GetJointActuatorIndices()
+    }
+    for joint, reflected in zip(joints, np.broadcast_to(inertia, (len(joints),)), strict=True):
+        actuator = actuators[int(joint.index())]
+        actuator.set_default_gear_ratio(1.0)
+        actuator.set_default_rotor_inertia(float(reflected))
 
 
 #: The name of the payload body (:class:`PayloadConfig`).

@@ -41,7 +41,9 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from rrc_drake.diagrams.arm_model import (
     AddArmModel,
     ArmModelConfig,
+    ArmModelNotes,
     CheckArm,
+    CheckReflectedInertia,
     EffortLimits,
     SetArmParameters,
     TipConfig,
@@ -106,7 +108,9 @@ class PlantConfig(ArmModelConfig):
         model_file, tip, locked_joints: the arm (:class:`~rrc_drake.diagrams.arm_model.ArmModelConfig`).
         wall: the compliant wall (or table).
         link_collisions: whether the model's own collision geometry touches the wall too; off by default,
-            as in the paper, where only the tip touches it (the inner links may pass through z < 0).
+            as in the paper, where only the tip touches it (the inner links may pass through z < 0). Off,
+            the model's collision geometry is not loaded at all (any mesh format then loads; visual
+            geometry stays); on, its meshes must be .obj, .vtk or .gltf, or primitive shapes.
         time_step: 0 for a continuous plant (default, the accurate one); > 0 for a discrete SAP plant.
         gravity: gravity vector in world [m/s²]; the paper's is along −y, orthogonal to the x–z plane.
     """
@@ -118,6 +122,7 @@ class PlantConfig(ArmModelConfig):
 
     def __post_init__(self) -> None:
         self.tip.__post_init__()
+        CheckReflectedInertia(self.reflected_inertia)
         if not (np.isfinite(self.time_step) and self.time_step >= 0):
             raise ValueError(f"plant.time_step must be >= 0 [s], got {self.time_step!r}")
         g = np.asarray(self.gravity, dtype=float)
@@ -135,6 +140,8 @@ class ArmAndWall(NamedTuple):
     tip_body: Body
     tip_radius: float
     effort_limits: np.ndarray
+    #: What the simulation makes of the model (Drake's parser warnings, once per kind, in words).
+    model_notes: tuple[str, ...] = ()
 
 
 def _contact_material(stiffness: float, time_step: float, friction: float = 0.0) -> ProximityProperties:
@@ -158,7 +165,7 @@ def _validate_model(config: PlantConfig) -> None:
     """
     probe, probe_scene_graph = MultibodyPlant(0.0), SceneGraph()  # both alive until the end (a reference)
     probe.RegisterAsSourceForSceneGraph(probe_scene_graph)
-    AddArmModel(probe, config)
+    AddArmModel(probe, config, config.link_collisions)
     probe.Finalize()
     CheckArm(probe, config)
     SetArmParameters(probe, probe.CreateDefaultContext(), config)  # mass_scale's size and values
@@ -247,7 +254,7 @@ def AddArmAndWall(
         discrete_contact_approximation="sap" if config.time_step > 0 else "",
     )
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
-    instance, tip = AddArmModel(plant, config)
+    instance, tip = AddArmModel(plant, config, config.link_collisions)
     k_each = 2.0 * config.wall.stiffness  # series combination k₁k₂/(k₁+k₂) = k
     radius = float(config.tip.radius)
     sphere = plant.RegisterCollisionGeometry(
@@ -263,7 +270,8 @@ def AddArmAndWall(
         before_finalize(plant, scene_graph, instance)
     plant.Finalize()
     _filter_collisions(plant, scene_graph, instance, wall, sphere, config.link_collisions)
-    return ArmAndWall(plant, scene_graph, instance, tip, tip.body(), radius, EffortLimits(plant))
+    notes = ArmModelNotes(config)
+    return ArmAndWall(plant, scene_graph, instance, tip, tip.body(), radius, EffortLimits(plant), notes)
 
 
 class Sensors(NamedTuple):
