@@ -15,6 +15,12 @@ The model contract (what a model file needs, and what this module supplies):
 - A joint without a ``<transmission>`` gets an actuator with the model's effort limit (URDF ``<limit
   effort>``; SDFormat ``<limit><effort>``; +∞ where the model gives none). Drake's MultibodyPlant clamps the
   actuation input to the actuators' effort limits.
+- The model's own collision geometry is loaded only with ``plant.link_collisions`` (then its meshes must be
+  ones Drake's contact reads); otherwise it is left out of the parsed text, so any mesh format loads
+  (:mod:`rrc_drake.diagrams.model_geometry`). Visual geometry is always loaded.
+- Drake's parser warnings are captured on every parse and summarized once per model file, one line per
+  kind (:mod:`rrc_drake.diagrams.model_notes`, :func:`ArmModelNotes`): joint friction and URDF gear
+  reductions are among what Drake does not simulate. ``reflected_inertia`` supplies the motors' inertia.
 - The tip is declared by the scenario (:class:`TipConfig`): a frame of the model and an offset in it. The
   project adds a frame :data:`TIP_FRAME_NAME` at that point (the end-effector point E of the task) and, in
   the simulated plant, the tip's contact sphere (:mod:`rrc_drake.diagrams.plant`); the model needs none.
@@ -49,6 +55,7 @@ from pydrake.systems.framework import Context
 from rrc_drake import FOUR_LINK_URDF
 from rrc_drake.diagrams.model_geometry import CheckCollisionMeshes, ParseModel
 from rrc_drake.diagrams.model_notes import NotesFor, ParseOnce
+from rrc_drake.diagrams.motors import SetReflectedInertia
 
 #: The frame the project adds at the task's end-effector point E (the tip frame's origin plus the offset).
 TIP_FRAME_NAME = "rrc_tip"
@@ -363,7 +370,7 @@ def AddArmModel(
     _lock_joints(plant, instance, config)
     _add_missing_actuators(plant, instance, path)
     _scale_damping(plant, instance, config.damping_scale)
-    _set_reflected_inertia(plant, instance, config.reflected_inertia)
+    SetReflectedInertia(plant, _moving_joints(plant, instance), config.reflected_inertia)
     tip = _add_tip_frame(plant, instance, config.tip)
     _add_payload(plant, instance, tip, config.payload)
     return instance, tip
@@ -401,47 +408,6 @@ def _scale_damping(plant: MultibodyPlant, instance: ModelInstanceIndex, scale: l
     factors = _per_joint("damping_scale", scale, len(joints))
     for joint, factor in zip(joints, factors, strict=True):
         joint.set_default_damping_vector(joint.default_damping_vector() * factor)
-
-
-def CheckReflectedInertia(value: list[float], n: int | None = None) -> np.ndarray:
-    """``plant.reflected_inertia`` as numbers ≥ 0 [kg·m²]: one, or n (one per actuated joint) if n is given.
-
-    Raises:
-        ValueError: naming plant.reflected_inertia.
-    """
-    try:
-        v = np.asarray(value, dtype=float) if not isinstance(value, (str, bool)) else np.zeros((0, 0))
-    except (TypeError, ValueError):
-        v = np.zeros((0, 0))
-    sized = n is None or v.size in (0, 1, n)
-    if v.ndim != 1 or not sized or not np.all(np.isfinite(v)) or np.any(v < 0):
-        count = "" if n is None else f" or {n} (one per actuated joint, from the base)"
-        raise ValueError(
-            f"plant.reflected_inertia must be a list of one number ≥ 0 [kg·m²]{count}, got {value!r}"
-        )
-    return v
-
-
-def _set_reflected_inertia(plant: MultibodyPlant, instance: ModelInstanceIndex, value: list[float]) -> None:
-    """Each joint's actuator gets rotor inertia I_r = the given reflected inertia and gear ratio ρ = 1.
-
-    Drake adds ρ²·I_r to the joint's diagonal entry of the mass matrix (JointActuator's reflected inertia)
-    and uses ρ for nothing else: the actuation input and its effort limit stay the joint-side torque. Only
-    the product matters, so the data sheet's rotor inertia × gear ratio² is stored with ρ = 1. An empty
-    list keeps the model's own values (none for a plain URDF).
-    """
-    joints = _moving_joints(plant, instance)
-    inertia = CheckReflectedInertia(value, len(joints))
-    if inertia.size == 0:
-        return
-    actuators = {
-        int(plant.get_joint_actuator(i).joint().index()): plant.get_joint_actuator(i)
-        for i in plant.GetJointActuatorIndices()
-    }
-    for joint, reflected in zip(joints, np.broadcast_to(inertia, (len(joints),)), strict=True):
-        actuator = actuators[int(joint.index())]
-        actuator.set_default_gear_ratio(1.0)
-        actuator.set_default_rotor_inertia(float(reflected))
 
 
 #: The name of the payload body (:class:`PayloadConfig`).

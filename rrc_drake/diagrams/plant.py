@@ -43,11 +43,11 @@ from rrc_drake.diagrams.arm_model import (
     ArmModelConfig,
     ArmModelNotes,
     CheckArm,
-    CheckReflectedInertia,
     EffortLimits,
     SetArmParameters,
     TipConfig,
 )
+from rrc_drake.diagrams.motors import CheckReflectedInertia
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 from rrc_drake.systems.sensors import ContactForceSensor, TaskSpaceSensor
 
