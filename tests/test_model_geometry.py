@@ -121,6 +121,57 @@ def test_obj_collision_meshes_enter_contact_with_link_collisions(tmp_path):
     assert len(_model_geometry(arm, Role.kProximity)) == 3 + 1  # three links and the tip sphere
 
 
+SDF = """<?xml version="1.0"?>
+<sdf version="1.7"><model name="arm">
+  <link name="base">
+    <visual name="v"><geometry><mesh><uri>meshes/part.stl</uri></mesh></geometry></visual>
+    <collision name="c"><geometry><mesh><uri>meshes/part.stl</uri></mesh></geometry></collision>
+  </link>
+  <link name="link1"><pose>0 0 0.3 0 0 0</pose>
+    <inertial><mass>1</mass><inertia><ixx>0.01</ixx><iyy>0.01</iyy><izz>0.01</izz></inertia></inertial>
+    <visual name="v"><geometry><mesh><uri>meshes/part.stl</uri></mesh></geometry></visual>
+    <collision name="c"><geometry><mesh><uri>meshes/part.stl</uri></mesh></geometry></collision>
+  </link>
+  <joint name="weld" type="fixed"><parent>world</parent><child>base</child></joint>
+  <joint name="j1" type="revolute"><parent>base</parent><child>link1</child>
+    <axis><xyz>0 1 0</xyz><limit><lower>-3</lower><upper>3</upper><effort>7</effort></limit></axis></joint>
+</model></sdf>
+"""
+
+
+def test_sdformat_stl_collisions_load_and_are_named(tmp_path):
+    two_link_urdf(tmp_path)  # the meshes
+    (tmp_path / "arm.sdf").write_text(SDF)
+    config = _config(tmp_path / "arm.sdf", tip=TipConfig(frame="link1"))
+    arm = AddArmAndWall(DiagramBuilder(), config)
+    assert arm.effort_limits.tolist() == [7.0] and len(_model_geometry(arm, Role.kIllustration)) == 2
+    with pytest.raises(ValueError, match=r"^plant\.link_collisions.*'base' \(part\.stl\), 'link1'"):
+        AddArmAndWall(DiagramBuilder(), dataclasses.replace(config, link_collisions=True))
+
+
+def test_drake_tags_survive_the_filtered_text(tmp_path):
+    """The text without <collision> keeps the drake: namespace: the model's own rotor inertia and gear ratio
+    (ρ²·I_r = 2²·0.5) reach the actuator when plant.reflected_inertia is empty."""
+    path = two_link_urdf(tmp_path)
+    text = path.read_text().replace(
+        '<robot name="arm">', '<robot name="arm" xmlns:drake="http://drake.mit.edu">'
+    )
+    path.write_text(
+        text.replace(
+            "</robot>",
+            '<transmission name="t1"><type>transmission_interface/SimpleTransmission</type>'
+            '<joint name="j1"/><actuator name="a1"><drake:rotor_inertia value="0.5"/>'
+            '<drake:gear_ratio value="2"/></actuator></transmission></robot>',
+        )
+    )
+    plant = MakeControllerPlant(_config(path))
+    actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
+    assert [(a.name(), a.default_reflected_inertia()) for a in actuators] == [
+        ("a1", 2.0),
+        ("j2_actuator", 0.0),
+    ]
+
+
 @pytest.mark.parametrize(
     "url, tip, locked",
     [(XARM7, "link_eef", []), (PANDA, "panda_hand_tcp", ["panda_finger_joint1", "panda_finger_joint2"])],
