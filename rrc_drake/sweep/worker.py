@@ -102,7 +102,7 @@ def _manipulability(scenario, run, theta0: np.ndarray) -> tuple[np.ndarray | Non
 
 def simulate_metrics(text: str, controller: str) -> dict:
     """The metrics of one controller of the scenario YAML ``text``, as ``rrc-drake simulate`` writes them."""
-    from rrc_drake.diagrams.arm_model import EffortLimits
+    from rrc_drake.diagrams.arm_model import ArmModelNotes, EffortLimits
     from rrc_drake.diagrams.closed_loop import InitialConfiguration, MakeClosedLoop, SimulateClosedLoop
     from rrc_drake.diagrams.plant import MakeControllerPlant
     from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
@@ -120,6 +120,7 @@ def simulate_metrics(text: str, controller: str) -> dict:
         **compute_metrics(run, w, wmax, scenario.settle_time, limits),
         "configuration": "fast",
         "expected_status": scenario.controllers[controller].expected_status,
+        "model_notes": list(ArmModelNotes(scenario.plant)),
     }
 
 
