@@ -316,7 +316,9 @@ def MakeClosedLoop(
         truth = AddSensors(builder, arm, frame, theta0, prefix="true_")
     if j:
         log("P", truth.force.GetOutputPort("P"))
-    monitor = builder.AddNamedSystem("runtime_monitor", RuntimeMonitor(n, j, config.period, scenario.limits))
+    monitor = builder.AddNamedSystem(
+        "runtime_monitor", RuntimeMonitor(n, j, config.period, scenario.limits, arm.effort_limits)
+    )
     builder.Connect(state_port, monitor.GetInputPort("joint_state"))
     builder.Connect(ftot.GetOutputPort("T"), monitor.GetInputPort("T"))
     if j:

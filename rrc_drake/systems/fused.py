@@ -19,7 +19,8 @@ At each sample t_k (period h) the update reads the plant state x(t_k) and contac
 and stores T_k with the samples in its discrete state; the output ``T`` is held until t_{k+1}.
 
 State layout (``control_state`` port): [T (n) | y (m) | ẏ (m) | P (j) | ψ (r) | Cartesian controller state
-(its held F first) | constraint controller state (held F_c first)], r = 0 without a constraint.
+(its held F first) | constraint controller state (held F_c first) | the runtime monitor's chatter counters
+(2n, :class:`~rrc_drake.systems.monitor.ChatterCheck`)], r = 0 without a constraint.
 """
 
 import numpy as np
@@ -30,7 +31,7 @@ from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
 from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
 from rrc_drake.systems.maps import ConstrainedMap, FTMapSystem, all_finite
-from rrc_drake.systems.monitor import RuntimeLimits, limit_violation
+from rrc_drake.systems.monitor import ChatterCheck, RuntimeLimits, limit_violation
 from rrc_drake.systems.sensors import ContactForceSensor
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
@@ -104,6 +105,10 @@ class FusedControlSystem(LeafSystem):
             self.slices["constraint_controller"] = slice(c, c + x_con.size)
             c += x_con.size
             parts.append(x_con)
+        self._chatter = ChatterCheck(self.limits, self.period, n, ftot_map.effort_limits)
+        self.slices["monitor"] = slice(c, c + self._chatter.size)
+        c += self._chatter.size
+        parts.append(np.zeros(self._chatter.size))
         self._x0 = np.concatenate(parts)
         self._state = self.DeclareDiscreteState(BasicVector(self._x0))
         self._joint_state = self.DeclareVectorInputPort(name="joint_state", size=2 * n)
@@ -185,6 +190,8 @@ class FusedControlSystem(LeafSystem):
         x_new[sl["ydot"]] = ydot_true
         x_new[sl["P"]] = P_true
         reason = limit_violation(self.limits, v_true, T, P_true)
+        if not reason:  # T_{k-1} is the state's T (0 before the first sample)
+            reason = self._chatter(T, x[sl["T"]], x[sl["monitor"]], x_new[sl["monitor"]])
         if reason:
             return EventStatus.ReachedTermination(self, reason)
         return EventStatus.Succeeded()
