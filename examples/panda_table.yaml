@@ -69,7 +69,9 @@ controllers:
       K_vp: {initial: 10.0, k1: 0.0}
   jt:                     # map (16) alone, no objective: the self-motion drifts under gravity
     map: jacobian_transpose
-    expected_status: diverged   # the runtime monitor stops it (joint speed past limits.max_joint_speed)
+    # The runtime monitor stops it (a wrist torque held at its 12 N*m limit for limits.chatter_window), so
+    # the acceptance bounds below, for runs that complete, do not judge it.
+    expected_status: diverged
     position: *xy
     orientation: *rot
     force: *normal
@@ -78,3 +80,16 @@ controllers:
     position: *xy
     orientation: *rot
     force: *normal
+# The task's bounds (issue 9), checked for every controller that is expected to complete (proposed and wp;
+# jt documents its divergence): metrics.md shows each bound, the value and pass/fail, and a bound that
+# fails makes `rrc-drake simulate`/`reproduce` exit 4. Keys: metrics.json's ("after" = t >= settle_time).
+acceptance:
+  max:
+    max_abs_Ep_after_0.5s: 1.0e-3      # [m]
+    max_abs_Eo_after_0.5s: 0.01        # [rad]
+    max_abs_Ef_after_0.5s: 1.0         # [N]
+    max_joint_excursion_rad: 0.5       # [rad] from theta(0), over the whole run
+    saturated_fraction: 0.0            # no sample with a joint at its effort limit
+    contact_lost_s_after_0.5s: 0.0     # [s] never off the table
+  min:
+    min_P_after_0.5s: 5.0              # [N] pressing at least half the 10 N set-point at every sample

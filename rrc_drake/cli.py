@@ -11,6 +11,8 @@ Exit status, each with at most one line on stderr (no traceback):
   implausible set-up (:mod:`rrc_drake.diagrams.plausibility`). The line names the field and what is expected.
 - 3: a run diverged (the runtime monitor stopped it); the outputs are written, its metrics say
   ``"status": "diverged"``, and the line names the run, the time and the reason.
+- 4: every run ended as documented, but a bound of a scenario's ``acceptance`` fails; the outputs are
+  written (metrics.md shows every bound), and the line names the run, the metric, its value and the bound.
 - 130: interrupted (Ctrl-C); nothing is left behind: ``--out`` keeps what it had (:mod:`rrc_drake.outputs`).
 
 Python warnings (NumPy, Matplotlib) are not shown unless asked for with ``-W`` or ``PYTHONWARNINGS``: they
@@ -26,6 +28,7 @@ from typing import NoReturn
 
 #: Exit statuses (module docstring).
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_BOUNDS_FAILED = 4
 
 
 class UsageError(Exception):
@@ -120,7 +123,7 @@ def _run(argv: list[str]) -> int:
 
         return sweep_main(argv[1:])
     args = _parser().parse_args(argv)
-    from rrc_drake.reproduce import diverged_runs, reproduce, simulate
+    from rrc_drake.reproduce import diverged_runs, failed_bounds, reproduce, simulate
 
     options = {"animate": args.animate, "reference": args.reference_accuracy, "force": args.force}
     if args.command == "reproduce":
@@ -132,6 +135,12 @@ def _run(argv: list[str]) -> int:
         more = f" (and {len(diverged) - 1} more)" if len(diverged) > 1 else ""
         print(_one_line(f"rrc-drake: diverged: {diverged[0]}{more}; outputs in {args.out}"), file=sys.stderr)
         return EXIT_DIVERGED
+    failed = failed_bounds(results)
+    if failed:
+        more = f" (and {len(failed) - 1} more)" if len(failed) > 1 else ""
+        line = f"rrc-drake: bounds failed: {failed[0]}{more}; outputs in {args.out}"
+        print(_one_line(line), file=sys.stderr)
+        return EXIT_BOUNDS_FAILED
     return EXIT_OK
 
 

@@ -113,6 +113,36 @@ class FullRateMetrics:
         }
 
 
+def metric_keys(settle_time: float) -> list[str]:
+    """The keys of the measured metrics of a run with ``settle_time`` T, those an ``acceptance`` bound may
+    name: the sample-by-sample ones of :class:`FullRateMetrics` (``*_after_{T}s`` for t ≥ T) and
+    ``min_w_over_wmax`` (a scenario with a manipulability objective)."""
+    return [*FullRateMetrics(np.zeros(1), settle_time, None).result(), "min_w_over_wmax"]
+
+
+def acceptance_verdict(
+    metrics: dict, upper: dict[str, float], lower: dict[str, float], note: str = ""
+) -> dict:
+    """The verdict of one run on its bounds: each metric ≤ its ``upper`` bound and ≥ its ``lower`` bound.
+
+    A metric that was not measured (None: e.g. an "after" metric of a run that stopped before the settle
+    time) or is NaN fails its bound. Returns ``{"verdict": "pass" | "fail" | "no bounds", "bounds":
+    [{"metric", "kind" ("max" or "min"), "bound", "value", "pass"}, ...]}``, with ``"note"`` if given (why
+    the run is judged by fewer bounds, e.g. a documented divergence).
+    """
+    bounds = []
+    for kind, table in (("max", upper), ("min", lower)):
+        for key, bound in table.items():
+            value = metrics.get(key)
+            ok = value is not None and bool(value <= bound if kind == "max" else value >= bound)
+            bounds.append({"metric": key, "kind": kind, "bound": float(bound), "value": value, "pass": ok})
+    verdict = "no bounds" if not bounds else "pass" if all(b["pass"] for b in bounds) else "fail"
+    out: dict = {"verdict": verdict, "bounds": bounds}
+    if note:
+        out["note"] = note
+    return out
+
+
 def _same_limits(full: FullRateMetrics, effort_limits: np.ndarray | None) -> bool:
     limits = np.full(full.theta0.size, np.inf) if effort_limits is None else np.asarray(effort_limits)
     return bool(np.array_equal(full.limits, limits))

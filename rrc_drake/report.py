@@ -1,6 +1,6 @@
-"""metrics.md: the metrics tables, the paper's claims checked against them, and the bounds of the scenarios
-beyond the paper (issue 9), each stated with its numbers (nothing here is asserted: a claim that fails says
-"does NOT hold").
+"""metrics.md: the metrics tables, the paper's claims checked against them, and every scenario's
+``acceptance`` bounds with each run's verdict, each stated with its numbers (nothing here is asserted: a
+claim that fails says "does NOT hold", a bound that fails "FAIL").
 """
 
 from __future__ import annotations
@@ -117,32 +117,58 @@ def claims_markdown(results: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-#: The bounds the proposed controller must meet on the Panda table task (issue 9), checked in metrics.md:
-#: (label, metric key (T = the scenario's settle time), bound, "max" or "min" or "eq").
-PANDA_BOUNDS = (
-    ("max |E_p| after {T} s ≤ 1 mm", "max_abs_Ep", 1e-3, "max"),
-    ("max |E_o| after {T} s ≤ 0.01 rad", "max_abs_Eo", 0.01, "max"),
-    ("max |E_f| after {T} s ≤ 1 N", "max_abs_Ef", 1.0, "max"),
-    ("max joint excursion ≤ 0.5 rad", "max_joint_excursion_rad", 0.5, "max"),
-    ("no sample at an effort limit", "saturated_fraction", 0.0, "eq"),
-    ("never off the table after {T} s", "contact_lost_s", 0.0, "eq"),
-)
+def _cell(bound: dict | None) -> str:
+    if bound is None:
+        return "—"
+    shown = "not measured" if bound["value"] is None else f"{bound['value']:.4g}"
+    relation = "≤" if bound["kind"] == "max" else "≥"
+    return f"{shown} ({relation} {bound['bound']:.4g}): {'pass' if bound['pass'] else '**FAIL**'}"
 
 
-def bounds_markdown(name: str, controllers: dict) -> str:
-    """The issue-9 bounds of a scenario beyond the paper, checked for its "proposed" controller."""
-    p = controllers["proposed"]
-    T = p.get("settle_time_s", SETTLE_S)
-    lines = [f"## Beyond the paper: {name}, the proposed controller's bounds\n"]
-    for label, key, bound, kind in PANDA_BOUNDS:
-        windowed = after_key(key, T)
-        value = p.get(windowed, p.get(key))
-        ok = value is not None and (value <= bound if kind == "max" else value == bound)
-        shown = "n/a" if value is None else f"{value:.4g}"
-        lines.append(f"- {label.format(T=f'{T:g}')}: {'holds' if ok else 'does NOT hold'} ({shown}).")
-    if "terminated_early" in p:
-        lines.append(f"- the run stopped early: {p['terminated_early']}.")
-    return "\n".join(lines) + "\n"
+def _verdict_cell(acceptance: dict) -> str:
+    verdict = acceptance.get("verdict", "no bounds")
+    text = {"pass": "**pass**", "fail": "**FAIL**", "no bounds": "not judged"}.get(verdict, verdict)
+    return f"{text} ({acceptance['note']})" if acceptance.get("note") else text
+
+
+def acceptance_markdown(results: dict) -> str:
+    """Every scenario's verdicts (the runs' ``"acceptance"``, from the scenarios' ``acceptance`` blocks):
+    per bound (rows: "metric ≤" for ``max``, "metric ≥" for ``min``) the value, the bound and pass/fail of
+    each controller's run, then each run's verdict, and how a run that stopped ended."""
+    lines = ["## Acceptance: every scenario's bounds, checked\n"]
+    unbounded = []
+    for scenario, controllers in results.items():
+        verdicts = {name: m.get("acceptance", {}) for name, m in controllers.items()}
+        rows: dict[tuple[str, str], dict[str, dict]] = {}
+        for name, acceptance in verdicts.items():
+            for b in acceptance.get("bounds", []):
+                rows.setdefault((b["kind"], b["metric"]), {})[name] = b
+        if not rows:
+            notes = [f"{n} ({v['note']})" for n, v in verdicts.items() if v.get("note")]
+            if notes:
+                lines.append(f"- {scenario}: not judged: {'; '.join(notes)}.\n")
+            else:
+                unbounded.append(scenario)
+            continue
+        names = list(controllers)
+        lines.append(f"### {scenario}\n")
+        lines.append("| bound | " + " | ".join(names) + " |")
+        lines.append("|---|" + "---|" * len(names))
+        for (kind, metric), by_run in rows.items():
+            label = f"{metric} {'≤' if kind == 'max' else '≥'}"
+            lines.append(f"| {label} | " + " | ".join(_cell(by_run.get(n)) for n in names) + " |")
+        lines.append("| verdict | " + " | ".join(_verdict_cell(verdicts[n]) for n in names) + " |")
+        for name, m in controllers.items():
+            if m.get("terminated_early"):
+                expected = m.get("expected_status") == "diverged"
+                at = m.get("stopped_at_s")
+                when = f" at t = {at:.6g} s" if isinstance(at, (int, float)) else ""
+                how = " (as its scenario expects)" if expected else ""
+                lines.append(f"\n- {name} stopped{when}{how}: {m['terminated_early']}.")
+        lines.append("")
+    if unbounded:
+        lines.append(f"Not judged (no `acceptance` block in the scenario): {', '.join(unbounded)}.\n")
+    return "\n".join(lines)
 
 
 def _claims_apply(paper: dict) -> bool:
@@ -158,17 +184,13 @@ def _claims_apply(paper: dict) -> bool:
     )
 
 
-#: Scenarios beyond the paper whose bounds metrics.md checks.
-BEYOND_PAPER = ("panda_table",)
-
-
 def write_outputs(results: dict, out: Path) -> None:
+    """metrics.json (every run's metrics with its ``"acceptance"`` verdict) and metrics.md: the verdicts
+    of every scenario's bounds, the paper's claims (if its scenarios are there), the metrics tables."""
     (out / "metrics.json").write_text(json.dumps(results, indent=2))
     text = metrics_markdown(results)
     paper = {k: v for k, v in results.items() if k in PAPER_SCENARIOS}
     if paper and _claims_apply(paper):
         text = claims_markdown(paper) + "\n" + text
-    for name in BEYOND_PAPER:
-        if name in results and "proposed" in results[name]:
-            text = bounds_markdown(name, results[name]) + "\n" + text
+    text = acceptance_markdown(results) + "\n" + text
     (out / "metrics.md").write_text(text)

@@ -8,7 +8,9 @@ Both check everything first: ``--out`` (:class:`~rrc_drake.outputs.OutputFolder`
 (:func:`~rrc_drake.diagrams.plausibility.CheckPlausible`); only then do they run, writing into a staging
 folder that becomes ``DIR`` when everything is written (an interrupted or failed run leaves ``DIR`` as it
 was). A run that the runtime monitor stopped is still written, with ``"status": "diverged"`` in its metrics:
-:func:`diverged_runs` lists them (the command line exits 3 then).
+:func:`diverged_runs` lists them (the command line exits 3 then). Every run's metrics carry its verdict on
+the scenario's ``acceptance`` bounds (``"acceptance"``): :func:`failed_bounds` lists the bounds that fail
+(the command line exits 4 then).
 """
 
 from __future__ import annotations
@@ -36,13 +38,14 @@ from rrc_drake.diagrams.plant import MakeControllerPlant
 from rrc_drake.diagrams.plausibility import CheckPlausible
 from rrc_drake.diagrams.scenario import (
     FAST_SIMULATOR,
+    ControllerAcceptance,
     LoadScenario,
     Scenario,
     ScenarioError,
     WallSurfaceCoordinates,
 )
 from rrc_drake.kinematics import TaskKinematics
-from rrc_drake.metrics import compute_metrics
+from rrc_drake.metrics import acceptance_verdict, compute_metrics
 from rrc_drake.objectives import (
     DidNotConvergeError,
     KinematicObjective,
@@ -51,9 +54,12 @@ from rrc_drake.objectives import (
     max_manipulability_along,
 )
 from rrc_drake.outputs import OutputFolder
-from rrc_drake.report import BEYOND_PAPER, PAPER_SCENARIOS, write_outputs
+from rrc_drake.report import PAPER_SCENARIOS, write_outputs
 
 EXAMPLES = EXAMPLES_DIR
+
+#: The example scenarios beyond the paper that ``reproduce`` runs (each judged by its own ``acceptance``).
+OTHER_EXAMPLES = ("panda_table",)
 
 
 def _objective(scenario: Scenario) -> tuple[TaskKinematics, KinematicObjective] | None:
@@ -211,6 +217,8 @@ def run_scenario(
         }
         for name, run in runs.items()
     }
+    for name, metrics in results[scenario.name].items():
+        metrics["acceptance"] = acceptance_verdict(metrics, *ControllerAcceptance(scenario, name))
     return runs
 
 
@@ -249,7 +257,7 @@ def reproduce(out: Path | str, animate: bool = False, reference: bool = False, f
     results: dict = {}
     all_runs = {}
     start = time.perf_counter()
-    names = PAPER_SCENARIOS + BEYOND_PAPER
+    names = PAPER_SCENARIOS + OTHER_EXAMPLES
     scenarios = [LoadScenario(filename=EXAMPLES / f"{name}.yaml") for name in names]
     theta0s = [_checked(scenario) for scenario in scenarios]  # before anything is written
     with target as stage:
@@ -257,7 +265,7 @@ def reproduce(out: Path | str, animate: bool = False, reference: bool = False, f
             all_runs[name] = (scenario, run_scenario(scenario, stage, results, animate, reference, theta0))
         write_outputs(results, stage)
         write_paper_figures({k: v for k, v in all_runs.items() if k in PAPER_SCENARIOS}, stage / "figures")
-        for name in BEYOND_PAPER:
+        for name in OTHER_EXAMPLES:
             write_scenario_figures(*all_runs[name], stage / "figures")
     print(
         f"wrote {target.text}/metrics.json, metrics.md, figures/, diagrams/, logs/ "
@@ -307,4 +315,24 @@ def diverged_runs(results: dict) -> list[str]:
                 when = f" at t = {at:.6g} s" if isinstance(at, (int, float)) else ""
                 reason = m.get("terminated_early") or m.get("status")
                 lines.append(f"{scenario}/{controller} stopped{when}: {reason}")
+    return lines
+
+
+def failed_bounds(results: dict) -> list[str]:
+    """The acceptance bounds that fail in ``results`` (scenario → controller → metrics with their
+    ``"acceptance"`` verdict), one line each: "scenario/controller: metric = value > bound (max)"."""
+    lines = []
+    for scenario, controllers in results.items():
+        for controller, m in controllers.items():
+            for b in m.get("acceptance", {}).get("bounds", []):
+                if b["pass"]:
+                    continue
+                bound = f"acceptance.{b['kind']} {b['bound']:g}"
+                if b["value"] is None:
+                    lines.append(f"{scenario}/{controller}: {b['metric']} not measured ({bound})")
+                else:
+                    relation = ">" if b["kind"] == "max" else "<"
+                    lines.append(
+                        f"{scenario}/{controller}: {b['metric']} = {b['value']:.4g} {relation} {bound}"
+                    )
     return lines

@@ -26,6 +26,7 @@ from rrc_drake.diagrams.measurement import SensorConfig
 from rrc_drake.diagrams.plant import PlantConfig
 from rrc_drake.diagrams.strict_yaml import StrictYamlError, check_document, read_yaml_text
 from rrc_drake.kinematics import TaskFrameConfig
+from rrc_drake.metrics import metric_keys
 from rrc_drake.objectives import NULL_SPACE_NAMES, OBJECTIVE_NAMES
 from rrc_drake.systems.adaptive import (
     ConstraintLawParams,
@@ -55,6 +56,23 @@ class PostureParams:
 
 
 @dataclass
+class AcceptanceConfig:
+    """Bounds on the metrics of a run (``metrics.json``'s keys, :func:`rrc_drake.metrics.metric_keys`), its
+    verdict: metrics.md shows each bound, the value and pass/fail, and ``rrc-drake simulate``/``reproduce``
+    exit 4 when one fails.
+
+    Attributes:
+        max: metric key → its upper bound (the run passes if value ≤ bound), e.g.
+            ``{max_abs_Ep_after_0.5s: 1.0e-3, saturated_fraction: 0.0}``.
+        min: metric key → its lower bound (value ≥ bound), e.g. ``{min_P_after_0.5s: 5.0}`` (never off the
+            table). The "after" keys name the scenario's ``settle_time``.
+    """
+
+    max: dict[str, float] = field(default_factory=dict)
+    min: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
 class ControllerConfig:
     """Step 1 (adaptive Cartesian controller) and step 2 (the F→T map) of one controller.
 
@@ -74,6 +92,9 @@ class ControllerConfig:
             status differs makes ``rrc-drake simulate``/``reproduce`` exit 3.
         position, orientation, force, constraint: the adaptive laws' parameters (SPEC §4 defaults;
             orientation: :class:`~rrc_drake.systems.adaptive.OrientationLawParams`).
+        acceptance: this controller's bounds, added to the scenario's ``acceptance`` (a metric in both
+            takes this one's bound). A controller with ``expected_status: diverged`` is judged by these
+            only: the scenario's bounds are for runs that complete.
     """
 
     map: str = "jacobian_transpose"
@@ -88,6 +109,7 @@ class ControllerConfig:
     orientation: OrientationLawParams = field(default_factory=OrientationLawParams)
     force: ForceLawParams = field(default_factory=ForceLawParams)
     constraint: ConstraintLawParams = field(default_factory=ConstraintLawParams)
+    acceptance: AcceptanceConfig = field(default_factory=AcceptanceConfig)
 
 
 @dataclass
@@ -140,6 +162,8 @@ class Scenario:
         controller_model: the plant that the model-based maps (8), (15), (27) and gravity compensation
             believe in; by default the nominal model of ``plant`` (no payload, unit mass and damping
             scales), so perturbing the simulated plant does not perturb their model.
+        acceptance: the bounds every controller's run must meet (:class:`AcceptanceConfig`; each
+            controller's own ``acceptance`` adds to or overrides them).
     """
 
     name: str = "scenario"
@@ -159,6 +183,7 @@ class Scenario:
     limits: RuntimeLimits = field(default_factory=RuntimeLimits)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     controller_model: PlantConfig | None = None
+    acceptance: AcceptanceConfig = field(default_factory=AcceptanceConfig)
 
 
 #: The longest run a scenario may ask for [s]: at a 1 ms log period its logs take about 1 GB.
@@ -381,6 +406,73 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
             f"task_frame.axes: the force axis {frame.axes[frame.l_p]!r} must point into the wall, "
             f"i.e. equal −plant.wall.normal = {(-wall.unit_normal).tolist()!r}"
         )
+    _check_acceptance(s)
+
+
+def ControllerAcceptance(scenario: Scenario, controller: str) -> tuple[dict, dict, str]:
+    """(upper bounds, lower bounds, note) that judge ``controller``'s run: the scenario's ``acceptance``
+    with the controller's own added (and overriding); for a controller whose ``expected_status`` documents
+    a divergence, its own bounds only (the note says so)."""
+    own = scenario.controllers[controller].acceptance
+    if scenario.controllers[controller].expected_status == "diverged":
+        note = ""
+        if scenario.acceptance.max or scenario.acceptance.min:
+            own_too = own.max or own.min
+            note = "expected_status: diverged, so the scenario's bounds do not apply" + (
+                "; its own do" if own_too else ", and it has none of its own"
+            )
+        return dict(own.max), dict(own.min), note
+    return {**scenario.acceptance.max, **own.max}, {**scenario.acceptance.min, **own.min}, ""
+
+
+def _metric_subspace(key: str) -> str | None:
+    """The task subspace a metric needs ("position", "orientation", "force"), or None."""
+    if "_Ep" in key:
+        return "position"
+    if "_Eo" in key:
+        return "orientation"
+    if "_Ef" in key or key.startswith(("min_P", "contact_lost")):
+        return "force"
+    return None
+
+
+def _check_acceptance(s: Scenario) -> None:
+    """Every bound names a metric the runs measure, with a finite number; no lower bound above its upper."""
+    keys = metric_keys(s.settle_time)
+    sizes = {"position": s.task_frame.l_p, "orientation": s.task_frame.l_o, "force": s.task_frame.j}
+    manipulability = any(
+        c.map == "constrained" and c.objective.startswith("manipulability") for c in s.controllers.values()
+    )
+    blocks = [("acceptance", s.acceptance)]
+    blocks += [(f"controllers.{name}.acceptance", c.acceptance) for name, c in s.controllers.items()]
+    for where, block in blocks:
+        for kind in ("max", "min"):
+            for key, bound in getattr(block, kind).items():
+                if key not in keys:
+                    raise ScenarioError(
+                        f"{where}.{kind}: unknown metric {key!r}; the metrics (the 'after' ones for "
+                        f"settle_time = {s.settle_time:g} s) are {', '.join(keys)}"
+                    )
+                _finite(f"{where}.{kind}.{key}", bound)
+                subspace = _metric_subspace(key)
+                if subspace is not None and not sizes[subspace]:
+                    raise ScenarioError(
+                        f"{where}.{kind}.{key}: the task has no {subspace} rows (task_frame), so no run "
+                        "measures this metric"
+                    )
+                if key == "min_w_over_wmax" and not manipulability:
+                    raise ScenarioError(
+                        f"{where}.{kind}.{key}: measured only with a controller of map 'constrained' and a "
+                        "manipulability objective"
+                    )
+    for name in s.controllers:
+        upper, lower, _ = ControllerAcceptance(s, name)
+        for key in sorted(set(upper) & set(lower)):
+            if lower[key] > upper[key]:
+                raise ScenarioError(
+                    f"controllers.{name}: the acceptance bounds of {key} cannot both hold: "
+                    f"min {lower[key]:g} > max {upper[key]:g}"
+                )
 
 
 def LoadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:

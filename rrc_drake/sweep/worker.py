@@ -105,8 +105,8 @@ def simulate_metrics(text: str, controller: str) -> dict:
     from rrc_drake.diagrams.arm_model import EffortLimits
     from rrc_drake.diagrams.closed_loop import InitialConfiguration, MakeClosedLoop, SimulateClosedLoop
     from rrc_drake.diagrams.plant import MakeControllerPlant
-    from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
-    from rrc_drake.metrics import compute_metrics
+    from rrc_drake.diagrams.scenario import FAST_SIMULATOR, ControllerAcceptance, LoadScenario
+    from rrc_drake.metrics import acceptance_verdict, compute_metrics
 
     scenario = LoadScenario(data=text)
     theta0 = InitialConfiguration(scenario)
@@ -116,11 +116,13 @@ def simulate_metrics(text: str, controller: str) -> dict:
     run = SimulateClosedLoop(loop, scenario)
     w, wmax = _manipulability(scenario, run, theta0)
     limits = EffortLimits(MakeControllerPlant(scenario.plant))
-    return {
+    metrics = {
         **compute_metrics(run, w, wmax, scenario.settle_time, limits),
         "configuration": "fast",
         "expected_status": scenario.controllers[controller].expected_status,
     }
+    metrics["acceptance"] = acceptance_verdict(metrics, *ControllerAcceptance(scenario, controller))
+    return metrics
 
 
 def _one_line(e: BaseException) -> str:
