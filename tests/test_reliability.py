@@ -580,7 +580,7 @@ def _schema_paths(tp: type, prefix: tuple[str, ...] = ()) -> list[tuple[str, ...
         paths.append(path)
         if dataclasses.is_dataclass(hint):
             paths += _schema_paths(hint, path)
-        elif typing.get_origin(hint) is dict:
+        elif typing.get_origin(hint) is dict and dataclasses.is_dataclass(typing.get_args(hint)[1]):
             for name in ("proposed", "wp"):
                 paths += [(*path, name), *_schema_paths(typing.get_args(hint)[1], (*path, name))]
     return paths
