@@ -357,3 +357,46 @@ class _Walker:
         if tp is str and node.tag != _STR:
             self._fail(node, tp, path, f"got {_shown(node)}: quote it if it is meant as text")
         self._fail(node, tp, path)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Alias expansion
+# ----------------------------------------------------------------------------------------------------------
+
+#: The most nodes a document may expand to, aliases counted at every use (a scenario has a few hundred).
+MAX_EXPANDED_NODES = 1_000_000
+
+
+def check_expansion(root: Node | None, what: str, limit: int = MAX_EXPANDED_NODES) -> None:
+    """Refuses a document whose node tree, every alias (``*a``) counted where it is used, exceeds ``limit``
+    nodes: ten nested aliases of ten make 10¹⁰ values ("billion laughs"), which PyYAML builds as shared
+    objects but anything that walks them (JSON, a copy) expands. Counted on the composed tree, each node's
+    size once (memoized), so the check takes time in the document's length, not its expansion.
+
+    Raises:
+        StrictYamlError: naming ``what`` and the limit.
+    """
+    sizes: dict[int, int] = {}
+
+    def size(node: Node) -> int:
+        if id(node) in sizes:
+            return sizes[id(node)]
+        sizes[id(node)] = 1  # a recursive alias (PyYAML refuses them) would count once
+        total = 1
+        if isinstance(node, SequenceNode):
+            total += sum(size(item) for item in node.value)
+        elif isinstance(node, MappingNode):
+            total += sum(size(k) + size(v) for k, v in node.value)
+        total = min(total, limit + 1)
+        sizes[id(node)] = total
+        return total
+
+    try:
+        too_many = root is not None and size(root) > limit
+    except RecursionError as e:
+        raise StrictYamlError(f"{what}: malformed YAML: lists or mappings nested too deeply") from e
+    if too_many:
+        raise StrictYamlError(
+            f"{what}: its aliases (*name) expand to more than {limit:,} values; write the values out, "
+            "or use fewer nested aliases"
+        )

@@ -22,6 +22,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from rrc_drake.sweep.engine import SweepOutcome, run_sweep
+from rrc_drake.sweep.folder import SweepFolder, spec_sha256
 from rrc_drake.sweep.spec import Sweep, expand
 from rrc_drake.sweep.worker import run_one, warm_up
 
@@ -66,13 +67,22 @@ def _pool_pass(jobs: list[dict], workers: int) -> tuple[float, float]:
 
 
 def bench_sweep(
-    sweep: Sweep, workers: tuple[int, ...] = (1, 2), out: Path | None = None, repeats: int = 3
+    sweep: Sweep,
+    workers: tuple[int, ...] = (1, 2),
+    out: Path | str | None = None,
+    repeats: int = 3,
+    force: bool = False,
 ) -> dict:
     """Runs ``sweep`` ``repeats`` times per worker count on the engine, each followed by the same runs in a
     plain pool of as many processes, the worker counts interleaved; keeps the fastest pass of each (on a
     shared machine the others measure its other users). Returns (and writes ``out``/bench.json) the numbers,
     every pass included."""
-    jobs = [{"id": r.id, "yaml": r.yaml, "controller": r.controller, "seed": r.seed} for r in expand(sweep)]
+    runs = expand(sweep)
+    folder = None
+    if out is not None:  # checked first: bench.json is written only where a sweep may write it
+        folder = SweepFolder(out, force)
+        folder.check(spec_sha256(sweep, runs), ["bench.json"])
+    jobs = [{"id": r.id, "yaml": r.yaml, "controller": r.controller, "seed": r.seed} for r in runs]
     every: list[dict] = []
     for _ in range(repeats):
         for n in workers:
@@ -96,9 +106,9 @@ def bench_sweep(
         "passes": passes,
         "every": every,
     }
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "bench.json").write_text(json.dumps(result, indent=2))
+    if folder is not None:
+        with folder:
+            folder.write_text("bench.json", json.dumps(result, indent=2) + "\n")
     return result
 
 

@@ -1,21 +1,33 @@
-"""``rrc-drake sweep SWEEP.yaml --out DIR [--workers N | --scheduler ADDRESS] [--dry-run] [--bench]``.
+"""``rrc-drake sweep SWEEP.yaml --out DIR [--workers N | --scheduler ADDRESS] [--force] [--dry-run]``.
 
-Exit status, with at most one line on stderr besides the progress line: 0 every run recorded (complete or
-diverged: a diverged run is a result of the study); 1 some runs failed (recorded with their error; the
-same command retries them); 2 bad input, before any run (the line names the sweep field and override);
-130 interrupted (Ctrl-C; the finished runs are recorded, the same command resumes).
+Exit status, with one line on stderr besides the progress line (and a note on unreadable rows):
+
+- 0: every run recorded, each ending as its scenario documents (complete, or ``expected_status: diverged``);
+- 1: a failure outside the input: some runs failed (an exception in the run, or its worker died twice),
+  recorded with their error, the reports written, the same command retries them; or no scheduler answered
+  (``scheduler_timeout_s``), no worker joined, a write failed (``rrc-drake: failed: …``);
+- 2: bad input, before any run and before the cluster starts (``rrc-drake: error: …`` naming the sweep
+  field and override, ``--out``, ``--workers`` or ``--scheduler``): includes an ``--out`` of another spec
+  or holding files no sweep wrote (unless ``--force``), and one another sweep is writing;
+- 3: a run diverged that its scenario does not expect to (``rrc-drake: diverged: …``, as ``simulate``);
+  every row and report is written;
+- 130: Ctrl-C or SIGTERM (``rrc-drake: interrupted: …`` or ``terminated (SIGTERM): …``); the finished
+  runs are kept in results.jsonl and the same command resumes.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
+import signal
 import sys
+import threading
 import warnings
-from pathlib import Path
+from collections.abc import Iterator
 from typing import NoReturn
 
-EXIT_OK, EXIT_FAILED_RUNS, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 class _UsageError(Exception):
@@ -33,9 +45,21 @@ def _parser() -> argparse.ArgumentParser:
         description="Run a scenario over a grid of overrides on dask.distributed (resumable).",
     )
     parser.add_argument("sweep", help="sweep YAML file (see examples/sweeps/)")
-    parser.add_argument("--out", required=True, help="output folder; a rerun skips the runs it holds")
+    parser.add_argument(
+        "--out",
+        required=True,
+        help="output folder (new, empty or this sweep's); a rerun skips the runs it holds",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="run into an --out of another spec (runs in common kept, the other rows set aside), or beside "
+        "files no sweep wrote there (never deleted or replaced)",
+    )
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, help="worker processes of a local cluster (default: CPU count)")
+    where.add_argument(
+        "--workers", type=int, help="worker processes of a local cluster (default: CPU count; at most 4 × it)"
+    )
     where.add_argument("--scheduler", help="join an existing cluster, e.g. tcp://host:8786")
     parser.add_argument("--dry-run", action="store_true", help="check every run and print the count")
     parser.add_argument(
@@ -49,12 +73,12 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _dry_run(sweep, out: Path) -> int:
+def _dry_run(sweep, out: str, force: bool) -> int:
     from rrc_drake.sweep.engine import plan
     from rrc_drake.sweep.spec import points
     from rrc_drake.sweep.validate import validate_runs
 
-    runs, finished = plan(sweep, out)
+    runs, finished, _ = plan(sweep, out, force)
     validate_runs(sweep, runs)
     done = sum(r.id in finished for r in runs)
     controllers = sorted({r.controller for r in runs})
@@ -66,62 +90,116 @@ def _dry_run(sweep, out: Path) -> int:
     return EXIT_OK
 
 
-def _report(sweep, out: Path, outcome) -> int:
+def _report(sweep, out: str, outcome) -> int:
     counts = ", ".join(f"{n} {status}" for status, n in sorted(outcome.counts.items())) or "none recorded"
     where = f" in {outcome.run_phase_s:.1f} s on {outcome.workers} workers" if outcome.ran else ""
     print(
         f"sweep {sweep.name}: {outcome.total} runs ({counts}); ran {outcome.ran}{where}, "
         f"{outcome.skipped} finished before; wrote {out}/results.jsonl, results.csv, summary.md, figures/"
     )
-    return EXIT_FAILED_RUNS if outcome.counts.get("failed") else EXIT_OK
+    failed = outcome.counts.get("failed", 0)
+    if failed:
+        print(
+            f"rrc-drake: failed: {failed} of {outcome.total} runs failed (their errors: {out}/summary.md); "
+            "run the same command again to retry them",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    if outcome.unexpected:
+        more = f" (and {len(outcome.unexpected) - 1} more)" if len(outcome.unexpected) > 1 else ""
+        print(f"rrc-drake: diverged: {outcome.unexpected[0]}{more}; results in {out}", file=sys.stderr)
+        return EXIT_DIVERGED
+    return EXIT_OK
 
 
 def _main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
-    if args.workers is not None and args.workers < 1:
-        raise _UsageError(f"argument --workers: must be at least 1, got {args.workers}")
-    if args.bench and (args.scheduler or args.dry_run):
+    if args.bench and (args.scheduler is not None or args.dry_run):
         raise _UsageError("argument --bench: runs its own local clusters; not with --scheduler or --dry-run")
+    if not 1 <= args.bench_repeats <= 100:
+        raise _UsageError(f"argument --bench-repeats: must be 1 to 100, got {args.bench_repeats}")
+    from rrc_drake.sweep.engine import check_scheduler, check_workers
+    from rrc_drake.sweep.folder import SweepFolder
+    from rrc_drake.sweep.spec import load_sweep
+
+    # As text, before anything is read or started.
+    SweepFolder(args.out, args.force)
+    if args.scheduler is not None:
+        check_scheduler(args.scheduler)
+    else:
+        check_workers(args.workers)
+    sweep = load_sweep(args.sweep)
     try:
         import distributed  # noqa: F401
     except ImportError:
         raise _UsageError("rrc-drake sweep needs dask.distributed: pip install distributed") from None
-    from rrc_drake.sweep.spec import load_sweep
-
-    sweep, out = load_sweep(args.sweep), Path(args.out)
     logging.getLogger("distributed").setLevel(logging.ERROR)
     if args.dry_run:
-        return _dry_run(sweep, out)
+        return _dry_run(sweep, args.out, args.force)
     if args.bench:
         from rrc_drake.sweep.bench import bench_sweep, format_bench
 
-        print(format_bench(bench_sweep(sweep, (1, args.workers or 2), out, max(args.bench_repeats, 1))))
+        print(
+            format_bench(bench_sweep(sweep, (1, args.workers or 2), args.out, args.bench_repeats, args.force))
+        )
         return EXIT_OK
     from rrc_drake.sweep.engine import run_sweep
 
     progress = not args.no_progress
-    outcome = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, progress=progress)
-    return _report(sweep, out, outcome)
+    outcome = run_sweep(
+        sweep, args.out, workers=args.workers, scheduler=args.scheduler, progress=progress, force=args.force
+    )
+    return _report(sweep, args.out, outcome)
+
+
+def _one_line(text: str) -> str:
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (``timeout``, SLURM) raises SweepTerminated, a KeyboardInterrupt, in the main thread."""
+    from rrc_drake.sweep.engine import SweepTerminated
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise SweepTerminated()
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def main(argv: list[str] | None = None) -> int:
     """The command line (module docstring); returns the exit status."""
     argv = sys.argv[1:] if argv is None else argv
-    try:
-        from rrc_drake.diagrams.scenario import ScenarioError
-        from rrc_drake.sweep.spec import SweepError, SweepInterruptedError
+    from rrc_drake.sweep.engine import SweepTerminated
 
-        try:
-            with warnings.catch_warnings():
-                if not sys.warnoptions:  # as rrc-drake: warnings only when asked for (-W, PYTHONWARNINGS)
-                    warnings.simplefilter("ignore")
-                return _main(argv)
-        except (_UsageError, SweepError, ScenarioError) as e:
-            print(f"rrc-drake: error: {e}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        except SweepInterruptedError as e:
-            print(f"rrc-drake: {e}", file=sys.stderr)
-            return EXIT_INTERRUPTED
-    except KeyboardInterrupt:
-        print("\nrrc-drake: interrupted", file=sys.stderr)
+    try:
+        with _sigterm_as_interrupt():
+            from rrc_drake.diagrams.scenario import ScenarioError
+            from rrc_drake.sweep.spec import SweepError, SweepFailedError, SweepInterruptedError
+
+            try:
+                with warnings.catch_warnings():
+                    if not sys.warnoptions:  # as rrc-drake: warnings only when asked for (-W, PYTHONWARNINGS)
+                        warnings.simplefilter("ignore")
+                    return _main(argv)
+            except (_UsageError, SweepError, ScenarioError) as e:
+                print(f"rrc-drake: error: {_one_line(str(e))}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+            except (SweepFailedError, OSError) as e:
+                print(f"rrc-drake: failed: {_one_line(str(e))}", file=sys.stderr)
+                return EXIT_FAILED
+            except SweepInterruptedError as e:
+                print(f"rrc-drake: {_one_line(str(e))}", file=sys.stderr)
+                return EXIT_INTERRUPTED
+    except KeyboardInterrupt as e:
+        how = "terminated (SIGTERM)" if isinstance(e, SweepTerminated) else "interrupted"
+        print(("\n" if sys.stderr.isatty() else "") + f"rrc-drake: {how}", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -7,16 +7,27 @@ LocalCluster it also ignores SIGINT, so Ctrl-C reaches this process alone, which
 
 Runs are submitted all at once with ``retries=0``; the task itself never raises (a failure is a row), so a
 failed run costs nothing to the others. A worker that dies mid-run is replaced by its nanny and the
-scheduler reschedules the run (up to ``distributed.scheduler.allowed-failures`` times, then the run is
-recorded as failed, ``KilledWorker``). Rows are written here, in the sweep's process, as results arrive.
+scheduler reschedules the run once (our LocalCluster's ``distributed.scheduler.allowed-failures`` is
+:data:`LOST_WORKER_RETRIES`; a joined cluster keeps its own setting, dask's default 3); if that worker dies
+too, the run is recorded as failed (``KilledWorker``, with the reason) and the sweep goes on. Rows are
+written here, in the sweep's process, as results arrive.
+
+Before the cluster starts: the sweep file and its limits (:func:`~rrc_drake.sweep.spec.load_sweep`), the
+runs, ``--out`` (:class:`~rrc_drake.sweep.folder.SweepFolder`: the spec, the files it holds, created and
+locked: the writability probe), ``--workers`` (:func:`check_workers`) and ``--scheduler``
+(:func:`check_scheduler`; a joined scheduler must answer within ``scheduler_timeout_s``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import json
 import logging
 import math
 import os
+import re
+import socket
 import sys
 import time
 import warnings
@@ -25,15 +36,44 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
-from rrc_drake.sweep.spec import Documents, Run, Sweep, SweepError, SweepInterruptedError, expand
-from rrc_drake.sweep.store import ResultStore, locked
+from rrc_drake.sweep.folder import MANIFEST, RESULTS, SweepFolder, spec_sha256
+from rrc_drake.sweep.report import report_files
+from rrc_drake.sweep.spec import (
+    Documents,
+    Run,
+    Sweep,
+    SweepError,
+    SweepFailedError,
+    SweepInterruptedError,
+    expand,
+)
+from rrc_drake.sweep.store import REJECTED, ResultStore
 from rrc_drake.sweep.validate import texts_to_check, validate_runs
 from rrc_drake.sweep.worker import run_one
 
 #: Up to this many distinct scenarios are checked in this process before the cluster starts; more, on it.
 LOCAL_CHECKS = 16
+#: How often a run whose worker died is run again on our LocalCluster before it is recorded as failed.
+LOST_WORKER_RETRIES = 1
+#: ``--workers`` is at most this many times the CPUs this process may use.
+WORKERS_PER_CPU = 4
+#: How long a local cluster, or a joined one, may take for its first worker [s].
+WORKER_WAIT_S = 120.0
 
-__all__ = ["SweepInterruptedError", "SweepOutcome", "open_client", "plan", "run_sweep"]
+__all__ = [
+    "SweepInterruptedError",
+    "SweepOutcome",
+    "SweepTerminated",
+    "check_scheduler",
+    "check_workers",
+    "open_client",
+    "plan",
+    "run_sweep",
+]
+
+
+class SweepTerminated(KeyboardInterrupt):
+    """SIGTERM (``timeout``, SLURM's end of a job), handled as Ctrl-C is."""
 
 
 @dataclass
@@ -57,6 +97,8 @@ class SweepOutcome:
     validation_s: float = 0.0
     run_phase_s: float = 0.0
     run_time_s: float = 0.0
+    unexpected: list[str] = dataclasses.field(default_factory=list)
+    note: str | None = None
 
 
 def _format_eta(seconds: float) -> str:
@@ -107,30 +149,113 @@ class Progress:
             self.stream.flush()
 
 
+_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+_ADDRESS = re.compile(
+    r"(?:(?P<scheme>[^:/]*)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(?P<port>[0-9]{1,5})/?"
+)
+
+
+def check_scheduler(text: str) -> tuple[str, str, int]:
+    """(scheme, host, port) of a ``--scheduler`` address, ``[scheme://]host:port``, checked as text.
+
+    Raises:
+        SweepError: empty, not of that form, an unknown scheme or a port outside 1-65535.
+    """
+    expected = f"expected SCHEME://HOST:PORT, e.g. tcp://node7:8786 (schemes {', '.join(_SCHEMES)})"
+    if not text.strip():
+        raise SweepError(f"--scheduler {text!r}: empty; {expected}, or leave it out for a local cluster")
+    found = _ADDRESS.fullmatch(text.strip())
+    if found is None:
+        raise SweepError(f"--scheduler {text!r}: not a scheduler address; {expected}")
+    scheme, host, port = found["scheme"] or "tcp", found["host"].strip("[]"), int(found["port"])
+    if scheme not in _SCHEMES:
+        raise SweepError(f"--scheduler {text!r}: unknown scheme {scheme!r}; {expected}")
+    if not 1 <= port <= 65535:
+        raise SweepError(f"--scheduler {text!r}: port {port} is not in 1-65535")
+    return scheme, host, port
+
+
+def check_workers(workers: int | None) -> int:
+    """The local cluster's worker count: ``workers`` (default the CPU count), 1 to WORKERS_PER_CPU × CPUs."""
+    most = WORKERS_PER_CPU * cpu_count()
+    if workers is None:
+        return cpu_count()
+    if not 1 <= workers <= most:
+        raise SweepError(
+            f"--workers {workers}: must be 1 to {most} ({WORKERS_PER_CPU} × the {cpu_count()} CPUs this "
+            "process may use); a run is one single-threaded process"
+        )
+    return workers
+
+
+def _probe(text: str, timeout_s: float) -> None:
+    """Fails fast (SweepFailedError) where nothing listens at the address (a TCP connect, for TCP schemes)."""
+    scheme, host, port = check_scheduler(text)
+    if scheme == "ucx":
+        return
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except ConnectionRefusedError:
+        raise SweepFailedError(f"--scheduler {text!r}: connection refused (nothing listens there)") from None
+    except socket.gaierror as e:
+        raise SweepFailedError(f"--scheduler {text!r}: unknown host {host!r} ({e.strerror})") from None
+    except TimeoutError:
+        raise SweepFailedError(
+            f"--scheduler {text!r}: no answer within {timeout_s:g} s (scheduler_timeout_s)"
+        ) from None
+    except OSError as e:
+        raise SweepFailedError(f"--scheduler {text!r}: cannot connect: {e.strerror or e}") from None
+
+
+def _join(scheduler: str, timeout_s: float):
+    from distributed import Client
+
+    _probe(scheduler, timeout_s)
+    try:
+        return Client(scheduler.strip(), timeout=f"{timeout_s}s")
+    except (OSError, TimeoutError) as e:  # the TCP port answers, the scheduler does not
+        raise SweepFailedError(
+            f"--scheduler {scheduler!r}: no scheduler answered within {timeout_s:g} s (scheduler_timeout_s): "
+            f"{type(e).__name__}"
+        ) from None
+
+
+def _local_cluster(workers: int):
+    import dask
+    from distributed import LocalCluster
+
+    with (
+        warnings.catch_warnings(),
+        dask.config.set({"distributed.scheduler.allowed-failures": LOST_WORKER_RETRIES}),
+    ):
+        # the scheduler's HTTP port (health, no dashboard) moves
+        warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
+        return LocalCluster(
+            n_workers=workers,
+            processes=True,
+            threads_per_worker=1,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+
+
 @contextlib.contextmanager
-def open_client(workers: int | None = None, scheduler: str | None = None) -> Iterator:
+def open_client(
+    workers: int | None = None, scheduler: str | None = None, scheduler_timeout_s: float = 30.0
+) -> Iterator:
     """A distributed Client: a new LocalCluster of ``workers`` single-threaded processes (default: the CPU
-    count), or the cluster at ``scheduler`` (e.g. tcp://host:8786). Closed (with our cluster) at exit."""
-    from distributed import Client, LocalCluster
+    count), or the cluster at ``scheduler`` (e.g. tcp://host:8786), which must answer within
+    ``scheduler_timeout_s`` (SweepFailedError). Closed (with our cluster) at exit."""
+    from distributed import Client
 
     from rrc_drake.sweep.worker import WarmUp
 
     cluster = None
-    if scheduler:
-        try:
-            client = Client(scheduler, timeout="30s")
-        except (OSError, TimeoutError) as e:
-            raise SweepError(f"--scheduler {scheduler!r}: cannot connect: {e}") from e
+    if scheduler is not None:
+        client = _join(scheduler, scheduler_timeout_s)
     else:
-        with warnings.catch_warnings():  # the scheduler's HTTP port (health, no dashboard) moves
-            warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
-            cluster = LocalCluster(
-                n_workers=workers or cpu_count(),
-                processes=True,
-                threads_per_worker=1,
-                dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
+        cluster = _local_cluster(check_workers(workers))
         client = Client(cluster)
     try:
         client.register_plugin(WarmUp(ignore_sigint=cluster is not None), name="rrc-drake-warm-up")
@@ -151,12 +276,12 @@ def cpu_count() -> int:
         return os.cpu_count() or 1
 
 
-def _wait_for_workers(client, scheduler: str | None, timeout_s: float = 120.0) -> None:
+def _wait_for_workers(client, scheduler: str | None, timeout_s: float = WORKER_WAIT_S) -> None:
     try:
         client.wait_for_workers(1, timeout=timeout_s)
-    except TimeoutError:
+    except (TimeoutError, OSError):
         where = f"the cluster at {scheduler}" if scheduler else "the local cluster"
-        raise SweepError(f"no worker joined {where} within {timeout_s:g} s") from None
+        raise SweepFailedError(f"no worker joined {where} within {timeout_s:g} s") from None
 
 
 def _worker_count(client) -> int:
@@ -191,6 +316,13 @@ def _result(future) -> dict:
     except Exception as e:
         lines = str(e).strip().splitlines()
         error = f"{type(e).__name__}: {lines[0]}" if lines else type(e).__name__
+        if type(e).__name__ == "KilledWorker":
+            tries = getattr(e, "allowed_failures", LOST_WORKER_RETRIES) + 1
+            last = getattr(getattr(e, "last_worker", None), "address", "?")
+            error = (
+                f"KilledWorker: the worker process running it died, {tries} times (it was retried "
+                f"{tries - 1}; the last worker was {last})"
+            )
         return {"status": "failed", "metrics": None, "error": error, "wall_time_s": None}
 
 
@@ -217,14 +349,15 @@ def _execute(client, runs: list[Run], store: ResultStore, progress: Progress | N
     return total
 
 
-def plan(sweep: Sweep, out: Path) -> tuple[list[Run], set[str]]:
-    """The sweep's runs and the ids of those results.jsonl in ``out`` holds finished (read only)."""
-    if out.exists() and not out.is_dir():
-        raise SweepError(f"--out {str(out)!r} is a file, not a folder")
+def plan(sweep: Sweep, out: Path | str, force: bool = False) -> tuple[list[Run], set[str], SweepFolder]:
+    """The sweep's runs, the ids of those results.jsonl in ``out`` holds finished, and the checked folder
+    (read only: --out, the spec, the files it holds; SweepError for any problem)."""
+    folder = SweepFolder(out, force)
     runs = expand(sweep, Documents(sweep))
-    store = ResultStore(out)
+    folder.check(spec_sha256(sweep, runs), [RESULTS, MANIFEST, *report_files(runs)])
+    store = ResultStore(folder.path)
     store.load()
-    return runs, store.finished()
+    return runs, store.finished(), folder
 
 
 def _counts(runs: list[Run], rows: dict[str, dict]) -> dict[str, int]:
@@ -236,74 +369,121 @@ def _counts(runs: list[Run], rows: dict[str, dict]) -> dict[str, int]:
     return counts
 
 
+def unexpected_runs(runs: list[Run], rows: dict[str, dict]) -> list[str]:
+    """One line per run whose status is not the one its scenario documents (``expected_status``), as
+    ``rrc-drake simulate`` reports them, with the run's id and overrides."""
+    from rrc_drake.reproduce import diverged_runs
+
+    lines = []
+    for run in runs:
+        row = rows.get(run.id)
+        if row is None or row["status"] == "failed" or not isinstance(row.get("metrics"), dict):
+            continue
+        for line in diverged_runs({row.get("scenario", "?"): {row["controller"]: row["metrics"]}}):
+            lines.append(f"{line} (run {run.id}, {json.dumps(run.overrides, default=str)})")
+    return lines
+
+
 def run_sweep(
     sweep: Sweep,
-    out: Path,
+    out: Path | str,
     *,
     workers: int | None = None,
     scheduler: str | None = None,
     client=None,
     progress: bool = True,
+    force: bool = False,
 ) -> SweepOutcome:
     """Runs the sweep's unfinished runs into ``out`` (see the package docstring); writes the reports.
 
     Args:
         client: an existing distributed Client to use (else one is opened: :func:`open_client`).
+        force: write into an ``out`` of another spec, or beside files that no sweep wrote there
+            (:class:`~rrc_drake.sweep.folder.SweepFolder`).
 
     Raises:
-        SweepError: bad input, before any run; SweepInterruptedError: Ctrl-C (finished runs are recorded).
+        SweepError: bad input, before any run; SweepFailedError: no scheduler or worker, before any run;
+        SweepInterruptedError: Ctrl-C or SIGTERM (finished runs are recorded).
     """
-    runs, finished = plan(sweep, out)
+    if scheduler is not None:
+        check_scheduler(scheduler)
+    elif client is None:
+        check_workers(workers)
+    runs, finished, folder = plan(sweep, out, force)
     outcome = SweepOutcome(len(runs), sum(r.id in finished for r in runs), 0, {})
-    if outcome.skipped < len(runs):
-        local = len(texts_to_check(runs, sweep.seeds)) <= LOCAL_CHECKS
-        if local:  # a few checks: here, before a cluster starts
-            start = time.perf_counter()
-            validate_runs(sweep, runs)
-            outcome.validation_s = time.perf_counter() - start
-        start = time.perf_counter()
-        with contextlib.ExitStack() as stack:
-            if client is None:
-                client = stack.enter_context(open_client(workers, scheduler))
-            _wait_for_workers(client, scheduler)
-            outcome.workers, outcome.startup_s = _worker_count(client), time.perf_counter() - start
-            if not local:
-                start = time.perf_counter()
-                validate_runs(sweep, runs, _cluster_mapper(client))
-                outcome.validation_s = time.perf_counter() - start
-            _run_pending(client, sweep, runs, out, outcome, progress)
-    from rrc_drake.sweep.report import write_reports
+    with folder:  # created and locked: the writability probe, before the cluster starts
+        if outcome.skipped < len(runs):
+            _run_cluster(sweep, runs, folder, outcome, workers, scheduler, client, progress)
+        else:
+            _claim(sweep, runs, folder)
+        from rrc_drake.sweep.report import write_reports
 
-    with locked(out):
-        rows = ResultStore(out).load()
+        rows = ResultStore(folder.path).load()
         outcome.counts = _counts(runs, rows)
-        write_reports(sweep, runs, rows, out)
+        outcome.unexpected = unexpected_runs(runs, rows)
+        write_reports(sweep, runs, rows, folder)
     return outcome
 
 
-def _run_pending(client, sweep: Sweep, runs: list[Run], out: Path, outcome: SweepOutcome, progress: bool):
-    """Runs the unfinished runs (finished: read again under the folder's lock), recording each."""
-    with locked(out):
-        store = ResultStore(out)
-        store.load()
-        finished = store.finished()
-        pending = [r for r in runs if r.id not in finished]
-        outcome.skipped, outcome.ran = len(runs) - len(pending), len(pending)
-        shown = Progress(sweep.name, len(runs), outcome.skipped) if progress and pending else None
-        if shown is not None:
-            shown.show(force=True)
-        store.open(retried={r.id for r in pending})
+def _claim(sweep: Sweep, runs: list[Run], folder: SweepFolder) -> tuple[set[str], Path] | None:
+    """Writes sweep.json with this spec (before results.jsonl is written); returns the rows to set aside
+    (ids to keep, file) where the folder held another spec (``force``)."""
+    spec, previous = spec_sha256(sweep, runs), folder.previous_spec()
+    aside = None
+    if previous is not None and previous != spec and (folder.path / RESULTS).exists():
+        rel = f"results.{previous[:12] or 'older'}.jsonl"
+        folder.claim([rel])
+        aside = ({r.id for r in runs}, folder.path / rel)
+    folder.claim([RESULTS, REJECTED], spec, sweep, len(runs))
+    return aside
+
+
+def _run_cluster(sweep, runs, folder, outcome, workers, scheduler, client, progress) -> None:
+    local = len(texts_to_check(runs, sweep.seeds)) <= LOCAL_CHECKS
+    if local:  # a few checks: here, before a cluster starts
         start = time.perf_counter()
-        try:
-            outcome.run_time_s = _execute(client, pending, store, shown)
-        except KeyboardInterrupt:
-            done = len(store.finished() & {r.id for r in runs})
-            raise SweepInterruptedError(
-                f"interrupted: {done} of {len(runs)} runs recorded in {store.path}; run the same command "
-                "again to resume"
-            ) from None
-        finally:
-            store.close()
-            if shown is not None:
-                shown.end()
-        outcome.run_phase_s = time.perf_counter() - start
+        validate_runs(sweep, runs)
+        outcome.validation_s = time.perf_counter() - start
+    start = time.perf_counter()
+    with contextlib.ExitStack() as stack:
+        if client is None:
+            client = stack.enter_context(open_client(workers, scheduler, sweep.scheduler_timeout_s))
+        _wait_for_workers(client, scheduler)
+        outcome.workers, outcome.startup_s = _worker_count(client), time.perf_counter() - start
+        if not local:
+            start = time.perf_counter()
+            validate_runs(sweep, runs, _cluster_mapper(client))
+            outcome.validation_s = time.perf_counter() - start
+        _run_pending(client, sweep, runs, folder, outcome, progress)
+
+
+def _run_pending(client, sweep: Sweep, runs: list[Run], folder: SweepFolder, outcome: SweepOutcome, progress):
+    """Runs the unfinished runs (finished: read again under the folder's lock), recording each."""
+    store = ResultStore(folder.path)
+    store.load()
+    outcome.note = store.note()
+    finished = store.finished()
+    pending = [r for r in runs if r.id not in finished]
+    outcome.skipped, outcome.ran = len(runs) - len(pending), len(pending)
+    aside = _claim(sweep, runs, folder)
+    store.open(retried={r.id for r in pending}, set_aside=aside)
+    if outcome.note is not None and progress:
+        print(f"rrc-drake: note: {outcome.note}", file=sys.stderr)
+    shown = Progress(sweep.name, len(runs), outcome.skipped) if progress and pending else None
+    if shown is not None:
+        shown.show(force=True)
+    start = time.perf_counter()
+    try:
+        outcome.run_time_s = _execute(client, pending, store, shown)
+    except KeyboardInterrupt as e:
+        done = len(store.finished() & {r.id for r in runs})
+        how = "terminated (SIGTERM)" if isinstance(e, SweepTerminated) else "interrupted"
+        raise SweepInterruptedError(
+            f"{how}: {done} of {len(runs)} runs recorded in {store.path}; run the same command again to "
+            "resume"
+        ) from None
+    finally:
+        store.close()
+        if shown is not None:
+            shown.end()
+    outcome.run_phase_s = time.perf_counter() - start

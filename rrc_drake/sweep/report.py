@@ -18,10 +18,11 @@ from statistics import median
 from typing import Any
 
 from rrc_drake.metrics import after_key
+from rrc_drake.sweep.folder import SweepFolder
 from rrc_drake.sweep.spec import SCENARIO_KEY, Run, Sweep
 from rrc_drake.sweep.store import FINISHED
 
-__all__ = ["MAIN_METRICS", "write_reports"]
+__all__ = ["MAIN_METRICS", "report_files", "write_reports"]
 
 #: (metric, over t ≥ settle time, label with units).
 MAIN_METRICS = (
@@ -200,18 +201,29 @@ def _file_name(key: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", key).strip("_") or "variable"
 
 
-def write_reports(sweep: Sweep, runs: list[Run], rows_by_id: dict[str, dict], out: Path) -> None:
-    """results.csv, summary.md and figures/ for the sweep's runs that have rows (in the sweep's order)."""
+def report_files(runs: list[Run]) -> list[str]:
+    """Every file that :func:`write_reports` may write for ``runs`` (relative to the folder)."""
+    keys = dict.fromkeys(k for r in runs for k in r.overrides if k != SCENARIO_KEY)
+    return ["results.csv", "summary.md", *(f"figures/{_file_name(k)}.png" for k in keys)]
+
+
+def write_reports(sweep: Sweep, runs: list[Run], rows_by_id: dict[str, dict], folder: SweepFolder) -> None:
+    """results.csv, summary.md and figures/ for the sweep's runs that have rows (in the sweep's order), each
+    written atomically; figures of earlier variables are deleted only if the sweep wrote them."""
     from rrc_drake.sweep.figures import variable_figure
 
     rows = [rows_by_id[r.id] for r in runs if r.id in rows_by_id]
-    write_csv(rows, out / "results.csv")
-    (out / "summary.md").write_text(summary_markdown(sweep, runs, rows), encoding="utf-8")
+    folder.write_with("results.csv", lambda path: write_csv(rows, path))
+    folder.write_text("summary.md", summary_markdown(sweep, runs, rows))
     finished = [r for r in rows if r["status"] in FINISHED]
-    figures = out / "figures"
-    for old in figures.glob("*.png"):  # an earlier sweep's variables
-        old.unlink()
-    for key, values in variables(finished).items():
-        figures.mkdir(exist_ok=True)
-        path = figures / f"{_file_name(key)}.png"
-        variable_figure(sweep.name, key, _sort_values(values), _series(finished), path)
+    wanted = {f"figures/{_file_name(key)}.png": (key, values) for key, values in variables(finished).items()}
+    for old in folder.owned_files("figures/"):  # an earlier spec's variables
+        if old not in wanted:
+            folder.remove(old)
+    for rel, (key, values) in wanted.items():
+        folder.write_with(
+            rel,
+            lambda path, k=key, v=values: variable_figure(
+                sweep.name, k, _sort_values(v), _series(finished), path
+            ),
+        )

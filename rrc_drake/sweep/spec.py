@@ -11,6 +11,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
 import re
 import typing
 from dataclasses import dataclass, field
@@ -18,14 +19,24 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydrake.common.yaml import yaml_load_typed
+
+from rrc_drake.diagrams.strict_yaml import (
+    StrictYamlError,
+    check_document,
+    check_expansion,
+    compose,
+    read_yaml_text,
+)
 
 __all__ = [
+    "MAX_RUNS_CEILING",
+    "MAX_SWEEP_FILE_BYTES",
     "SCENARIO_KEY",
     "SEED_FIELD",
     "Run",
     "Sweep",
     "SweepError",
+    "SweepFailedError",
     "SweepInterruptedError",
     "dump_document",
     "expand",
@@ -39,6 +50,11 @@ __all__ = [
 SEED_FIELD = "sensors.seed"
 #: An override key that is not a scenario field: it picks another scenario file (relative to the sweep file).
 SCENARIO_KEY = "scenario"
+#: The largest sweep file read [bytes]. A sweep file is a few kB (a grid of 10 000 values takes about 70 kB);
+#: the bound keeps reading and checking one under a second (scenario files: strict_yaml.MAX_FILE_BYTES).
+MAX_SWEEP_FILE_BYTES = 256_000
+#: The largest value of the sweep field ``max_runs``.
+MAX_RUNS_CEILING = 1_000_000
 
 
 class SweepError(ValueError):
@@ -46,7 +62,11 @@ class SweepError(ValueError):
 
 
 class SweepInterruptedError(Exception):
-    """Ctrl-C during a sweep; the message says what was recorded and how to resume."""
+    """Ctrl-C or SIGTERM during a sweep; the message says what was recorded and how to resume."""
+
+
+class SweepFailedError(RuntimeError):
+    """A failure outside the input (no scheduler answers, no worker joins, the disk): exit 1, one line."""
 
 
 class _Loader(yaml.SafeLoader):
@@ -87,19 +107,28 @@ def dump_document(doc: Any) -> str:
 
 @dataclass
 class SweepFields:
-    """The typed fields of a sweep file (loaded with Drake's ``yaml_load_typed``).
+    """The fields of a sweep file, the schema that strict_yaml.check_document checks it against.
 
     Attributes:
         name: the study's name (titles of summary.md and the figures).
         scenario: the scenario YAML file, relative to the sweep file.
         controllers: the scenario's controllers to run (empty: all of them).
         seeds: values of ``sensors.seed``; every grid point and case runs once per seed (empty: no seed).
+        max_runs: the most runs the sweep may have (checked before anything is expanded or run); at most
+            :data:`MAX_RUNS_CEILING`.
+        scheduler_timeout_s: how long ``--scheduler`` may take to answer [s], (0, 3600].
+        grid, cases, overrides: free-form (any YAML values under string keys; checked by :func:`load_sweep`).
     """
 
     name: str = ""
     scenario: str = ""
     controllers: list[str] = field(default_factory=list)
     seeds: list[int] = field(default_factory=list)
+    max_runs: int = 10_000
+    scheduler_timeout_s: float = 30.0
+    grid: dict[str, Any] = field(default_factory=dict)
+    cases: list[dict[str, Any]] = field(default_factory=list)
+    overrides: dict[str, Any] = field(default_factory=dict)
 
 
 #: The free-form fields (any YAML values): dotted field → list of values; lists of overrides; overrides.
@@ -118,6 +147,8 @@ class Sweep:
     grid: dict[str, list] = field(default_factory=dict)
     cases: list[dict[str, Any]] = field(default_factory=list)
     overrides: dict[str, Any] = field(default_factory=dict)
+    max_runs: int = 10_000
+    scheduler_timeout_s: float = 30.0
 
 
 @dataclass(frozen=True)
@@ -215,13 +246,41 @@ def _first_line(e: BaseException) -> str:
     return text.splitlines()[0] if text else type(e).__name__
 
 
-def _read_text(path: Path, what: str) -> str:
-    if not path.is_file():
-        raise SweepError(f"{what}: no such file {str(path)!r}")
+def _read_text(path: Path, what: str, max_bytes: int | None = None) -> str:
+    """The file's UTF-8 text (strict_yaml.read_yaml_text: no folder, device, NUL bytes or other encoding),
+    at most ``max_bytes``."""
     try:
-        return path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as e:
-        raise SweepError(f"{what}: cannot read {str(path)!r}: {_first_line(e)}") from e
+        size = path.stat().st_size if path.is_file() else None
+    except OSError:
+        size = None
+    if max_bytes is not None and size is not None and size > max_bytes:
+        raise SweepError(
+            f"{what}: {str(path)!r} has {size / 1e3:,.0f} kB; a sweep file is at most "
+            f"{max_bytes / 1e3:.0f} kB (a grid of 10 000 values takes about 70 kB)"
+        )
+    try:
+        return read_yaml_text(path, what)
+    except StrictYamlError as e:
+        raise SweepError(_first_line(e)) from e
+
+
+def _parse(text: str, what: str, schema: type | None = None) -> Any:
+    """The YAML document of ``text``: aliases expanding to at most strict_yaml.MAX_EXPANDED_NODES values,
+    checked against ``schema`` (strict_yaml.check_document) if given, then loaded (:func:`load_yaml`)."""
+    try:
+        root = compose(text)
+    except StrictYamlError as e:
+        raise SweepError(f"{what}: {_first_line(e)}") from e
+    try:
+        check_expansion(root, what)
+    except StrictYamlError as e:
+        raise SweepError(_first_line(e)) from e
+    if schema is not None:
+        try:
+            check_document(text, schema)
+        except StrictYamlError as e:
+            raise SweepError(f"{what}: {_first_line(e)}") from e
+    return load_yaml(text, what)
 
 
 def _check_free_form(doc: dict) -> tuple[dict, list, dict]:
@@ -245,22 +304,48 @@ def _check_free_form(doc: dict) -> tuple[dict, list, dict]:
     return grid, cases, overrides
 
 
+def _count_runs(grid: dict, cases: list, seeds: list, controllers: list) -> tuple[int, str]:
+    """The number of runs before expanding (controllers: the sweep's, else counted as one), and how."""
+    lengths = [len(v) for v in grid.values()]
+    points = (math.prod(lengths) if grid or not cases else 0) + len(cases)
+    n = points * max(len(seeds), 1) * max(len(controllers), 1)
+    how = [" × ".join(f"{k}" for k in lengths) + " grid points" if grid else ""]
+    how += [f"{len(cases)} cases" if cases else "", f"× {len(seeds)} seeds" if seeds else ""]
+    how += [f"× {len(controllers)} controllers" if controllers else ""]
+    return n, " ".join(h for h in how if h)
+
+
+def _check_limits(fields: SweepFields, grid: dict, cases: list) -> None:
+    if not 1 <= fields.max_runs <= MAX_RUNS_CEILING:
+        raise SweepError(f"sweep max_runs: must be in [1, {MAX_RUNS_CEILING:,}], got {fields.max_runs}")
+    if not 0 < fields.scheduler_timeout_s <= 3600:
+        raise SweepError(
+            f"sweep scheduler_timeout_s: must be in (0, 3600] s, got {fields.scheduler_timeout_s}"
+        )
+    n, how = _count_runs(grid, cases, fields.seeds, fields.controllers)
+    if n > fields.max_runs:
+        raise SweepError(
+            f"sweep grid: {n:,} runs ({how}) exceed max_runs = {fields.max_runs:,}; shrink the grid, or "
+            f"raise max_runs (at most {MAX_RUNS_CEILING:,})"
+        )
+
+
 def load_sweep(path: str | Path) -> Sweep:
-    """Reads a sweep file; raises :class:`SweepError` naming the field for anything malformed."""
+    """Reads a sweep file; raises :class:`SweepError` naming the field for anything malformed. Bounded before
+    anything is built: the file's size (:data:`MAX_SWEEP_FILE_BYTES`), its aliases' expansion, the number
+    of runs (``max_runs``)."""
     path = Path(path)
-    doc = load_yaml(_read_text(path, "sweep file"), "sweep file")
-    allowed = [f.name for f in dataclasses.fields(SweepFields)] + list(FREE_FORM)
+    allowed = [f.name for f in dataclasses.fields(SweepFields)]
+    doc = _parse(_read_text(path, "sweep file", MAX_SWEEP_FILE_BYTES), "sweep file", SweepFields)
     if not isinstance(doc, dict):
         raise SweepError(f"sweep file: expected a mapping with the keys {', '.join(allowed)}")
     for key in doc:
         if key not in allowed:
             raise SweepError(f"sweep {key}: unknown key; a sweep has {', '.join(allowed)}")
-    typed = {k: v for k, v in doc.items() if k not in FREE_FORM}
-    try:
-        fields = yaml_load_typed(schema=SweepFields, data=dump_document(typed))
-    except Exception as e:  # Drake's loader: RuntimeError, TypeError, ValueError
-        raise SweepError(f"sweep file: {_first_line(e)}") from e
+    typed = {k: v for k, v in doc.items() if k not in FREE_FORM and v is not None}
+    fields = SweepFields(**typed)  # the types are checked (check_document)
     grid, cases, overrides = _check_free_form(doc)
+    _check_limits(fields, grid, cases)
     if not fields.name:
         raise SweepError("sweep name: missing (e.g. name: robustness)")
     if not fields.scenario:
@@ -269,7 +354,18 @@ def load_sweep(path: str | Path) -> Sweep:
         raise SweepError(f"sweep controllers: a name appears twice in {fields.controllers}")
     if fields.seeds and any(SEED_FIELD in m for m in [grid, overrides, *cases]):
         raise SweepError(f"sweep seeds: set {SEED_FIELD} either by seeds or by overrides, not both")
-    return Sweep(fields.name, path, fields.scenario, fields.controllers, fields.seeds, grid, cases, overrides)
+    return Sweep(
+        fields.name,
+        path,
+        fields.scenario,
+        fields.controllers,
+        fields.seeds,
+        grid,
+        cases,
+        overrides,
+        fields.max_runs,
+        fields.scheduler_timeout_s,
+    )
 
 
 def points(sweep: Sweep) -> list[tuple[str, dict[str, Any]]]:
@@ -318,7 +414,7 @@ class Documents:
         file = Path(relative) if Path(relative).is_absolute() else self.sweep.path.parent / relative
         if file not in self._bases:
             what = f"sweep {where} {relative!r}"
-            doc = load_yaml(_read_text(file, what), what)
+            doc = _parse(_read_text(file, what), what)
             if not isinstance(doc, dict):
                 raise SweepError(f"{what}: a scenario file holds a mapping (name, duration, plant, ...)")
             sha = hashlib.sha256(_canonical(doc).encode()).hexdigest()
@@ -377,4 +473,10 @@ def expand(sweep: Sweep, documents: Documents | None = None) -> list[Run]:
             for controller in _controllers(sweep, doc, base):
                 rid = run_id(overrides, controller, seed, base.sha256)
                 runs.setdefault(rid, Run(rid, overrides, controller, seed, source, base.file, name, text))
+                if len(runs) > sweep.max_runs:
+                    raise SweepError(
+                        f"sweep controllers: more than max_runs = {sweep.max_runs:,} runs "
+                        f"({len(points(sweep)):,} points × seeds × controllers); shrink the grid, or raise "
+                        f"max_runs (at most {MAX_RUNS_CEILING:,})"
+                    )
     return list(runs.values())

@@ -1,34 +1,61 @@
 """results.jsonl: one JSON object per finished run, appended as each run finishes; the sweep's memory.
 
 Every row is written with one ``write`` of a whole line, flushed and fsync'ed before the next result is
-taken, so an interrupted sweep (Ctrl-C, a killed worker or a killed sweep) loses no finished run. On start
-the file is read back: a torn last line is dropped, each id is kept once (a finished row, "complete" or
-"diverged", over a "failed" one; else the last), and the file is rewritten (to a temporary file, then
-renamed over it) if that changed anything or a failed run is about to be retried, so the file never holds
-two rows of one id. A lock file keeps two sweeps from writing the same folder at once.
+taken, so a sweep killed at any moment (SIGKILL, a lost node) loses no finished run; at worst the last line
+is torn. On start the file is read back as bytes, line by line (:meth:`ResultStore.load`):
+
+- a torn last line (no line end), a line that is not UTF-8 or not JSON, and a row that lacks a key or has
+  one of the wrong kind (:func:`row_problem`, e.g. a hand-edited row without ``overrides``) are not used:
+  their runs are redone, and the lines are moved to ``results.rejected.jsonl`` (:data:`REJECTED`) as they
+  were, so nothing is lost;
+- each id is kept once (a finished row, "complete" or "diverged", over a "failed" one; else the last).
+
+Before appending, the file is rewritten (a temporary file, fsync'ed, renamed over it) if any of that changed
+anything, if failed runs are about to be retried, or if rows of another spec are set aside; so after a
+resume every run id appears exactly once.
 """
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import json
 import os
-from collections.abc import Iterator
+import re
 from pathlib import Path
 
-from rrc_drake.sweep.spec import SweepError
-
-__all__ = ["FINISHED", "ROW_KEYS", "ResultStore"]
+__all__ = ["FINISHED", "REJECTED", "ROW_KEYS", "ResultStore", "row_problem"]
 
 #: Statuses of a run that a rerun skips.
 FINISHED = ("complete", "diverged")
+#: Every status a row may have.
+STATUSES = (*FINISHED, "failed")
 #: The keys of a results.jsonl row.
 ROW_KEYS = ("id", "scenario", "overrides", "controller", "seed", "status", "metrics", "error", "wall_time_s")
+#: Where lines of results.jsonl that are not rows go (relative to the folder).
+REJECTED = "results.rejected.jsonl"
+_ID = re.compile(r"[0-9a-f]{16}")
 
 
 def _rank(row: dict) -> int:
     return 1 if row.get("status") in FINISHED else 0
+
+
+def row_problem(row: object) -> str | None:
+    """None if ``row`` is a results.jsonl row the sweep can use, else what is wrong with it (a few words)."""
+    if not isinstance(row, dict):
+        return "not a JSON object"
+    if not isinstance(row.get("id"), str) or not _ID.fullmatch(row["id"]):
+        return "no 'id' of 16 hex digits"
+    kinds = {"overrides": dict, "controller": str, "status": str}
+    for key, kind in kinds.items():
+        if key not in row:
+            return f"no {key!r}"
+        if not isinstance(row[key], kind):
+            return f"{key!r} is not a {'mapping' if kind is dict else 'string'}"
+    if row["status"] not in STATUSES:
+        return f"status {row['status']!r} is not one of {', '.join(STATUSES)}"
+    if row.get("metrics") is not None and not isinstance(row["metrics"], dict):
+        return "'metrics' is not a mapping"
+    return None
 
 
 class ResultStore:
@@ -38,31 +65,44 @@ class ResultStore:
         self.folder = folder
         self.path = folder / "results.jsonl"
         self.rows: dict[str, dict] = {}
+        #: (line number, what is wrong, the line's bytes) of every line not used.
+        self.rejected: list[tuple[int, str, bytes]] = []
         self._dirty = False
         self._file = None
 
     def load(self) -> dict[str, dict]:
         """The rows by id (see the module docstring); nothing is written."""
-        self.rows, self._dirty = {}, False
+        self.rows, self.rejected, self._dirty = {}, [], False
         if not self.path.exists():
             return self.rows
-        with self.path.open(encoding="utf-8") as f:
-            text = f.read()
-        if text and not text.endswith("\n"):
-            self._dirty = True  # the last write was torn: rewrite before appending
-        for line in text.splitlines():
+        data = self.path.read_bytes()
+        lines = data.split(b"\n")
+        torn = lines.pop()  # after the last line end: b"" unless the last write was torn
+        for number, line in enumerate(lines, start=1):
             if line.strip():
-                self._add(line)
+                self._add(number, line)
+        if torn.strip():
+            self._reject(len(lines) + 1, "torn (no line end: an interrupted write)", torn)
+        elif torn:
+            self._dirty = True
         return self.rows
 
-    def _add(self, line: str) -> None:
+    def _reject(self, number: int, why: str, line: bytes) -> None:
+        self.rejected.append((number, why, line))
+        self._dirty = True
+
+    def _add(self, number: int, line: bytes) -> None:
         try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
-            self._dirty = True  # a torn line of an interrupted write
+            row = json.loads(line.decode("utf-8"))
+        except UnicodeDecodeError as e:
+            self._reject(number, f"not UTF-8 text (byte {e.start} of the line)", line)
             return
-        if not isinstance(row, dict) or not isinstance(row.get("id"), str):
-            self._dirty = True
+        except json.JSONDecodeError:
+            self._reject(number, "not a JSON object (a torn or edited line)", line)
+            return
+        problem = row_problem(row)
+        if problem is not None:
+            self._reject(number, problem, line)
             return
         old = self.rows.get(row["id"])
         if old is not None:
@@ -74,20 +114,41 @@ class ResultStore:
     def finished(self) -> set[str]:
         return {rid for rid, row in self.rows.items() if row.get("status") in FINISHED}
 
-    def open(self, retried: set[str]) -> None:
-        """Prepares appending: rows of ``retried`` ids (failed before) are dropped, the file is rewritten if
-        needed, and it is opened for appending."""
+    def note(self) -> str | None:
+        """One line on the lines not used, for stderr (None: every line was a row)."""
+        if not self.rejected:
+            return None
+        number, why, _ = self.rejected[0]
+        more = f" and {len(self.rejected) - 1} more" if len(self.rejected) > 1 else ""
+        return (
+            f"{self.path}: line {number} ({why}){more} not used; moved to {REJECTED}, their runs are redone"
+        )
+
+    def open(self, retried: set[str], set_aside: tuple[set[str], Path] | None = None) -> None:
+        """Prepares appending: rows of ``retried`` ids (failed before) are dropped; with ``set_aside`` =
+        (ids to keep, file), the rows of other ids are moved to that file; rejected lines are moved to
+        :data:`REJECTED`; the file is rewritten if needed, and opened for appending."""
         drop = {rid for rid in retried if rid in self.rows and rid not in self.finished()}
         for rid in drop:
             del self.rows[rid]
+        if set_aside is not None:
+            keep, aside = set_aside
+            other = [row for rid, row in self.rows.items() if rid not in keep]
+            if other:
+                _append_durably(aside, b"".join(json.dumps(row).encode() + b"\n" for row in other))
+                self.rows = {rid: row for rid, row in self.rows.items() if rid in keep}
+                self._dirty = True
+        if self.rejected:
+            _append_durably(self.folder / REJECTED, b"".join(line + b"\n" for _, _, line in self.rejected))
         if self._dirty or drop:
-            tmp = self.path.with_name(self.path.name + ".tmp")
+            tmp = self.path.with_name(self.path.name + ".sweep-tmp")
             with tmp.open("w", encoding="utf-8") as f:
                 f.writelines(json.dumps(row) + "\n" for row in self.rows.values())
                 f.flush()
                 os.fsync(f.fileno())
             os.replace(tmp, self.path)
             self._dirty = False
+        self.rejected = []
         self._file = self.path.open("a", encoding="utf-8")
 
     def append(self, row: dict) -> None:
@@ -104,16 +165,8 @@ class ResultStore:
             self._file = None
 
 
-@contextlib.contextmanager
-def locked(folder: Path) -> Iterator[None]:
-    """An exclusive lock on ``folder`` (its file .sweep.lock) for the sweep's lifetime."""
-    folder.mkdir(parents=True, exist_ok=True)
-    with (folder / ".sweep.lock").open("a+") as f:
-        try:
-            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise SweepError(f"--out {str(folder)!r}: another sweep is writing there") from None
-        try:
-            yield
-        finally:
-            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+def _append_durably(path: Path, data: bytes) -> None:
+    with path.open("ab") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
