@@ -118,17 +118,19 @@ def _main(argv: list[str]) -> int:
         raise _UsageError("argument --bench: runs its own local clusters; not with --scheduler or --dry-run")
     if not 1 <= args.bench_repeats <= 100:
         raise _UsageError(f"argument --bench-repeats: must be 1 to 100, got {args.bench_repeats}")
-    from rrc_drake.sweep.engine import check_scheduler, check_workers
+    from rrc_drake.sweep.checks import check_scheduler, check_workers, probe_scheduler
     from rrc_drake.sweep.folder import SweepFolder
     from rrc_drake.sweep.spec import load_sweep
 
-    # As text, before anything is read or started.
+    # As text, before anything is read or started (none of these imports dask or Drake).
     SweepFolder(args.out, args.force)
     if args.scheduler is not None:
         check_scheduler(args.scheduler)
     else:
         check_workers(args.workers)
     sweep = load_sweep(args.sweep)
+    if args.scheduler is not None and not args.dry_run:  # nothing listening: fail now, not after imports
+        probe_scheduler(args.scheduler, sweep.scheduler_timeout_s)
     try:
         import distributed  # noqa: F401
     except ImportError:
@@ -152,6 +154,12 @@ def _main(argv: list[str]) -> int:
     return _report(sweep, args.out, outcome)
 
 
+def _scenario_error() -> tuple[type, ...]:
+    """ScenarioError, if its module (Drake's) was imported: a bad input found by the scenario checks."""
+    module = sys.modules.get("rrc_drake.diagrams.scenario")
+    return (module.ScenarioError,) if module is not None else ()
+
+
 def _one_line(text: str) -> str:
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
@@ -159,7 +167,7 @@ def _one_line(text: str) -> str:
 @contextlib.contextmanager
 def _sigterm_as_interrupt() -> Iterator[None]:
     """SIGTERM (``timeout``, SLURM) raises SweepTerminated, a KeyboardInterrupt, in the main thread."""
-    from rrc_drake.sweep.engine import SweepTerminated
+    from rrc_drake.sweep.spec import SweepTerminated
 
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -178,11 +186,10 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 def main(argv: list[str] | None = None) -> int:
     """The command line (module docstring); returns the exit status."""
     argv = sys.argv[1:] if argv is None else argv
-    from rrc_drake.sweep.engine import SweepTerminated
+    from rrc_drake.sweep.spec import SweepTerminated
 
     try:
         with _sigterm_as_interrupt():
-            from rrc_drake.diagrams.scenario import ScenarioError
             from rrc_drake.sweep.spec import SweepError, SweepFailedError, SweepInterruptedError
 
             try:
@@ -190,7 +197,9 @@ def main(argv: list[str] | None = None) -> int:
                     if not sys.warnoptions:  # as rrc-drake: warnings only when asked for (-W, PYTHONWARNINGS)
                         warnings.simplefilter("ignore")
                     return _main(argv)
-            except (_UsageError, SweepError, ScenarioError) as e:
+            except Exception as e:
+                if not isinstance(e, (_UsageError, SweepError, *_scenario_error())):
+                    raise
                 print(f"rrc-drake: error: {_one_line(str(e))}", file=sys.stderr)
                 return EXIT_BAD_INPUT
             except (SweepFailedError, OSError) as e:

@@ -25,10 +25,8 @@ import dataclasses
 import json
 import logging
 import math
-import os
-import re
-import socket
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Iterator
@@ -36,15 +34,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
+from rrc_drake.sweep.checks import check_scheduler, check_workers, cpu_count, probe_scheduler
 from rrc_drake.sweep.folder import MANIFEST, RESULTS, SweepFolder, spec_sha256
 from rrc_drake.sweep.report import report_files
 from rrc_drake.sweep.spec import (
     Documents,
     Run,
     Sweep,
-    SweepError,
     SweepFailedError,
     SweepInterruptedError,
+    SweepTerminated,
     expand,
 )
 from rrc_drake.sweep.store import REJECTED, ResultStore
@@ -55,8 +54,6 @@ from rrc_drake.sweep.worker import run_one
 LOCAL_CHECKS = 16
 #: How often a run whose worker died is run again on our LocalCluster before it is recorded as failed.
 LOST_WORKER_RETRIES = 1
-#: ``--workers`` is at most this many times the CPUs this process may use.
-WORKERS_PER_CPU = 4
 #: How long a local cluster, or a joined one, may take for its first worker [s].
 WORKER_WAIT_S = 120.0
 
@@ -66,14 +63,11 @@ __all__ = [
     "SweepTerminated",
     "check_scheduler",
     "check_workers",
+    "cpu_count",
     "open_client",
     "plan",
     "run_sweep",
 ]
-
-
-class SweepTerminated(KeyboardInterrupt):
-    """SIGTERM (``timeout``, SLURM's end of a job), handled as Ctrl-C is."""
 
 
 @dataclass
@@ -149,76 +143,31 @@ class Progress:
             self.stream.flush()
 
 
-_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
-_ADDRESS = re.compile(
-    r"(?:(?P<scheme>[^:/]*)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(?P<port>[0-9]{1,5})/?"
-)
-
-
-def check_scheduler(text: str) -> tuple[str, str, int]:
-    """(scheme, host, port) of a ``--scheduler`` address, ``[scheme://]host:port``, checked as text.
-
-    Raises:
-        SweepError: empty, not of that form, an unknown scheme or a port outside 1-65535.
-    """
-    expected = f"expected SCHEME://HOST:PORT, e.g. tcp://node7:8786 (schemes {', '.join(_SCHEMES)})"
-    if not text.strip():
-        raise SweepError(f"--scheduler {text!r}: empty; {expected}, or leave it out for a local cluster")
-    found = _ADDRESS.fullmatch(text.strip())
-    if found is None:
-        raise SweepError(f"--scheduler {text!r}: not a scheduler address; {expected}")
-    scheme, host, port = found["scheme"] or "tcp", found["host"].strip("[]"), int(found["port"])
-    if scheme not in _SCHEMES:
-        raise SweepError(f"--scheduler {text!r}: unknown scheme {scheme!r}; {expected}")
-    if not 1 <= port <= 65535:
-        raise SweepError(f"--scheduler {text!r}: port {port} is not in 1-65535")
-    return scheme, host, port
-
-
-def check_workers(workers: int | None) -> int:
-    """The local cluster's worker count: ``workers`` (default the CPU count), 1 to WORKERS_PER_CPU × CPUs."""
-    most = WORKERS_PER_CPU * cpu_count()
-    if workers is None:
-        return cpu_count()
-    if not 1 <= workers <= most:
-        raise SweepError(
-            f"--workers {workers}: must be 1 to {most} ({WORKERS_PER_CPU} × the {cpu_count()} CPUs this "
-            "process may use); a run is one single-threaded process"
-        )
-    return workers
-
-
-def _probe(text: str, timeout_s: float) -> None:
-    """Fails fast (SweepFailedError) where nothing listens at the address (a TCP connect, for TCP schemes)."""
-    scheme, host, port = check_scheduler(text)
-    if scheme == "ucx":
-        return
-    try:
-        with socket.create_connection((host, port), timeout=timeout_s):
-            pass
-    except ConnectionRefusedError:
-        raise SweepFailedError(f"--scheduler {text!r}: connection refused (nothing listens there)") from None
-    except socket.gaierror as e:
-        raise SweepFailedError(f"--scheduler {text!r}: unknown host {host!r} ({e.strerror})") from None
-    except TimeoutError:
-        raise SweepFailedError(
-            f"--scheduler {text!r}: no answer within {timeout_s:g} s (scheduler_timeout_s)"
-        ) from None
-    except OSError as e:
-        raise SweepFailedError(f"--scheduler {text!r}: cannot connect: {e.strerror or e}") from None
-
-
 def _join(scheduler: str, timeout_s: float):
+    """A Client of the cluster at ``scheduler``, within ``timeout_s`` (the Client's own timeout does not
+    bound every wait: it is created in a thread, given up after the timeout and a grace of 5 s)."""
     from distributed import Client
 
-    _probe(scheduler, timeout_s)
-    try:
-        return Client(scheduler.strip(), timeout=f"{timeout_s}s")
-    except (OSError, TimeoutError) as e:  # the TCP port answers, the scheduler does not
+    probe_scheduler(scheduler, timeout_s)
+    made: dict = {}
+
+    def connect() -> None:
+        try:
+            made["client"] = Client(scheduler.strip(), timeout=f"{timeout_s}s")
+        except BaseException as e:  # handed to the sweep's thread
+            made["error"] = e
+
+    thread = threading.Thread(target=connect, name="rrc-drake-join", daemon=True)
+    thread.start()
+    thread.join(timeout_s + 5.0)
+    error = made.get("error")
+    if "client" not in made:
+        how = f": {type(error).__name__}" if error is not None else ""
         raise SweepFailedError(
-            f"--scheduler {scheduler!r}: no scheduler answered within {timeout_s:g} s (scheduler_timeout_s): "
-            f"{type(e).__name__}"
+            f"--scheduler {scheduler!r}: no scheduler answered within {timeout_s:g} s "
+            f"(scheduler_timeout_s){how}"
         ) from None
+    return made["client"]
 
 
 def _local_cluster(workers: int):
@@ -266,14 +215,6 @@ def open_client(
         if cluster is not None:
             with contextlib.suppress(Exception):
                 cluster.close(timeout=10)
-
-
-def cpu_count() -> int:
-    """The CPUs this process may run on (its affinity; os.cpu_count() where that is unknown)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
 
 
 def _wait_for_workers(client, scheduler: str | None, timeout_s: float = WORKER_WAIT_S) -> None:

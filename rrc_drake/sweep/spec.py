@@ -38,6 +38,7 @@ __all__ = [
     "SweepError",
     "SweepFailedError",
     "SweepInterruptedError",
+    "SweepTerminated",
     "dump_document",
     "expand",
     "load_sweep",
@@ -63,6 +64,10 @@ class SweepError(ValueError):
 
 class SweepInterruptedError(Exception):
     """Ctrl-C or SIGTERM during a sweep; the message says what was recorded and how to resume."""
+
+
+class SweepTerminated(KeyboardInterrupt):
+    """SIGTERM (``timeout``, SLURM's end of a job), handled as Ctrl-C is."""
 
 
 class SweepFailedError(RuntimeError):
