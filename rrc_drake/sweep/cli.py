@@ -197,17 +197,17 @@ def main(argv: list[str] | None = None) -> int:
                     if not sys.warnoptions:  # as rrc-drake: warnings only when asked for (-W, PYTHONWARNINGS)
                         warnings.simplefilter("ignore")
                     return _main(argv)
-            except Exception as e:
-                if not isinstance(e, (_UsageError, SweepError, *_scenario_error())):
-                    raise
-                print(f"rrc-drake: error: {_one_line(str(e))}", file=sys.stderr)
-                return EXIT_BAD_INPUT
             except (SweepFailedError, OSError) as e:
                 print(f"rrc-drake: failed: {_one_line(str(e))}", file=sys.stderr)
                 return EXIT_FAILED
             except SweepInterruptedError as e:
                 print(f"rrc-drake: {_one_line(str(e))}", file=sys.stderr)
                 return EXIT_INTERRUPTED
+            except Exception as e:
+                if not isinstance(e, (_UsageError, SweepError, *_scenario_error())):
+                    raise
+                print(f"rrc-drake: error: {_one_line(str(e))}", file=sys.stderr)
+                return EXIT_BAD_INPUT
     except KeyboardInterrupt as e:
         how = "terminated (SIGTERM)" if isinstance(e, SweepTerminated) else "interrupted"
         print(("\n" if sys.stderr.isatty() else "") + f"rrc-drake: {how}", file=sys.stderr)
