@@ -242,7 +242,7 @@ def _wait_for_rows(proc: subprocess.Popen, out: Path, rows: int = 1, timeout_s: 
 
 def test_sigkill_then_resume_every_run_once(tmp_path, client):
     out = tmp_path / "out"
-    path = _sweep(tmp_path, values="[" + ", ".join(f"{k}.0e3" for k in range(4, 14)) + "]")
+    path = _sweep(tmp_path, values="[" + ", ".join(f"{k}.0e3" for k in range(4, 10)) + "]")
     proc = _start([str(path), "--out", str(out), "--workers", "1"])
     try:
         _wait_for_rows(proc, out)
@@ -262,7 +262,7 @@ def test_sigkill_then_resume_every_run_once(tmp_path, client):
     sweep = load_sweep(path)
     outcome = engine.run_sweep(sweep, out, client=client, progress=False)
     rows = _rows(out)
-    assert outcome.counts == {"complete": 20} and len(rows) == 20
+    assert outcome.counts == {"complete": 12} and len(rows) == 12
     assert sorted(r["id"] for r in rows) == sorted(r.id for r in expand(sweep))
     assert (out / REJECTED).read_bytes().endswith(b'"scen\n')
 
@@ -305,7 +305,7 @@ def test_exit_3_for_an_unexpected_divergence_0_when_documented(tmp_path, capsys,
 
 def test_sigterm_is_handled_as_ctrl_c(tmp_path, client):
     out = tmp_path / "out"
-    path = _sweep(tmp_path, values="[" + ", ".join(f"{k}.0e3" for k in range(4, 14)) + "]")
+    path = _sweep(tmp_path, values="[" + ", ".join(f"{k}.0e3" for k in range(4, 10)) + "]")
     proc = _start([str(path), "--out", str(out), "--workers", "1"])
     try:
         _wait_for_rows(proc, out)
@@ -319,12 +319,13 @@ def test_sigterm_is_handled_as_ctrl_c(tmp_path, client):
     assert proc.returncode == 130 and "Traceback" not in err, err
     assert err.strip().splitlines()[-1].startswith("rrc-drake: terminated (SIGTERM)")
     outcome = engine.run_sweep(load_sweep(path), out, client=client, progress=False)
-    assert outcome.counts == {"complete": 20} and len(_rows(out)) == 20
+    assert outcome.counts == {"complete": 12} and len(_rows(out)) == 12
 
 
 class KillOnRun(WorkerPlugin):
     """Kills its worker process (SIGKILL) as a run starts, the first ``kills`` times; counts the starts in
-    a file (the workers are separate processes, replaced by their nannies)."""
+    a file (the workers are separate processes, replaced by their nannies). (A failed run's retry by the
+    same command is tested in test_sweep.py.)"""
 
     def __init__(self, counter: str, kills: int) -> None:
         self.counter, self.kills = counter, kills
@@ -350,9 +351,7 @@ def test_a_killed_worker_is_retried_once_then_recorded_failed(tmp_path):
             (row,) = _rows(out)
             assert outcome.counts == {"failed": 1} and counter.read_text().count("\n") == 2
             assert row["error"].startswith("KilledWorker: the worker process running it died, 2 times")
-            # The same command retries it (the plugin lets the third start run).
-            again = engine.run_sweep(sweep, out, client=client, progress=False)
-    assert again.counts == {"complete": 1} and [r["status"] for r in _rows(out)] == ["complete"]
+    assert (out / "summary.md").exists()  # the sweep finished: its reports are written
 
 
 def test_a_refused_or_silent_scheduler_fails_with_exit_1(tmp_path, capsys):

@@ -7,7 +7,7 @@ stops (Ctrl-C, a killed worker, a node lost) resumes where it stopped.
 
 How::
 
-    rrc-drake sweep SWEEP.yaml --out DIR [--workers N | --scheduler ADDRESS] [--dry-run] [--bench]
+    rrc-drake sweep SWEEP.yaml --out DIR [--workers N | --scheduler ADDRESS] [--force] [--dry-run] [--bench]
     python -m rrc_drake.sweep SWEEP.yaml --out DIR ...        # the same
 
 A sweep file (paths relative to it)::
@@ -22,6 +22,8 @@ A sweep file (paths relative to it)::
       - {controllers.wp.rho: 0.1, plant.gravity.1: 0.0}
     overrides: {duration: 1.0}       # applied to every run, before its grid point or case
     seeds: [1, 2, 3]                 # sensors.seed; every point runs once per seed
+    max_runs: 10000                  # the most runs the sweep may have (default 10 000, at most 1e6)
+    scheduler_timeout_s: 30.0        # how long --scheduler may take to answer (default 30 s)
 
 An override sets a field of the scenario's YAML document at its dotted path, creating mappings as needed
 (``controllers.wp.rho``; a part that meets a list is an index: ``plant.gravity.1``); the key ``scenario``
@@ -34,16 +36,25 @@ Each run is (overrides, controller, seed). Workers get its scenario text, the co
 and run ``rrc-drake simulate``'s fast configuration (:mod:`rrc_drake.sweep.worker`); a row's ``metrics``
 are the keys simulate writes to metrics.json for that scenario and controller (w/w_max included).
 
-Outputs in DIR, written as each run finishes (:mod:`rrc_drake.sweep.store`):
+Outputs in DIR, written as each run finishes (:mod:`rrc_drake.sweep.store`). DIR is new, empty or this
+sweep's own (:mod:`rrc_drake.sweep.folder`: ``sweep.json`` holds the spec's hash and every file the sweep
+wrote; another spec, files no sweep wrote, or a second sweep at once are refused, exit 2, unless
+``--force``, which still never deletes or replaces a file the sweep did not write):
 
 - ``results.jsonl``: one JSON object per run: ``id`` (16 hex digits of the SHA-256 of the canonical JSON
   of the overrides, controller, seed and the scenario document), ``scenario`` (its name), ``overrides``,
   ``controller``, ``seed``, ``status`` ("complete", "diverged": the runtime monitor stopped it, "failed": an
-  exception, its one-line message in ``error``), ``metrics``, ``error``, ``wall_time_s`` (the task, in the
-  worker). Rerunning the same command skips the complete and diverged runs and retries the failed ones.
+  exception or its worker died twice, its one-line message in ``error``), ``metrics``, ``error``,
+  ``wall_time_s`` (the task, in the worker). Rerunning the same command skips the complete and diverged
+  runs and retries the failed ones; lines that are not rows (torn, edited, not UTF-8) are moved to
+  ``results.rejected.jsonl`` and their runs redone.
 - at the end (:mod:`rrc_drake.sweep.report`): ``results.csv`` (flat), ``summary.md`` (counts by status,
   per controller min/median/max of the main metrics, per variable the medians at each value) and
-  ``figures/<variable>.png``.
+  ``figures/<variable>.png``, each written atomically.
+
+Exit status (:mod:`rrc_drake.sweep.cli`): 0 every run as its scenario documents; 1 failed runs or no
+scheduler/worker (outside the input); 2 bad input before any cluster; 3 a run diverged unexpectedly; 130
+Ctrl-C or SIGTERM (finished runs kept; the same command resumes). docs/reliability.md has the guarantees.
 
 Clusters: by default a LocalCluster of N single-threaded worker processes (N = the CPU count). To run on
 SLURM, start a cluster with dask-jobqueue (not a dependency of rrc-drake) and pass its scheduler, or use
