@@ -356,7 +356,12 @@ def run_sweep(
         if outcome.skipped < len(runs):
             _run_cluster(sweep, runs, folder, outcome, workers, scheduler, client, progress)
         else:
-            _claim(sweep, runs, folder)
+            aside = _claim(sweep, runs, folder)
+            if aside is not None:  # another spec's rows, with every run of this one finished there
+                store = ResultStore(folder.path)
+                store.load()
+                store.open(retried=set(), set_aside=aside)
+                store.close()
         from rrc_drake.sweep.report import write_reports
 
         rows = ResultStore(folder.path).load()
