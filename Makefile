@@ -34,8 +34,10 @@ endurance: $(VENV)/.installed
 # Parameter studies on dask.distributed (rrc_drake/sweep, examples/sweeps/): resumable, rerun to continue.
 STUDIES := robustness robustness_after_0.5s maps rho
 studies: $(VENV)/.installed
+	@# Exit 3 (a run diverged) is a finding of a study (e.g. WP on a plant with less damping), not a failure.
 	@for s in $(STUDIES); do \
-		$(BIN)/python -m rrc_drake.sweep examples/sweeps/$$s.yaml --out $(OUT)/studies/$$s || exit $$?; \
+		$(BIN)/python -m rrc_drake.sweep examples/sweeps/$$s.yaml --out $(OUT)/studies/$$s; \
+		rc=$$?; [ $$rc -eq 0 -o $$rc -eq 3 ] || exit $$rc; \
 	done
 
 # Not part of `make test`: renders every animation of $(OUT)/animations (written first by
