@@ -47,6 +47,15 @@ def _add_out(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_stability_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--no-stability-check",
+        action="store_true",
+        help="run a controller whose linearized sampled loop is unstable (spectral radius > 1; else exit 2 "
+        "before any run, naming the subspace and the largest stable gains: docs/stability.md)",
+    )
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="rrc-drake",
@@ -64,6 +73,7 @@ def _parser() -> argparse.ArgumentParser:
         help="run the reference configuration (one Drake system per signal, RK3 at 1e-6) instead of the fast "
         "one (fused control system, RK3 at 1e-4); the metrics agree within 0.02 %%",
     )
+    _add_stability_flag(rep)
     sim = sub.add_parser("simulate", help="one scenario YAML file: same outputs for it")
     sim.add_argument("scenario", help="scenario YAML file (see examples/)")
     _add_out(sim)
@@ -73,6 +83,7 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the modular diagram with the scenario's own simulator settings (default: fast configuration)",
     )
+    _add_stability_flag(sim)
     sub.add_parser(
         "bench",
         help="update cost, real-time factors, scaling, profile (see rrc-drake bench --help)",
@@ -123,6 +134,7 @@ def _run(argv: list[str]) -> int:
     from rrc_drake.reproduce import diverged_runs, reproduce, simulate
 
     options = {"animate": args.animate, "reference": args.reference_accuracy, "force": args.force}
+    options["stability_check"] = not args.no_stability_check
     if args.command == "reproduce":
         results = reproduce(args.out, **options)
     else:

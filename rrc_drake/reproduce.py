@@ -233,12 +233,33 @@ def _checked(scenario: Scenario) -> np.ndarray:
     return theta0
 
 
-def reproduce(out: Path | str, animate: bool = False, reference: bool = False, force: bool = False) -> dict:
+def _stability(scenario: Scenario, theta0: np.ndarray, refuse: bool) -> dict[str, dict]:
+    """The stability check's metrics per controller; refuses an unstable loop unless ``refuse`` is False
+    (:mod:`rrc_drake.diagrams.stability`)."""
+    from rrc_drake.diagrams.stability import CheckStability
+
+    return CheckStability(scenario, theta0, refuse=refuse)
+
+
+def _add_stability(results: dict, scenario: Scenario, checks: dict[str, dict]) -> None:
+    for name, entries in checks.items():
+        results[scenario.name][name].update(entries)
+
+
+def reproduce(
+    out: Path | str,
+    animate: bool = False,
+    reference: bool = False,
+    force: bool = False,
+    stability_check: bool = True,
+) -> dict:
     """The paper's three scenarios (proposed and WP) and the scenarios beyond the paper (the Panda table
     task, proposed, JᵀF alone and WP); figures and metrics into ``out``.
 
     Args:
         force: replace an ``out`` that holds earlier results (else that is an error).
+        stability_check: refuse (ScenarioError) a controller whose sampled loop the stability check finds
+            unstable; False runs it anyway (the spectral radii are reported either way).
 
     Raises:
         OutputError: a bad ``out``; ScenarioError: a bad scenario (both before anything runs).
@@ -252,9 +273,11 @@ def reproduce(out: Path | str, animate: bool = False, reference: bool = False, f
     names = PAPER_SCENARIOS + BEYOND_PAPER
     scenarios = [LoadScenario(filename=EXAMPLES / f"{name}.yaml") for name in names]
     theta0s = [_checked(scenario) for scenario in scenarios]  # before anything is written
+    checks = [_stability(s, t, stability_check) for s, t in zip(scenarios, theta0s, strict=True)]
     with target as stage:
-        for name, scenario, theta0 in zip(names, scenarios, theta0s, strict=True):
+        for name, scenario, theta0, check in zip(names, scenarios, theta0s, checks, strict=True):
             all_runs[name] = (scenario, run_scenario(scenario, stage, results, animate, reference, theta0))
+            _add_stability(results, scenario, check)
         write_outputs(results, stage)
         write_paper_figures({k: v for k, v in all_runs.items() if k in PAPER_SCENARIOS}, stage / "figures")
         for name in BEYOND_PAPER:
@@ -268,7 +291,12 @@ def reproduce(out: Path | str, animate: bool = False, reference: bool = False, f
 
 
 def simulate(
-    path: Path | str, out: Path | str, animate: bool = False, reference: bool = False, force: bool = False
+    path: Path | str,
+    out: Path | str,
+    animate: bool = False,
+    reference: bool = False,
+    force: bool = False,
+    stability_check: bool = True,
 ) -> dict:
     """One scenario file: metrics, figures, diagrams, logs into ``out`` (see :func:`reproduce`)."""
     from rrc_drake.figures import write_scenario_figures
@@ -276,9 +304,11 @@ def simulate(
     target = OutputFolder(out, force=force)
     scenario = LoadScenario(filename=path)
     theta0 = _checked(scenario)  # all bad input is reported before anything is written
+    check = _stability(scenario, theta0, stability_check)
     results: dict = {}
     with target as stage:
         runs = run_scenario(scenario, stage, results, animate, reference, theta0)
+        _add_stability(results, scenario, check)
         write_outputs(results, stage)
         write_scenario_figures(scenario, runs, stage / "figures")
     return results

@@ -3,23 +3,24 @@ r"""A stability check of the sampled closed loop before the run: a linear necess
 For each controller of a scenario, the loop of :mod:`rrc_drake.diagrams.stability_model` (the simulated
 plant sampled with zero-order hold at the controller period, the sensors' delay, the controller's own
 kinematics, the laws (4), (5), (19) about zero error with their initial gains, the F→T map of the run) is
-assembled at two points: θ(0), and the start of contact (the tip moved onto the wall surface from θ(0),
-where it starts above it, e.g. the Panda 1 mm above the table). Its spectral radius ρ (the largest |pole| of
-the discrete loop) is reported in metrics.json. ρ above :func:`StableBound` (1 + 1e-4 at 1 ms, :data:`GROWTH_TOLERANCE`) at either point means that the
-linearized loop grows by ×ρ per sample from there, so the run cannot settle: the check refuses it (exit 2,
-before any run) and names
+assembled at two points: θ(0), and the start of contact (the tip moved from θ(0) onto the wall and pressed
+to P = P_d(0): the Panda starts 1 mm above its table). Its spectral radius ρ (the largest |pole|) is
+reported in metrics.json. Above :func:`StableBound` (1 + 1e-4 at 1 ms) at either point, the linearized loop
+grows by ×ρ per sample from there: the check refuses it (exit 2, before any run) and names
 
 - the subspace whose gains cause it: of position, orientation, force and constraint, the one whose
   stiffness and damping gains (K_pp and K_vp; for the force law K_pf and K_vf), halved with the others
-  unchanged, lower ρ most ("self-motion" if none does: an unstable null space, the dominant mode's share of
-  θ in the null space of J is given);
+  unchanged, lower ρ most; none if no halving removes a quarter of ρ − 1 (then the dominant mode's share
+  of θ in the null space of J is given: 100 % is an unstable self-motion);
 - the largest scale of that subspace's K_vp (K_pp unchanged), and of both K_pp and K_vp, that the check
   finds stable there (a bisection on the scale).
 
-``--no-stability-check`` runs it anyway. A controller whose scenario documents it as failing
-(``expected_status: diverged``) is reported, never refused. The check is linear and local: a loop that
-passes can still fail (saturation, large initial errors driving the adaptive gains, leaving the wall), so it
-is a necessary condition only; it does not change any run.
+Off the wall (θ(0) of the Panda) the force axis has no position feedback: the modes whose task motion is
+mostly along the force rows drift toward the wall by design and are left out there (the start of contact
+checks that axis). ``--no-stability-check`` runs a refused loop anyway. A controller whose scenario
+documents it as failing (``expected_status: diverged``) is reported, never refused. The check is linear and
+local: a loop that passes can still fail (saturation, large initial errors driving the adaptive gains,
+leaving the wall), so it is a necessary condition only; it changes no run. docs/stability.md.
 """
 
 from __future__ import annotations
@@ -52,11 +53,11 @@ from rrc_drake.systems.trajectory import DesiredTrajectory
 
 __all__ = [
     "GROWTH_TOLERANCE",
-    "StableBound",
     "CheckStability",
     "ControllerStability",
     "LinearLoop",
     "StabilityOf",
+    "StableBound",
 ]
 
 #: Growth rate [1/s] below which a pole counts as stable: ρ ≤ exp(h·GROWTH_TOLERANCE) (1.0001 at 1 ms).
@@ -213,9 +214,10 @@ class LinearLoop:
         return w[keep], V[:, keep]
 
     def free_force_share(self, mode: np.ndarray) -> float:
-        """The share of the force rows in the task motion J δθ of a mode (0 for a self-motion). Off the wall the force axis has
-        no position feedback (P = 0 until contact): its modes drift toward the wall by design (with gravity
-        at a slow rate) and are not the check's business there; the start of contact checks that axis."""
+        """The share of the force rows in the task motion J δθ of a mode (0 for a self-motion).
+
+        Off the wall the force axis has no position feedback (P = 0 until contact): its modes drift toward
+        the wall by design (with gravity, slowly) and are not checked there; the start of contact is."""
         dq = mode[: self.n]
         dy = self.J @ dq
         size = np.linalg.norm(dy)
@@ -318,7 +320,8 @@ class ControllerStability:
             return f"no stable {what} found" if c is None else f"×{c:.3g} ({what})"
 
         return (
-            f"{head}: the {self.subspace} gains cause it (halving them: ρ = {self.halved[self.subspace]:.4g}); "
+            f"{head}: the {self.subspace} gains cause it "
+            f"(halving them: ρ = {self.halved[self.subspace]:.4g}); "
             f"stable there with {kv_name} ≤ {kv * (self.damping_scale or 0):.4g} "
             f"[{scaled(self.damping_scale, f'{kv_name} = {kv:g} scaled, {kp_name} unchanged')}], or both "
             f"{scaled(self.gain_scale, f'{kp_name} = {kp:g} and {kv_name} = {kv:g} scaled')}; "
@@ -401,7 +404,15 @@ def CheckStability(scenario: Scenario, theta0: np.ndarray, refuse: bool = True) 
     Raises:
         ScenarioError: one line per refused controller, or the plant cannot be linearized.
     """
-    results = StabilityOf(scenario, theta0)
+    try:
+        results = StabilityOf(scenario, theta0)
+    except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
+        if refuse:
+            text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise ScenarioError(
+                f"stability check of {scenario.name!r} failed: {text} (--no-stability-check skips it)"
+            ) from e
+        return {name: {"stability_spectral_radius": None} for name in scenario.controllers}
     refused = [
         r.message()
         for name, r in results.items()

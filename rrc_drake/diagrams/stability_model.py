@@ -6,24 +6,26 @@ The pieces of :mod:`rrc_drake.diagrams.stability`. Everything is a perturbation 
 **Plant** (the simulated one: its true masses, damping and wall, ``SetArmParameters`` applied). The
 first-order Taylor approximation of the continuous MultibodyPlant + SceneGraph (point contact with the
 wall) about x* = [θ*; 0] and the *equilibrium input* u* (the torque with v̇ = 0: gravity, joint damping and
-the contact force held), by central differences of the plant's time derivatives: Drake's
+the contact force held), by central differences of the plant's time derivatives. Drake's
 ``FirstOrderTaylorApproximation`` (AutoDiffXd) fails in contact with the project's wall material (its
-``hunt_crossley_dissipation`` property is stored as a double), and off contact it agrees with the
-differences (tests/test_stability.py). Why u* and not the initial torque: at θ(0) under gravity x* is no equilibrium for
-any other input, and the laws' integral terms (d, ∫E_f, the constraint law's d) converge within the settle
-time to the torque that holds the arm, so the sampled loop runs about the held pose. The two linearizations
-differ only by (∂M⁻¹/∂θ)(T − τ_g) terms, the slow "falling arm", which is not what a per-sample check is
-for. Then ``DiscreteTimeApproximation`` (exact zero-order hold at the period h): x_{k+1} = Φ x_k + Γ T_k.
-The contact force P is measured by the project's own ``ContactForceSensor`` on the plant's contact
-results; its Jacobian ∂P/∂x (the wall's stiffness along the tip's normal motion) is taken by central
-differences of that measurement. ``sensors.delay_samples`` = d adds a shift register: the controller at
-t_k reads y_{k−d}.
+``hunt_crossley_dissipation`` property is a double); off contact it agrees with the differences
+(tests/test_stability.py). Why u* and not the initial torque: at θ(0) under gravity x* is an equilibrium
+for no other input, and the laws' integral terms (d, ∫E_f, the constraint law's d) converge within the
+settle time to the torque that holds the arm, so the sampled loop runs about the held pose; the two
+linearizations differ by (∂M⁻¹/∂θ)(T − τ_g), the slow "falling arm", not what a per-sample check is for.
+The map is linearized at the F* (and F_c*) that give T = u* (one least-squares step: T is affine in F), so
+that the geometric stiffness (∂Jᵀ/∂θ)F* is that of the held pose. Then ``DiscreteTimeApproximation``
+(exact zero-order hold at the period h): x_{k+1} = Φ x_k + Γ T_k. The contact force P is measured by the
+project's ``ContactForceSensor`` on the plant's contact results; ∂P/∂x (the wall's stiffness along the
+tip's normal motion) by central differences of that measurement. ``sensors.delay_samples`` = d adds a
+shift register: the controller at t_k reads y_{k−d}. The start of contact puts the tip on the wall pressed
+to P = P_d(0), the force law's zero-error point (P = k·depth: the same stiffness as at the surface).
 
 **Sensors and map** (the controller's own kinematics, J at θ*): δy = J δθ, δẏ = J δθ̇ (ẏ = J θ̇ at θ̇ = 0),
 ż the force rows of ẏ, δψ = (∂g/∂θ) δθ, δψ̇ = (∂g/∂θ) δθ̇. The F→T map T = map(θ, θ̇, F, F_c) of the run
 (the same map system, so (16), (18) and the model-based (8), (15), (27), with gravity compensation and the
 effort-limit clip, through their controller model) is linearized by central differences about
-(θ*, 0, F*, F_c*), F* the laws' output at zero error. A future map (a baseline) needs only its
+(θ*, 0, F*, F_c*). A future map (a baseline) needs only its
 ``command(J, F, q, v, **extra)``.
 
 **Laws (4), (5), (19)**, exactly discrete (their forward-Euler sums are the implementation). Each gain is
@@ -83,7 +85,7 @@ class Lti:
 
 @dataclasses.dataclass
 class PlantModel:
-    """The simulated plant about x* = [θ*; 0], sampled with ZOH: x⁺ = Φ x + Γ T; measured y = [θ; θ̇; P] = Cy x."""
+    """The simulated plant about x* = [θ*; 0], sampled (ZOH): x⁺ = Φ x + Γ T; measured [θ; θ̇; P] = Cy x."""
 
     theta: np.ndarray
     Phi: np.ndarray
