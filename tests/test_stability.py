@@ -203,3 +203,17 @@ def test_paper_scenario_passes_and_reports_its_radius(tmp_path):
         assert check.stable
         assert set(check.radius) == {"theta0", "contact"}
         assert check.metrics()["stability_spectral_radius"] == check.spectral_radius
+
+
+def test_panda_passes_and_its_documented_failure_is_reported_not_refused():
+    """`make reproduce` is not blocked: proposed and WP pass; JᵀF alone (expected_status: diverged) has an
+    unstable self-motion (the elbow rolling over under gravity), reported in the metrics, not refused."""
+    from rrc_drake.diagrams.stability import CheckStability
+
+    scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
+    metrics = CheckStability(scenario, np.asarray(scenario.theta0))  # raises if it refuses
+    assert metrics["proposed"]["stability_stable"] and metrics["wp"]["stability_stable"]
+    jt = metrics["jt"]
+    assert not jt["stability_stable"] and jt["stability_subspace"] is None
+    pole = jt["stability_dominant_pole"]
+    assert pole[0] > 1.001 and pole[1] == 0.0  # a real, slow instability: not chatter
