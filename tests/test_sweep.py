@@ -223,6 +223,8 @@ def test_a_row_has_simulates_metrics(tmp_path, client):
         got = dict(rows[name]["metrics"])
         assert "min_w_over_wmax" in got and got.pop("wall_time_s") > 0
         metrics.pop("wall_time_s")
+        # simulate's pre-run stability check (rrc_drake.diagrams.stability) is not run for sweep rows
+        metrics = {k: v for k, v in metrics.items() if not k.startswith("stability_")}
         assert got == metrics, name
 
 
