@@ -56,7 +56,10 @@ MAP_EQUATION = {
 #: The paper's simulation per scenario name (examples/sim1a.yaml, sim1b.yaml, sim2.yaml).
 PAPER_SIMULATION = {"sim1a": "Simulation 1", "sim1b": "Simulation 1", "sim2": "Simulation 2"}
 #: Titles of the scenarios beyond the paper.
-SCENARIO_TITLE = {"panda_table": "the Panda table task (beyond the paper)"}
+SCENARIO_TITLE = {
+    "panda_table": "the Panda table task (beyond the paper)",
+    "xarm7_table": "the xArm7 table task (a second arm)",
+}
 #: Ranges of the controllers that differ by this factor or more get separate axes (or a log axis).
 RANGE_FACTOR = 10.0
 #: The time colours of the configuration plots: plasma without its faint yellow end.
