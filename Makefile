@@ -29,7 +29,7 @@ bench: $(VENV)/.installed
 	$(BIN)/rrc-drake bench --out $(OUT)
 
 endurance: $(VENV)/.installed
-	$(BIN)/python -m rrc_drake.endurance --duration 600 --out $(OUT)
+	$(BIN)/python -m rrc_drake.endurance --duration 600 3600 --out $(OUT)
 
 # Parameter studies on dask.distributed (rrc_drake/sweep, examples/sweeps/): resumable, rerun to continue.
 STUDIES := robustness robustness_after_0.5s maps rho

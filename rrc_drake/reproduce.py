@@ -32,6 +32,7 @@ from rrc_drake.diagrams.closed_loop import (
     ScenarioKinematics,
     SimulateClosedLoop,
 )
+from rrc_drake.diagrams.logs import IterRows, WriteNpz
 from rrc_drake.diagrams.plant import MakeControllerPlant
 from rrc_drake.diagrams.plausibility import CheckPlausible
 from rrc_drake.diagrams.scenario import (
@@ -77,9 +78,12 @@ def _first_line(e: BaseException) -> str:
 def manipulability_series(
     kin: TaskKinematics, objective: KinematicObjective, theta: np.ndarray
 ) -> np.ndarray:
-    """w(θ(t)): the objective along a logged joint trajectory."""
+    """w(θ(t)): the objective along a logged joint trajectory (read a block at a time: it may be on disk)."""
     chain = SerialChainKinematics(kin)
-    return np.array([objective.evaluate(chain.evaluate(q), order=0).G for q in theta])
+    w = np.empty(len(theta))
+    for start, block in IterRows(theta):
+        w[start : start + len(block)] = [objective.evaluate(chain.evaluate(q), order=0).G for q in block]
+    return w
 
 
 #: w_max is computed at this many samples of x_d(t) (continuation + multi-start), not at every log row.
@@ -137,9 +141,16 @@ def run_scenario(
 ) -> dict[str, RunResult]:
     """Runs every controller of ``scenario``; writes logs and diagrams; fills ``results`` with metrics.
 
+    Each run streams its signals into ``out/logs/<scenario>_<controller>/<name>.npy`` as it goes; they are
+    packed into ``out/logs/<scenario>_<controller>.npz`` (:func:`~rrc_drake.diagrams.logs.WriteNpz`, a block
+    at a time); :func:`drop_signal_files` removes the folders once the figures are drawn.
+
     Args:
         reference: the reference-accuracy configuration (modular diagram, the scenario's own simulator
             settings) instead of the fast one (fused control system, :data:`FAST_SIMULATOR`).
+
+    Returns:
+        The runs' views (``RunResult.view``: a long run thinned for its figures), by controller.
     """
     configuration = "reference" if reference else "fast"
     if not reference:  # the fast integration; the logs keep the scenario's period
@@ -156,14 +167,15 @@ def run_scenario(
         loop = modular if reference else MakeClosedLoop(scenario, name, theta0, meshcat=meshcat, fused=True)
         if not reference:
             write_diagram(loop, out / "diagrams")
-        run = SimulateClosedLoop(loop, scenario)
+        run = SimulateClosedLoop(loop, scenario, log_folder=out / "logs" / f"{scenario.name}_{name}")
         runs[name] = run
         if meshcat is not None:
             from rrc_drake.animation import FrameCamera
 
             # A view that shows the motion (2-D side view for planar arms); after every run, since the
             # Delete() below clears the view and the drawn desired path.
-            FrameCamera(meshcat, scenario, theta0, run.signals["theta"], x_d=run.signals.get("x_d"))
+            view = run.view()
+            FrameCamera(meshcat, scenario, theta0, view.signals["theta"], x_d=view.signals.get("x_d"))
             (out / "animations").mkdir(parents=True, exist_ok=True)
             (out / "animations" / f"{scenario.name}_{name}.html").write_text(meshcat.StaticHtml())
             meshcat.Delete()
@@ -199,7 +211,7 @@ def run_scenario(
                 wmax_by_run[name] = wmax[covered]
     (out / "logs").mkdir(parents=True, exist_ok=True)
     for name, run in runs.items():
-        np.savez_compressed(out / "logs" / f"{scenario.name}_{name}.npz", **run.signals)
+        WriteNpz(out / "logs" / f"{scenario.name}_{name}.npz", run.signals)
     limits = EffortLimits(MakeControllerPlant(scenario.plant))
     results[scenario.name] = {
         name: {
@@ -211,7 +223,22 @@ def run_scenario(
         }
         for name, run in runs.items()
     }
-    return runs
+    return {name: _view(run) for name, run in runs.items()}
+
+
+def _view(run: RunResult) -> RunResult:
+    """``run.view()`` with the manipulability signals that :func:`run_scenario` added (w thinned alike)."""
+    view = run.view()
+    if view is not run and "w" in run.signals:
+        view.signals["w"] = np.array(run.signals["w"][:: run.view_stride])
+        view.signals["w_max_t"], view.signals["w_max"] = run.signals["w_max_t"], run.signals["w_max"]
+    return view
+
+
+def drop_signal_files(out: Path) -> None:
+    """Removes the runs' signal folders ``out/logs/*/`` (their contents are in the ``.npz`` files)."""
+    for folder in (out / "logs").glob("*/"):
+        shutil.rmtree(folder)
 
 
 def _checked(scenario: Scenario) -> np.ndarray:
@@ -259,6 +286,7 @@ def reproduce(out: Path | str, animate: bool = False, reference: bool = False, f
         write_paper_figures({k: v for k, v in all_runs.items() if k in PAPER_SCENARIOS}, stage / "figures")
         for name in BEYOND_PAPER:
             write_scenario_figures(*all_runs[name], stage / "figures")
+        drop_signal_files(stage)
     print(
         f"wrote {target.text}/metrics.json, metrics.md, figures/, diagrams/, logs/ "
         f"in {time.perf_counter() - start:.1f} s"
@@ -281,6 +309,7 @@ def simulate(
         runs = run_scenario(scenario, stage, results, animate, reference, theta0)
         write_outputs(results, stage)
         write_scenario_figures(scenario, runs, stage / "figures")
+        drop_signal_files(stage)
     return results
 
 

@@ -27,8 +27,13 @@ to the sample at which they were computed: row k is the value applied over [t_k,
 from __future__ import annotations
 
 import dataclasses
+import os
+import shutil
+import tempfile
 import time
+import weakref
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -45,7 +50,7 @@ from pydrake.systems.primitives import (
 )
 
 from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, PayloadConfig, SetArmParameters
-from rrc_drake.diagrams.logs import CHUNK_SAMPLES, LogCollector, Thinned
+from rrc_drake.diagrams.logs import CHUNK_SAMPLES, IN_MEMORY_ROWS, LogCollector, LogStore, StoredRows
 from rrc_drake.diagrams.measurement import (
     AddMeasurements,
     FillDelays,
@@ -117,6 +122,12 @@ class RunResult:
     """The metrics' sums over every sample, accumulated while the run streamed (rrc_drake.metrics)."""
     decimated: bool = False
     """Whether ``signals`` keep one sample in ``simulator.log_decimation`` (> 1)."""
+    log_folder: Path | None = None
+    """The folder of the signals' ``.npy`` files (``signals`` are their memory maps); None: in memory."""
+    view_stride: int = 1
+    """:meth:`view` keeps one row in this many (1: the view is the run itself)."""
+    view_signals: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    """The view's rows, kept in memory while a run on disk streamed (None: sliced from ``signals``)."""
 
     @property
     def status(self) -> str:
@@ -126,6 +137,19 @@ class RunResult:
     @property
     def t(self) -> np.ndarray:
         return self.signals["t"]
+
+    def view(self) -> RunResult:
+        """This run thinned to at most about ``logs.VIEW_ROWS`` rows per signal, in memory: what a figure of
+        a long run plots (reading every row of a run on disk would make its files resident). The metrics
+        stay those of every sample (``full_rate``); a short run is its own view."""
+        if self.view_stride == 1 and self.view_signals is None:
+            return self
+        rows = self.view_signals
+        if rows is None:
+            rows = {name: value[:: self.view_stride] for name, value in self.signals.items()}
+        return dataclasses.replace(
+            self, signals=dict(rows), decimated=True, log_folder=None, view_stride=1, view_signals=None
+        )
 
 
 def InitialConfiguration(scenario: Scenario) -> np.ndarray:
@@ -452,8 +476,22 @@ def _StatePrefix(builder: DiagramBuilder, controller, size: int, name: str):
     return split.GetOutputPort(name)
 
 
-def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
-    """Runs ``loop`` for ``scenario.duration`` from rest at θ(0); returns the aligned logs."""
+def SimulateClosedLoop(
+    loop: ClosedLoop,
+    scenario: Scenario,
+    log_folder: Path | str | None = None,
+    in_memory: bool | None = None,
+) -> RunResult:
+    """Runs ``loop`` for ``scenario.duration`` from rest at θ(0); returns the aligned logs.
+
+    Args:
+        log_folder: stream every stored signal into ``<log_folder>/<name>.npy`` as the run goes
+            (``rrc_drake.diagrams.logs``); the RunResult's signals are then their memory maps.
+        in_memory: keep the stored signals in memory (True), or on disk (False: in ``log_folder``, or a
+            temporary folder deleted with the RunResult). None: on disk in ``log_folder`` if given, else in
+            memory for a run of at most ``logs.IN_MEMORY_ROWS`` stored rows and in a temporary folder for a
+            longer one, so memory does not grow with the duration.
+    """
     simulator = Simulator(loop.diagram)
     settings = scenario.simulator
     try:
@@ -486,7 +524,9 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
     period = scenario.controllers[loop.controller_name].period
     collector = LogCollector(loop.loggers)
     full = FullRateMetrics(loop.theta0, scenario.settle_time, loop.arm.effort_limits)
-    thin = Thinned(settings.log_decimation)
+    rows = StoredRows(scenario.duration, period, settings.log_decimation)
+    folder, temporary = _LogFolder(log_folder, in_memory, rows)
+    thin = LogStore(settings.log_decimation, rows, folder)
 
     def consume(t: np.ndarray, rows: dict, final: dict | None = None) -> None:
         """Names one aligned chunk's signals, adds every sample to the metrics, keeps 1 in d."""
@@ -531,9 +571,23 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
         stopped_at_s=stopped_at,
         full_rate=full,
         decimated=settings.log_decimation > 1,
+        log_folder=folder,
+        view_stride=thin.view_stride,
     )
-    result.signals.update(thin.signals())
+    signals, result.view_signals = thin.signals()
+    result.signals.update(signals)
+    if temporary:  # the files go with the result (open memory maps of them stay valid)
+        weakref.finalize(result, shutil.rmtree, str(folder), True)
     return result
+
+
+def _LogFolder(log_folder: Path | str | None, in_memory: bool | None, rows: int) -> tuple[Path | None, bool]:
+    """(the folder of a run's signal files or None: in memory, whether it is a temporary one)."""
+    if in_memory or (in_memory is None and log_folder is None and rows <= IN_MEMORY_ROWS):
+        return None, False
+    if log_folder is not None:
+        return Path(os.fspath(log_folder)), False
+    return Path(tempfile.mkdtemp(prefix="rrc-drake-logs-")), True
 
 
 def _NamedSignals(
