@@ -8,10 +8,12 @@ It reads ``OUT/animations/*.html`` (``--generate``, or no HTML there: it first r
 ``OUT/animations/<name>.png``, taken after 15 s of virtual time (the page has loaded and the recorded
 animation has played). A screenshot fails the check if Chromium wrote no valid PNG, or the page is blank
 (almost every pixel one colour: nothing was drawn). The exit status is the number of failures (0: all
-rendered).
+rendered). Each line gives the page's size and the wall time Chromium took to load it, play it and write
+the screenshot (the virtual-time budget makes the 15 s of animation take less).
 
-Not part of ``make test``: it needs a Chromium (``--chromium``, ``$CHROMIUM``, or chromium on the PATH) and
-5 to 30 s per page (the Panda pages are 17 MB).
+Not part of ``make test``: it needs a Chromium (``--chromium``, ``$CHROMIUM``, or chromium on the PATH; on
+Debian ``apt-get install chromium``) and a few seconds per page (the pages are at most 5 MB: decimated meshes,
+30 frames per second, rrc_drake.animation_meshes).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -130,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         png = html.with_suffix(".png")
         png.unlink(missing_ok=True)
         problem = ""
+        start = time.perf_counter()
         for attempt in range(1, ATTEMPTS + 1):  # a loaded machine can stall headless Chromium: retry
             try:
                 result = screenshot(chromium, html, png)
@@ -141,11 +145,12 @@ def main(argv: list[str] | None = None) -> int:
                 problem = f"chromium timed out ({attempt} of {ATTEMPTS} attempts)"
             if not problem:
                 break
+            start = time.perf_counter()  # the time of the last attempt
         failures += bool(problem)
         size = html.stat().st_size / 1e6
-        print(
-            f"{'FAIL' if problem else 'ok  '} {html.name} ({size:.1f} MB) -> {png.name} {problem}", flush=True
-        )
+        took = time.perf_counter() - start
+        status = "FAIL" if problem else "ok  "
+        print(f"{status} {html.name} ({size:.1f} MB, {took:.1f} s) -> {png.name} {problem}", flush=True)
     print(f"{len(pages) - failures} of {len(pages)} animations rendered; screenshots in {folder}/")
     return failures
 

@@ -106,6 +106,8 @@ def wmax_series(
 
 
 _MESHCAT = None
+#: Frames per second of the saved animations (the visualizer publishes at 64 Hz; a viewer needs ~30).
+RECORDING_FPS = 30.0
 
 
 def _meshcat():
@@ -167,11 +169,19 @@ def run_scenario(
         loop = modular if reference else MakeClosedLoop(scenario, name, theta0, meshcat=meshcat, fused=True)
         if not reference:
             write_diagram(loop, out / "diagrams")
-        run = SimulateClosedLoop(loop, scenario, log_folder=out / "logs" / f"{scenario.name}_{name}")
+        run = SimulateClosedLoop(
+            loop,
+            scenario,
+            log_folder=out / "logs" / f"{scenario.name}_{name}",
+            meshcat=meshcat,
+            recording_fps=RECORDING_FPS,
+        )
         runs[name] = run
         if meshcat is not None:
             from rrc_drake.animation import FrameCamera
+            from rrc_drake.animation_meshes import LightenMeshes
 
+            LightenMeshes(meshcat, loop.arm.scene_graph)  # the page embeds decimated visual meshes
             # A view that shows the motion (2-D side view for planar arms); after every run, since the
             # Delete() below clears the view and the drawn desired path.
             view = run.view()

@@ -72,3 +72,88 @@ def test_chunks_do_not_change_the_run(monkeypatch):
     _, chunked = _run("sim1b", "wp", True, 1, duration=0.2)
     for key in SIGNALS:
         np.testing.assert_array_equal(chunked.signals[key], whole.signals[key], err_msg=key)
+
+
+def test_logs_on_disk_equal_the_logs_in_memory(tmp_path, monkeypatch):
+    """Streamed to .npy files (one per signal, appended chunk by chunk) the logs are the in-memory ones, bit
+    for bit; the RunResult returns them memory-mapped, and the files are valid .npy of every row."""
+    monkeypatch.setattr("rrc_drake.diagrams.closed_loop.CHUNK_SAMPLES", 37)  # many appends
+    scenario = _scenario("sim2", True, 1, 0.2)
+    memory = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario, in_memory=True)
+    disk = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario, log_folder=tmp_path)
+    assert memory.log_folder is None and disk.log_folder == tmp_path
+    assert memory.signals.keys() == disk.signals.keys()
+    for key, value in memory.signals.items():
+        assert isinstance(disk.signals[key], np.memmap) or disk.signals[key].size == 0, key
+        np.testing.assert_array_equal(disk.signals[key], value, err_msg=key)
+        np.testing.assert_array_equal(np.load(tmp_path / f"{key}.npy"), value, err_msg=key)
+    a = compute_metrics(memory, settle_time=0.1)
+    b = compute_metrics(disk, settle_time=0.1)
+    assert {k: v for k, v in a.items() if k != "wall_time_s"} == {
+        k: v for k, v in b.items() if k != "wall_time_s"
+    }
+
+
+def test_a_long_run_goes_to_a_temporary_folder_that_goes_with_it(monkeypatch):
+    """Without a folder, a run longer than IN_MEMORY_ROWS streams to a temporary folder (deleted with the
+    RunResult); a short one stays in memory."""
+    scenario = _scenario("sim1b", True, 1, 0.05)
+    short = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
+    assert short.log_folder is None
+    monkeypatch.setattr("rrc_drake.diagrams.closed_loop.IN_MEMORY_ROWS", 10)
+    long = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
+    folder = long.log_folder
+    assert folder is not None and (folder / "theta.npy").exists()
+    np.testing.assert_array_equal(long.signals["theta"], short.signals["theta"])
+    del long
+    import gc
+
+    gc.collect()
+    assert not folder.exists()
+
+
+def test_the_view_of_a_long_run_on_disk_is_its_thinned_rows(tmp_path, monkeypatch):
+    """RunResult.view keeps one stored row in ⌈rows / VIEW_ROWS⌉ (kept in memory as the run streamed), with
+    the metrics of every sample; with log_decimation d the stride applies to the stored rows."""
+    monkeypatch.setattr(logs, "VIEW_ROWS", 40)
+    scenario = _scenario("sim1b", True, 2, 0.3)  # 301 samples, 151 stored rows: stride 4
+    run = SimulateClosedLoop(MakeClosedLoop(scenario, "wp", fused=True), scenario, log_folder=tmp_path)
+    assert len(run.t) == 151 and run.view_stride == 4
+    view = run.view()
+    assert view.decimated and view.log_folder is None
+    for key, value in run.signals.items():
+        assert not isinstance(view.signals[key], np.memmap), key
+        np.testing.assert_array_equal(view.signals[key], value[::4], err_msg=key)
+    assert (
+        compute_metrics(view, settle_time=0.1)["max_abs_Ep"]
+        == compute_metrics(run, settle_time=0.1)["max_abs_Ep"]
+    )
+    in_memory = _run("sim1b", "wp", True, 1, 0.05)[1]  # 51 rows: stride 2, sliced from the arrays
+    assert in_memory.view_stride == 2
+    np.testing.assert_array_equal(in_memory.view().signals["T"], in_memory.signals["T"][::2])
+    monkeypatch.setattr(logs, "VIEW_ROWS", 20_000)
+    assert _run("sim1b", "wp", True, 1, 0.05)[1].view_stride == 1
+
+
+def test_npz_written_block_by_block_is_numpys_npz(tmp_path):
+    """WriteNpz copies a memory-mapped signal from its file and writes in-memory arrays as numpy does; the
+    archive loads with numpy.load to the same arrays (also slices of a map: not copied as files)."""
+    scenario = _scenario("sim1b", True, 1, 0.05)
+    run = SimulateClosedLoop(
+        MakeClosedLoop(scenario, "proposed", fused=True), scenario, log_folder=tmp_path / "s"
+    )
+    extra = {
+        "w": np.linspace(0.0, 1.0, len(run.t)),
+        "T_tail": run.signals["T"][3:],
+        "T_every_2": run.signals["T"][::2],
+    }
+    logs.WriteNpz(tmp_path / "run.npz", {**run.signals, **extra})
+    with np.load(tmp_path / "run.npz") as archive:
+        assert set(archive.files) == set(run.signals) | set(extra)
+        for key, value in {**run.signals, **extra}.items():
+            np.testing.assert_array_equal(archive[key], value, err_msg=key)
+    theta = run.signals["theta"]
+    np.testing.assert_array_equal(logs.ReadRows(theta, 7, 19), theta[7:19])
+    blocks = list(logs.IterRows(theta, 10))
+    assert [start for start, _ in blocks] == list(range(0, len(theta), 10))
+    np.testing.assert_array_equal(np.concatenate([b for _, b in blocks]), theta)

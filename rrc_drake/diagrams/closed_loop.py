@@ -481,6 +481,8 @@ def SimulateClosedLoop(
     scenario: Scenario,
     log_folder: Path | str | None = None,
     in_memory: bool | None = None,
+    meshcat: Meshcat | None = None,
+    recording_fps: float | None = None,
 ) -> RunResult:
     """Runs ``loop`` for ``scenario.duration`` from rest at θ(0); returns the aligned logs.
 
@@ -491,6 +493,8 @@ def SimulateClosedLoop(
             temporary folder deleted with the RunResult). None: on disk in ``log_folder`` if given, else in
             memory for a run of at most ``logs.IN_MEMORY_ROWS`` stored rows and in a temporary folder for a
             longer one, so memory does not grow with the duration.
+        meshcat, recording_fps: ``loop.visualizer``'s Meshcat and the frame rate of its recording (the
+            visualizer records at 1/publish_period, 64 frames per second; a viewer needs about 30).
     """
     simulator = Simulator(loop.diagram)
     settings = scenario.simulator
@@ -519,7 +523,9 @@ def SimulateClosedLoop(
             np.concatenate([loop.theta0, np.zeros(len(loop.theta0))]),
         )
     if loop.visualizer is not None:
-        loop.visualizer.StartRecording()
+        loop.visualizer.StartRecording()  # the visualizer then sends its poses with their times…
+        if meshcat is not None and recording_fps:  # …into a fresh animation at this rate (later poses of
+            meshcat.StartRecording(recording_fps, False)  # one frame overwrite the earlier ones)
     terminated, stopped_at = "", None
     period = scenario.controllers[loop.controller_name].period
     collector = LogCollector(loop.loggers)
