@@ -39,6 +39,9 @@ from rrc_drake.diagrams.logs import IterRows, ReadRows, WriteNpz
 from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
 from rrc_drake.metrics import compute_metrics
 
+#: Rows per block when a series is read from the files (100 s at 1 ms).
+BLOCK_ROWS = 100_000
+
 
 def _peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -50,7 +53,7 @@ def _windows(run: RunResult, window: float) -> list[dict]:
     t_end = float(ReadRows(s["t"], len(s["t"]) - 1, len(s["t"]))[0])
     count = max(1, math.ceil(t_end / window - 1e-9))
     maxima = {key: np.zeros(count) for key in ("max_abs_Ep_m", "max_abs_Ef_N", "max_torque_norm")}
-    for start, t in IterRows(s["t"]):
+    for start, t in IterRows(s["t"], BLOCK_ROWS):  # the same rows of every signal: a few MB each
         stop = start + len(t)
         ids = np.minimum((t / window).astype(int), count - 1)
         values = {
