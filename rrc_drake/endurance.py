@@ -39,8 +39,8 @@ from rrc_drake.diagrams.logs import IterRows, ReadRows, WriteNpz
 from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
 from rrc_drake.metrics import compute_metrics
 
-#: Rows per block when a series is read from the files (100 s at 1 ms).
-BLOCK_ROWS = 100_000
+#: Rows per block when a series is read from the files (25 s at 1 ms: about 1 MB per signal).
+BLOCK_ROWS = 25_000
 
 
 def _peak_mb() -> float:

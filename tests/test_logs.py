@@ -65,10 +65,10 @@ def test_streamed_metrics_equal_the_metrics_of_the_whole_log():
 
 
 def test_chunks_do_not_change_the_run(monkeypatch):
-    """Draining the loggers every 37 samples gives the same logs, bit for bit, as every 10 000."""
+    """Draining the loggers every 37 samples gives the same logs, bit for bit, as every 2000."""
     _, whole = _run("sim1b", "wp", True, 1, duration=0.2)
     monkeypatch.setattr("rrc_drake.diagrams.closed_loop.CHUNK_SAMPLES", 37)
-    assert logs.CHUNK_SAMPLES == 10_000
+    assert logs.CHUNK_SAMPLES == 2_000
     _, chunked = _run("sim1b", "wp", True, 1, duration=0.2)
     for key in SIGNALS:
         np.testing.assert_array_equal(chunked.signals[key], whole.signals[key], err_msg=key)
@@ -116,17 +116,18 @@ def test_the_view_of_a_long_run_on_disk_is_its_thinned_rows(tmp_path, monkeypatc
     """RunResult.view keeps one stored row in ⌈rows / VIEW_ROWS⌉ (kept in memory as the run streamed), with
     the metrics of every sample; with log_decimation d the stride applies to the stored rows."""
     monkeypatch.setattr(logs, "VIEW_ROWS", 40)
+    monkeypatch.setattr(logs, "IN_MEMORY_ROWS", 10)  # the rows a run keeps whole in its view
     scenario = _scenario("sim1b", True, 2, 0.3)  # 301 samples, 151 stored rows: stride 4
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, "wp", fused=True), scenario, log_folder=tmp_path)
+    loop = MakeClosedLoop(scenario, "wp", fused=True)
+    run = SimulateClosedLoop(loop, scenario, log_folder=tmp_path)
     assert len(run.t) == 151 and run.view_stride == 4
     view = run.view()
     assert view.decimated and view.log_folder is None
     for key, value in run.signals.items():
         assert not isinstance(view.signals[key], np.memmap), key
         np.testing.assert_array_equal(view.signals[key], value[::4], err_msg=key)
-    assert (
-        compute_metrics(view, settle_time=0.1)["max_abs_Ep"]
-        == compute_metrics(run, settle_time=0.1)["max_abs_Ep"]
+    assert compute_metrics(view, settle_time=0.1, effort_limits=loop.arm.effort_limits) == compute_metrics(
+        run, settle_time=0.1, effort_limits=loop.arm.effort_limits
     )
     in_memory = _run("sim1b", "wp", True, 1, 0.05)[1]  # 51 rows: stride 2, sliced from the arrays
     assert in_memory.view_stride == 2

@@ -41,15 +41,17 @@ from pydrake.systems.primitives import VectorLogSink
 #: Signals that are held between samples and logged one period late.
 HELD_SIGNALS = ("T", "F", "F_c", "adaptive_state", "constraint_state", "control_state")
 
-#: Controller samples per chunk: 10 s at 1 ms.
-CHUNK_SAMPLES = 10_000
+#: Controller samples per chunk: 2 s at 1 ms (a chunk is a few MB of rows and their named copies; 10 000
+#: samples peaked 8.6 MB higher on a 25 s sim1b run).
+CHUNK_SAMPLES = 2_000
 #: A run that stores at most this many rows keeps them in memory when its caller names no folder (20 s at
 #: 1 ms: at most a few tens of MB); a longer one streams them to disk.
 IN_MEMORY_ROWS = 20_000
-#: The rows of a run's plotting view (``RunResult.view``): a figure of a long run plots one stored row in s.
-VIEW_ROWS = 20_000
+#: The rows of a long run's plotting view (``RunResult.view``): a figure of a run of more than
+#: IN_MEMORY_ROWS stored rows plots one in s = ⌈rows / VIEW_ROWS⌉ (5000 points: more than a figure's pixels).
+VIEW_ROWS = 5_000
 #: Bytes per block when a signal file is read or packed (:func:`IterRows`, :func:`WriteNpz`).
-BLOCK_BYTES = 16 * 1024**2
+BLOCK_BYTES = 4 * 1024**2
 
 
 class LogCollector:
@@ -116,8 +118,9 @@ def StoredRows(duration: float, period: float, decimation: int) -> int:
 
 
 def ViewStride(rows: int) -> int:
-    """One stored row in s for the plotting view: s = ⌈rows / VIEW_ROWS⌉ (1 for a short run)."""
-    return max(1, -(-int(rows) // VIEW_ROWS))
+    """One stored row in s for the plotting view: 1 for a run of at most IN_MEMORY_ROWS rows (its figures
+    show every sample), else s = ⌈rows / VIEW_ROWS⌉."""
+    return 1 if rows <= IN_MEMORY_ROWS else -(-int(rows) // VIEW_ROWS)
 
 
 class _Decimated:
