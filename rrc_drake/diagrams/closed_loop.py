@@ -525,7 +525,7 @@ def SimulateClosedLoop(
     if loop.visualizer is not None:
         loop.visualizer.StartRecording()  # the visualizer then sends its poses with their times…
         if meshcat is not None and recording_fps:  # …into a fresh animation at this rate (later poses of
-            meshcat.StartRecording(recording_fps, False)  # one frame overwrite the earlier ones)
+            meshcat.StartRecording(recording_fps, True)  # one frame overwrite the earlier ones)
     terminated, stopped_at = "", None
     period = scenario.controllers[loop.controller_name].period
     collector = LogCollector(loop.loggers)

@@ -51,7 +51,7 @@ IN_MEMORY_ROWS = 20_000
 #: IN_MEMORY_ROWS stored rows plots one in s = ⌈rows / VIEW_ROWS⌉ (5000 points: more than a figure's pixels).
 VIEW_ROWS = 5_000
 #: Bytes per block when a signal file is read or packed (:func:`IterRows`, :func:`WriteNpz`).
-BLOCK_BYTES = 4 * 1024**2
+BLOCK_BYTES = 1024**2
 
 
 class LogCollector:
