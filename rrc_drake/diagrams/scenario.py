@@ -15,6 +15,7 @@ The paper's three scenarios (section 5, SPEC §7) are `examples/sim1a.yaml`, `si
 
 import math
 import re
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,7 +25,7 @@ from pydrake.systems.analysis import GetIntegrationSchemes
 
 from rrc_drake.diagrams.measurement import SensorConfig
 from rrc_drake.diagrams.plant import PlantConfig
-from rrc_drake.diagrams.strict_yaml import StrictYamlError, check_document, read_yaml_text
+from rrc_drake.diagrams.strict_yaml import StrictYamlError, check_document, read_yaml_text, tag_mapping
 from rrc_drake.kinematics import TaskFrameConfig
 from rrc_drake.objectives import NULL_SPACE_NAMES, OBJECTIVE_NAMES
 from rrc_drake.systems.adaptive import (
@@ -117,6 +118,28 @@ FAST_SIMULATOR = SimulatorSettings(integrator="runge_kutta3", accuracy=1e-4, max
 
 
 @dataclass
+class ToolPose:
+    """θ(0) given as a pose of the tool, solved by inverse kinematics (``initial_pose.SolveToolPose``).
+
+    Attributes:
+        tool_position: the tip point E (``plant.tip``: its frame's origin plus the offset) in world [m], 3
+            numbers.
+        tool_rpy: the tip frame's orientation in world as roll, pitch, yaw [rad] (Drake's RollPitchYaw), or
+            empty (the default) for any orientation.
+        seed: the θ [rad] (n numbers) that the solution is nearest to (least squares), or empty for the
+            centres of the joint ranges.
+    """
+
+    tool_position: list[float] = field(default_factory=list)
+    tool_rpy: list[float] = field(default_factory=list)
+    seed: list[float] = field(default_factory=list)
+
+
+#: |θᵢ(0)| beyond this [rad] is no joint angle (16 turns): a typo or an overflow, refused before the run.
+MAX_ABS_THETA0 = 100.0
+
+
+@dataclass
 class Scenario:
     """One plant, one task, named controllers.
 
@@ -125,7 +148,9 @@ class Scenario:
         duration: simulated time [s].
         theta0: θ(0) [rad] (n numbers), or "optimal": the maximizer of the objective of the first controller
             with map "constrained", with the tip at the trajectory's start, found by integrating (29) from
-            ``theta0_start``.
+            ``theta0_start``, or a tool pose ``{tool_position, tool_rpy, seed}`` (:class:`ToolPose`), solved
+            by inverse kinematics within the joint limits. Each |θᵢ(0)| ≤ :data:`MAX_ABS_THETA0`, and θ(0)
+            within the model's joint limits.
         theta0_start: the starting pose [rad] of that integration.
         plant: the arm and the wall.
         task_frame: the constraint frame C.
@@ -140,11 +165,18 @@ class Scenario:
         controller_model: the plant that the model-based maps (8), (15), (27) and gravity compensation
             believe in; by default the nominal model of ``plant`` (no payload, unit mass and damping
             scales), so perturbing the simulated plant does not perturb their model.
+        start_tolerance: the largest distance [m] between x_d(0) and the tip at θ(0) in the translational
+            rows of the position subspace; beyond it the run is refused (the controller would start with a
+            step of that size).
+        max_approach_speed: where the task has force rows (j > 0): the speed [m/s] at which the tip is
+            assumed to close the gap to the wall; a tip farther from the wall at θ(0) than
+            ``max_approach_speed × settle_time`` is refused (it would not be in contact when the "after"
+            metrics begin).
     """
 
     name: str = "scenario"
     duration: float = 1.0
-    theta0: list[float] | str = field(
+    theta0: list[float] | str | ToolPose = field(
         default_factory=lambda: [math.pi / 3, -2 * math.pi / 3, 2 * math.pi / 3, -2 * math.pi / 3]
     )
     theta0_start: list[float] = field(
@@ -159,14 +191,63 @@ class Scenario:
     limits: RuntimeLimits = field(default_factory=RuntimeLimits)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     controller_model: PlantConfig | None = None
+    start_tolerance: float = 5e-3
+    max_approach_speed: float = 0.1
 
 
 #: The longest run a scenario may ask for [s]: at a 1 ms log period its logs take about 1 GB.
 MAX_DURATION_S = 3600.0
 
 
+#: The most input errors reported at once.
+MAX_ERRORS = 20
+
+
 class ScenarioError(ValueError):
-    """A scenario that cannot be run; the message names the field."""
+    """A scenario that cannot be run; each message names the field.
+
+    ``messages``: one line per problem (validation collects several, :class:`ErrorCollector`); ``str()``
+    joins them with "; ".
+    """
+
+    def __init__(self, *messages: str) -> None:
+        self.messages = [str(m) for m in messages] or ["bad scenario"]
+        super().__init__("; ".join(self.messages))
+
+
+class ErrorCollector:
+    """The problems of a scenario, collected so that all of them are reported at once (up to
+    :data:`MAX_ERRORS`, each once).
+
+    ``with errors.check(): ...`` records a :class:`ScenarioError` raised in the block and goes on after
+    it: the statements of one block depend on each other, the blocks do not.
+    """
+
+    def __init__(self) -> None:
+        self.messages: list[str] = []
+
+    def add(self, *messages: str) -> None:
+        self.messages += [m for m in messages if m not in self.messages]
+
+    @contextmanager
+    def check(self):
+        try:
+            yield
+        except ScenarioError as e:
+            self.add(*e.messages)
+
+    @property
+    def ok(self) -> bool:
+        return not self.messages
+
+    def raise_if_any(self) -> None:
+        """Raises one :class:`ScenarioError` with every message (the first :data:`MAX_ERRORS`)."""
+        if not self.messages:
+            return
+        shown = self.messages[:MAX_ERRORS]
+        if len(self.messages) > MAX_ERRORS:
+            shown[-1] += f" (and {len(self.messages) - MAX_ERRORS} more problems)"
+        raise ScenarioError(*shown)
 
 
 def WallSurfaceCoordinates(scenario: Scenario) -> np.ndarray:
@@ -277,110 +358,187 @@ def _check_posture(where: str, posture: PostureParams, n: int) -> None:
 def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
     """Checks the fields that the dataclasses alone cannot; raises :class:`ScenarioError` naming the field.
 
+    Every problem is reported (:class:`ErrorCollector`): the checks of independent fields all run.
+
     Args:
         num_joints: n, if known, to check θ(0)'s size.
     """
     s = scenario
-    if not isinstance(s.name, str) or not PLAIN_NAME.fullmatch(s.name):
-        raise ScenarioError(f"name must be a plain file name (letters, digits, _ . -), got {s.name!r}")
-    _finite("duration", s.duration, positive=True)
-    if s.duration > MAX_DURATION_S:
-        raise ScenarioError(
-            f"duration must be at most {MAX_DURATION_S:g} s (the logs are kept in memory), got {s.duration!r}"
-        )
-    _finite("settle_time", s.settle_time, nonnegative=True)
-    try:
-        s.limits.validate()
-        s.sensors.validate()
-    except ValueError as e:
-        raise ScenarioError(str(e)) from e
-    try:
-        s.plant.__post_init__()
-        s.plant.wall.__post_init__()
-        s.task_frame.__post_init__()
-    except ValueError as e:
-        raise ScenarioError(_in_section("plant.wall", e)) from e
-    l_p, j = s.task_frame.l_p, s.task_frame.j
-    _check_trajectory_sizes(s.trajectory, l_p, j)
-    try:
-        s.trajectory.vectors(l_p, j)
-    except ValueError as e:
-        message = _in_section("trajectory", e)
-        raise ScenarioError(message if message.startswith("trajectory") else f"trajectory: {message}") from e
+    errors = ErrorCollector()
+    with errors.check():
+        if not isinstance(s.name, str) or not PLAIN_NAME.fullmatch(s.name):
+            raise ScenarioError(f"name must be a plain file name (letters, digits, _ . -), got {s.name!r}")
+    with errors.check():
+        _finite("duration", s.duration, positive=True)
+        if s.duration > MAX_DURATION_S:
+            raise ScenarioError(
+                f"duration must be at most {MAX_DURATION_S:g} s (the logs are kept in memory), got "
+                f"{s.duration!r}"
+            )
+    with errors.check():
+        _finite("settle_time", s.settle_time, nonnegative=True)
+    with errors.check():
+        _finite("start_tolerance", s.start_tolerance, positive=True)
+    with errors.check():
+        _finite("max_approach_speed", s.max_approach_speed, positive=True)
+    for section in (s.limits, s.sensors):
+        with errors.check():
+            try:
+                section.validate()
+            except ValueError as e:
+                raise ScenarioError(str(e)) from e
+    for section in (s.plant, s.plant.wall, s.task_frame):
+        with errors.check():
+            try:
+                section.__post_init__()
+            except ValueError as e:
+                raise ScenarioError(_in_section("plant.wall", e)) from e
+    frame_ok = errors.ok
+    if frame_ok:  # the trajectory's sizes need a valid task frame
+        l_p, j = s.task_frame.l_p, s.task_frame.j
+        with errors.check():
+            _check_trajectory_sizes(s.trajectory, l_p, j)
+            try:
+                s.trajectory.vectors(l_p, j)
+            except ValueError as e:
+                message = _in_section("trajectory", e)
+                raise ScenarioError(
+                    message if message.startswith("trajectory") else f"trajectory: {message}"
+                ) from e
+    with errors.check():
+        _check_theta0(s, num_joints)
+    with errors.check():
+        if not s.controllers:
+            raise ScenarioError(
+                "controllers must name at least one controller, e.g. "
+                "controllers: {proposed: {map: jacobian_transpose}}"
+            )
+    sizes = _law_sizes(s.task_frame, num_joints) if frame_ok else None
+    for name, c in s.controllers.items():
+        _check_controller(errors, name, c, sizes, num_joints)
+    with errors.check():
+        if s.theta0 == "optimal" and not any(c.map == "constrained" for c in s.controllers.values()):
+            # Without an objective "optimal" has no meaning; the scenario must say which objective.
+            raise ScenarioError("theta0: 'optimal' needs a controller with map 'constrained' (its objective)")
+    _check_simulator(errors, s)
+    with errors.check():
+        frame, wall = s.task_frame, s.plant.wall
+        if frame_ok and frame.j == 1 and not np.allclose(frame.R_force[0], -wall.unit_normal, atol=1e-9):
+            raise ScenarioError(
+                f"task_frame.axes: the force axis {frame.axes[frame.l_p]!r} must point into the wall, "
+                f"i.e. equal −plant.wall.normal = {(-wall.unit_normal).tolist()!r}"
+            )
+    errors.raise_if_any()
+
+
+def _check_theta0(s: Scenario, num_joints: int | None) -> None:
+    """θ(0)'s kind and size; no |θᵢ(0)| beyond :data:`MAX_ABS_THETA0` (a tool pose: its fields' sizes)."""
+    if isinstance(s.theta0, ToolPose):
+        pose = s.theta0
+        _vector("theta0.tool_position", pose.tool_position, 3)
+        if len(pose.tool_rpy):
+            _vector("theta0.tool_rpy", pose.tool_rpy, 3)
+        if len(pose.seed) and num_joints is not None:
+            _vector("theta0.seed", pose.seed, num_joints)
+        return
     if isinstance(s.theta0, str):
         if s.theta0 != "optimal":
-            raise ScenarioError(f"theta0 must be a list of joint angles or 'optimal', got {s.theta0!r}")
-        if num_joints is not None:
-            _vector("theta0_start", s.theta0_start, num_joints)
-    elif num_joints is not None:
-        _vector("theta0", s.theta0, num_joints)
-    if not s.controllers:
+            raise ScenarioError(
+                "theta0 must be a list of joint angles, 'optimal' or a tool pose {tool_position: [x, y, z]}, "
+                f"got {s.theta0!r}"
+            )
+        name, values = "theta0_start", s.theta0_start
+    else:
+        name, values = "theta0", s.theta0
+    if num_joints is not None:
+        _vector(name, values, num_joints)
+    big = [
+        (i, v) for i, v in enumerate(values) if isinstance(v, (int, float)) and not abs(v) <= MAX_ABS_THETA0
+    ]
+    if big:
+        i, v = big[0]
         raise ScenarioError(
-            "controllers must name at least one controller, e.g. "
-            "controllers: {proposed: {map: jacobian_transpose}}"
+            f"{name}[{i}] = {v:g} rad: every |θᵢ(0)| must be at most {MAX_ABS_THETA0:g} rad (a joint angle, "
+            "not a number of turns)"
         )
-    sizes = _law_sizes(s.task_frame, num_joints)
-    for name, c in s.controllers.items():
-        where = f"controllers.{name}"
+
+
+def _check_controller(
+    errors: ErrorCollector, name: str, c: ControllerConfig, sizes: dict | None, num_joints: int | None
+) -> None:
+    """One controller's fields (each law's problems are its own)."""
+    where = f"controllers.{name}"
+    with errors.check():
         if c.expected_status not in ("complete", "diverged"):
             raise ScenarioError(
                 f"{where}.expected_status must be 'complete' or 'diverged', got {c.expected_status!r}"
             )
+    with errors.check():
         if not isinstance(name, str) or not PLAIN_NAME.fullmatch(name):
             raise ScenarioError(
                 f"controllers: the name {name!r} must be a plain file name (letters, digits, _ . -): it "
                 "names the output files"
             )
+    with errors.check():
         if c.map not in MAP_NAMES:
             raise ScenarioError(f"{where}.map: unknown map {c.map!r}; one of {', '.join(MAP_NAMES)}")
+    with errors.check():
         _finite(f"{where}.rho", c.rho, nonnegative=True)
-        for law in _LAWS:
+    for law in _LAWS:
+        with errors.check():
             try:
                 getattr(c, law).validate()
             except (ValueError, TypeError) as e:
                 raise ScenarioError(_in_section(f"{where}.{law}", e)) from e
-            if sizes[law] is not None and (law != "constraint" or c.map == "constrained"):
+            if (
+                sizes is not None
+                and sizes[law] is not None
+                and (law != "constraint" or c.map == "constrained")
+            ):
                 _check_initial_values(where, law, getattr(c, law), sizes[law])
+    with errors.check():
         _finite(f"{where}.period", c.period, positive=True)
-        if c.map == "constrained":
+    if c.map == "constrained":
+        with errors.check():
             if c.objective == "posture" and num_joints is not None:
                 _check_posture(where, c.posture, num_joints)
+        with errors.check():
             if c.objective not in OBJECTIVE_NAMES:
                 raise ScenarioError(
                     f"{where}.objective: unknown objective {c.objective!r}; "
                     f"one of {', '.join(OBJECTIVE_NAMES)}"
                 )
+        with errors.check():
             if c.null_space not in NULL_SPACE_NAMES:
                 raise ScenarioError(
                     f"{where}.null_space: unknown {c.null_space!r}; one of {', '.join(NULL_SPACE_NAMES)}"
                 )
-    if s.theta0 == "optimal" and not any(c.map == "constrained" for c in s.controllers.values()):
-        # Without an objective "optimal" has no meaning; the scenario must say which objective.
-        raise ScenarioError("theta0: 'optimal' needs a controller with map 'constrained' (its objective)")
-    _finite("simulator.accuracy", s.simulator.accuracy, positive=True)
-    _finite("simulator.max_step", s.simulator.max_step, positive=True)
-    _finite("simulator.log_period", s.simulator.log_period, positive=True)
-    d = s.simulator.log_decimation
-    if isinstance(d, bool) or not isinstance(d, int) or d < 1:
-        raise ScenarioError(f"simulator.log_decimation must be an integer ≥ 1, got {d!r}")
-    if s.simulator.integrator not in GetIntegrationSchemes():
-        raise ScenarioError(
-            f"simulator.integrator: unknown scheme {s.simulator.integrator!r}; "
-            f"one of {', '.join(GetIntegrationSchemes())}"
-        )
-    for name, c in s.controllers.items():
-        # The logs are aligned sample by sample (closed_loop's module docstring).
-        if not math.isclose(c.period, s.simulator.log_period, rel_tol=1e-12):
+
+
+def _check_simulator(errors: ErrorCollector, s: Scenario) -> None:
+    """The simulator settings, and the log period against every controller's period."""
+    for name in ("accuracy", "max_step", "log_period"):
+        with errors.check():
+            _finite(f"simulator.{name}", getattr(s.simulator, name), positive=True)
+    with errors.check():
+        d = s.simulator.log_decimation
+        if isinstance(d, bool) or not isinstance(d, int) or d < 1:
+            raise ScenarioError(f"simulator.log_decimation must be an integer ≥ 1, got {d!r}")
+    with errors.check():
+        if s.simulator.integrator not in GetIntegrationSchemes():
             raise ScenarioError(
-                f"simulator.log_period ({s.simulator.log_period!r} s) must equal controllers.{name}.period "
-                f"({c.period!r} s): the held signals are aligned to their samples"
+                f"simulator.integrator: unknown scheme {s.simulator.integrator!r}; "
+                f"one of {', '.join(GetIntegrationSchemes())}"
             )
-    frame, wall = s.task_frame, s.plant.wall
-    if frame.j == 1 and not np.allclose(frame.R_force[0], -wall.unit_normal, atol=1e-9):
-        raise ScenarioError(
-            f"task_frame.axes: the force axis {frame.axes[frame.l_p]!r} must point into the wall, "
-            f"i.e. equal −plant.wall.normal = {(-wall.unit_normal).tolist()!r}"
-        )
+    for name, c in s.controllers.items():
+        with errors.check():
+            # The logs are aligned sample by sample (closed_loop's module docstring).
+            if not math.isclose(c.period, s.simulator.log_period, rel_tol=1e-12):
+                raise ScenarioError(
+                    f"simulator.log_period ({s.simulator.log_period!r} s) must equal "
+                    f"controllers.{name}.period ({c.period!r} s): the held signals are aligned to their "
+                    "samples"
+                )
 
 
 def LoadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:
@@ -397,9 +555,10 @@ def LoadScenario(*, filename: str | Path | None = None, data: str | None = None)
         if not data or not data.strip():
             raise StrictYamlError("the YAML is empty")
         check_document(data, Scenario)  # what Drake's loader cannot see (module docstring)
+        data = tag_mapping(data, "theta0", "!ToolPose")  # Drake's loader needs the Union's tag
     except StrictYamlError as e:
-        message = str(e)
-        raise ScenarioError(message if message.startswith("scenario") else f"scenario: {message}") from e
+        problems = e.problems or [str(e)]
+        raise ScenarioError(*(p if p.startswith("scenario") else f"scenario: {p}" for p in problems)) from e
     try:
         # The controllers are exactly the file's (by default Drake would keep the default "proposed" too).
         scenario = yaml_load_typed(schema=Scenario, data=data, retain_map_defaults=False)

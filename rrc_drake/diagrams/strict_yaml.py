@@ -16,7 +16,11 @@ Rules, for every field of the schema (``dataclasses.fields`` and ``typing.get_ty
   fraction; a bool is ``true`` or ``false``; a string is not a bare number, bool or null;
 - a list is a YAML sequence (a bare number where a list is expected: "a list of numbers, e.g. [2.0]");
 - a ``dict[str, X]`` is a mapping with string keys;
-- no custom tags (``!Name``): a scenario has no variant fields.
+- no custom tags (``!Name``): a variant field (``theta0``: a list, a string or a mapping) is told apart by
+  the kind of its node, and :func:`tag_mapping` adds the tag that Drake's loader needs for the mapping.
+
+Every problem found is reported, not only the first (up to :data:`MAX_PROBLEMS`, in document order): a value
+that does not fit is reported and its siblings are still checked; what is below it is not.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from pathlib import Path
 import yaml
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-__all__ = ["StrictYamlError", "check_document", "read_yaml_text"]
+__all__ = ["StrictYamlError", "check_document", "read_yaml_text", "tag_mapping"]
 
 _FLOAT = "tag:yaml.org,2002:float"
 _INT = "tag:yaml.org,2002:int"
@@ -53,8 +57,23 @@ _TRUE_FALSE = re.compile(r"true|false|True|False|TRUE|FALSE")
 MAX_FILE_BYTES = 10_000_000
 
 
+#: The most problems one check reports (the rest would repeat the same mistake).
+MAX_PROBLEMS = 20
+
+
 class StrictYamlError(ValueError):
-    """A document that does not fit its schema; the message names the field (dotted path) and its line."""
+    """A document that does not fit its schema; the message names the field (dotted path) and its line.
+
+    ``problems``: one line per problem (:func:`check_document` collects them); ``str()`` joins them.
+    """
+
+    def __init__(self, *problems: str) -> None:
+        self.problems = [str(p) for p in problems]
+        super().__init__("; ".join(self.problems))
+
+
+class _EnoughError(Exception):
+    """Raised inside the walk once :data:`MAX_PROBLEMS` are found."""
 
 
 def read_yaml_text(path: Path, what: str = "scenario file") -> str:
@@ -111,14 +130,39 @@ def check_document(text: str, schema: type) -> None:
     """Checks the YAML ``text`` against the dataclass ``schema`` (module docstring); returns if it fits.
 
     Raises:
-        StrictYamlError: the first problem, in document order, naming the field and what is expected; also
-            for a document without content (only comments, or nothing).
+        StrictYamlError: every problem (up to :data:`MAX_PROBLEMS`), in document order, each naming the
+            field and what is expected; also for a document without content (only comments, or nothing).
     """
     root = compose(text)
     if root is None:
         raise StrictYamlError("the YAML is empty")
-    _check_duplicates(root, "", set())
-    _Walker().value(root, schema, "")
+    problems: list[str] = []
+    try:
+        _check_duplicates(root, "", set(), problems)
+        _Walker(problems)._child(root, schema, "")
+    except _EnoughError:
+        pass
+    if problems:
+        raise StrictYamlError(*problems[:MAX_PROBLEMS])
+
+
+def tag_mapping(text: str, key: str, tag: str) -> str:
+    """``text`` with the YAML tag ``tag`` (e.g. "!ToolPose") on the top-level ``key``'s value if that value
+    is an untagged mapping; else ``text`` unchanged.
+
+    Why: Drake's ``yaml_load_typed`` tells the alternatives of a Union apart by the value's tag, and a
+    dataclass alternative needs its class name as one; a user writes the plain mapping.
+    """
+    root = compose(text)
+    if not isinstance(root, MappingNode):
+        return text
+    for k, value in root.value:
+        if isinstance(k, ScalarNode) and k.value == key and isinstance(value, MappingNode):
+            if value.tag != "tag:yaml.org,2002:map" or text[value.start_mark.index] == "*":
+                return text  # already tagged, or an alias (the anchor's node is tagged where it stands)
+            colon = text.index(":", k.end_mark.index)
+            return f"{text[: colon + 1]} {tag}{text[colon + 1 :]}"
+    return text
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -134,8 +178,8 @@ def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
 
-def _check_duplicates(node: Node, path: str, seen: set[int]) -> None:
-    """Every mapping of the tree (aliases visited once), in document order."""
+def _check_duplicates(node: Node, path: str, seen: set[int], problems: list[str]) -> None:
+    """Every mapping of the tree (aliases visited once), in document order, into ``problems``."""
     if id(node) in seen:
         return
     seen.add(id(node))
@@ -145,16 +189,25 @@ def _check_duplicates(node: Node, path: str, seen: set[int]) -> None:
             if isinstance(key, ScalarNode) and key.tag != _MERGE:
                 name = key.value
                 if name in first:
-                    raise StrictYamlError(
+                    _add(
+                        problems,
                         f"{_join(path, name)} is given twice (lines {first[name]} and {_line(key)}); YAML "
-                        "would keep only the last one silently: remove one"
+                        "would keep only the last one silently: remove one",
                     )
-                first[name] = _line(key)
+                else:
+                    first[name] = _line(key)
             sub = key.value if isinstance(key, ScalarNode) else "?"
-            _check_duplicates(value, path if key.tag == _MERGE else _join(path, sub), seen)
+            _check_duplicates(value, path if key.tag == _MERGE else _join(path, sub), seen, problems)
     elif isinstance(node, SequenceNode):
         for i, item in enumerate(node.value):
-            _check_duplicates(item, f"{path}[{i}]", seen)
+            _check_duplicates(item, f"{path}[{i}]", seen, problems)
+
+
+def _add(problems: list[str], message: str) -> None:
+    """Adds a problem; stops the walk (:class:`_EnoughError`) at :data:`MAX_PROBLEMS`."""
+    problems.append(message)
+    if len(problems) >= MAX_PROBLEMS:
+        raise _EnoughError
 
 
 def _merged_pairs(node: MappingNode, path: str) -> list[tuple[ScalarNode, Node]]:
@@ -246,7 +299,19 @@ def _example(tp: object) -> str:
 
 
 class _Walker:
-    """Checks nodes against types; raises :class:`StrictYamlError` at the first problem."""
+    """Checks nodes against types; every problem goes to ``problems`` (a node that does not fit is not
+    walked further, its siblings are)."""
+
+    def __init__(self, problems: list[str]) -> None:
+        self.problems = problems
+
+    def _child(self, node: Node, tp: object, path: str) -> None:
+        """Checks one child; its problem is recorded and the walk goes on with the next sibling."""
+        try:
+            self.value(node, tp, path)
+        except StrictYamlError as e:
+            for problem in e.problems:
+                _add(self.problems, problem)
 
     def value(self, node: Node, tp: object, path: str) -> None:
         if node.tag not in _KNOWN_TAGS:
@@ -295,18 +360,20 @@ class _Walker:
         for key, value in _merged_pairs(node, path):
             if key.value not in names:
                 where = f"{path} has" if path else "the top level has"
-                raise StrictYamlError(
+                _add(
+                    self.problems,
                     f"{_join(path, _printable(key.value))}: unknown key (line {_line(key)}); {where} "
-                    f"{', '.join(names)}"
+                    f"{', '.join(names)}",
                 )
-            self.value(value, hints[key.value], _join(path, key.value))
+                continue
+            self._child(value, hints[key.value], _join(path, key.value))
 
     def _list(self, node: Node, tp: object, path: str) -> None:
         if not isinstance(node, SequenceNode):
             self._fail(node, tp, path)
         args = typing.get_args(tp)
         for i, item in enumerate(node.value):
-            self.value(item, args[0] if args else object, f"{path}[{i}]")
+            self._child(item, args[0] if args else object, f"{path}[{i}]")
 
     def _dict(self, node: Node, tp: object, path: str) -> None:
         if not isinstance(node, MappingNode):
@@ -314,11 +381,13 @@ class _Walker:
         _, value_type = typing.get_args(tp)
         for key, value in _merged_pairs(node, path):
             if key.tag != _STR:
-                raise StrictYamlError(
+                _add(
+                    self.problems,
                     f"{path}: the name {key.value!r} must be a string (line {_line(key)}); quote it if it "
-                    "looks like a number"
+                    "looks like a number",
                 )
-            self.value(value, value_type, _join(path, key.value))
+                continue
+            self._child(value, value_type, _join(path, key.value))
 
     def _fits(self, node: ScalarNode, tp: type) -> bool:
         """Whether the scalar is a value of ``tp`` as written (numbers unquoted, no NaN or inf)."""
