@@ -1,6 +1,7 @@
-"""Command-line interface: ``rrc-drake reproduce | simulate | bench | sweep``.
+"""Command-line interface: ``rrc-drake reproduce | simulate | pose | bench | sweep``.
 
-Exit status, each with at most one line on stderr (no traceback):
+Exit status, each with at most one line on stderr (no traceback), except for bad input (2), which has one
+line per problem found (up to 20):
 
 - 0: every run completed; the outputs are in ``--out``.
 - 1: a run failed for a reason outside its input (the disk is full, the folder vanished); nothing is left
@@ -8,7 +9,9 @@ Exit status, each with at most one line on stderr (no traceback):
 - 2: bad input, before anything runs or is written: a bad option, a bad ``--out`` (empty, a file, below a
   file, unwritable, or holding earlier results without ``--force``), a bad scenario file (not UTF-8 text, a
   folder, malformed or duplicated YAML, an unknown field, a value of the wrong kind or out of range) or an
-  implausible set-up (:mod:`rrc_drake.diagrams.plausibility`). The line names the field and what is expected.
+  implausible set-up (:mod:`rrc_drake.diagrams.plausibility`). Each line names the field and what is
+  expected; every problem that the checks can find before the run is listed
+  (:mod:`rrc_drake.diagrams.input_check`).
 - 3: a run diverged (the runtime monitor stopped it); the outputs are written, its metrics say
   ``"status": "diverged"``, and the line names the run, the time and the reason.
 - 130: interrupted (Ctrl-C); nothing is left behind: ``--out`` keeps what it had (:mod:`rrc_drake.outputs`).
@@ -73,6 +76,13 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the modular diagram with the scenario's own simulator settings (default: fast configuration)",
     )
+    pose = sub.add_parser(
+        "pose", help="θ(0) for a tool pose (inverse kinematics): prints θ, the task coordinates, the wall gap"
+    )
+    pose.add_argument("scenario", help="scenario YAML file: its plant, tip, task frame and wall")
+    pose.add_argument("--tool-position", nargs=3, type=float, required=True, metavar=("X", "Y", "Z"))
+    pose.add_argument("--tool-rpy", nargs=3, type=float, default=[], metavar=("R", "P", "Y"))
+    pose.add_argument("--seed", nargs="+", type=float, default=[], help="θ to stay nearest to [rad]")
     sub.add_parser(
         "bench",
         help="update cost, real-time factors, scaling, profile (see rrc-drake bench --help)",
@@ -120,6 +130,10 @@ def _run(argv: list[str]) -> int:
 
         return sweep_main(argv[1:])
     args = _parser().parse_args(argv)
+    if args.command == "pose":
+        from rrc_drake.diagrams.initial_pose import PrintToolPose
+
+        return PrintToolPose(args.scenario, args.tool_position, args.tool_rpy, args.seed)
     from rrc_drake.reproduce import diverged_runs, reproduce, simulate
 
     options = {"animate": args.animate, "reference": args.reference_accuracy, "force": args.force}
@@ -153,7 +167,8 @@ def main(argv: list[str] | None = None) -> int:
                     warnings.simplefilter("ignore")
                 return _run(argv)
         except (UsageError, ScenarioError, OutputError) as e:
-            print(f"rrc-drake: error: {_one_line(str(e))}", file=sys.stderr)
+            for message in getattr(e, "messages", None) or [str(e)]:  # every input error, one line each
+                print(f"rrc-drake: error: {_one_line(message)}", file=sys.stderr)
             return EXIT_BAD_INPUT
         except OSError as e:  # writing the outputs: the machine, not the input
             print(f"rrc-drake: failed: {_one_line(str(e))}", file=sys.stderr)

@@ -25,15 +25,14 @@ import numpy as np
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.arm_model import EffortLimits
 from rrc_drake.diagrams.closed_loop import (
-    CheckScenario,
     InitialConfiguration,
     MakeClosedLoop,
     RunResult,
     ScenarioKinematics,
     SimulateClosedLoop,
 )
+from rrc_drake.diagrams.input_check import CheckInput
 from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.plausibility import CheckPlausible
 from rrc_drake.diagrams.scenario import (
     FAST_SIMULATOR,
     LoadScenario,
@@ -222,9 +221,7 @@ def _checked(scenario: Scenario) -> np.ndarray:
             built here (a set-up the checks above did not foresee is still bad input, not a crash).
     """
     try:
-        CheckScenario(scenario)
-        theta0 = InitialConfiguration(scenario)
-        CheckPlausible(scenario, theta0)
+        theta0 = CheckInput(scenario)  # every problem at once (rrc_drake.diagrams.input_check)
     except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
         if isinstance(e, ScenarioError):
             raise

@@ -45,6 +45,7 @@ from pydrake.systems.primitives import (
 )
 
 from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, PayloadConfig, SetArmParameters
+from rrc_drake.diagrams.initial_pose import SolveToolPose
 from rrc_drake.diagrams.logs import CHUNK_SAMPLES, LogCollector, Thinned
 from rrc_drake.diagrams.measurement import (
     AddMeasurements,
@@ -64,6 +65,7 @@ from rrc_drake.diagrams.scenario import (
     ControllerConfig,
     Scenario,
     ScenarioError,
+    ToolPose,
     ValidateScenario,
     WallSurfaceCoordinates,
 )
@@ -129,7 +131,8 @@ class RunResult:
 
 
 def InitialConfiguration(scenario: Scenario) -> np.ndarray:
-    """θ(0): the scenario's vector, or (for "optimal") the maximizer of (29) at the trajectory's start.
+    """θ(0): the scenario's vector, or (for "optimal") the maximizer of (29) at the trajectory's start, or
+    (for a :class:`~rrc_drake.diagrams.scenario.ToolPose`) the inverse kinematics of the tool pose.
 
     Raises:
         ScenarioError: if (29) cannot be solved from ``theta0_start`` (singular pose, no convergence).
@@ -155,6 +158,8 @@ def MakeObjective(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndar
 
 
 def _initial_configuration(scenario: Scenario) -> np.ndarray:
+    if isinstance(scenario.theta0, ToolPose):  # inverse kinematics within the joint limits
+        return SolveToolPose(MakeControllerPlant(scenario.plant), scenario.theta0)
     if not isinstance(scenario.theta0, str):
         return np.asarray(scenario.theta0, dtype=float)
     start = np.asarray(scenario.theta0_start, dtype=float)

@@ -22,7 +22,10 @@ whose message names the field and gives the reason (the number that fails and th
   profile; a positive force set-point over the whole run (a wall pushes, it cannot pull) and below
   ``limits.max_contact_force``; every sampled x_d(t) (with the tip on the wall) inside the arm's reach.
 - **θ(0)**: the task Jacobian has full rank m there (σ_min/σ_max ≥ :data:`MIN_SINGULAR_RATIO`), and the arm
-  has at least m joints.
+  has at least m joints; θ(0) lies within the model's joint limits; the tip at θ(0) is within
+  ``start_tolerance`` of x_d(0) in the translational rows of the position subspace (a controller started
+  metres away from its set-point saturates and diverges); with force rows, the tip is no farther from the
+  wall than ``max_approach_speed × settle_time`` (it must be in contact when the "after" metrics begin).
 """
 
 from __future__ import annotations
@@ -38,8 +41,15 @@ from pydrake.multibody.tree import RevoluteJoint
 
 from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop, ScenarioKinematics
+from rrc_drake.diagrams.initial_pose import LIMIT_TOLERANCE
 from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import Scenario, ScenarioError, WallSurfaceCoordinates
+from rrc_drake.diagrams.scenario import (
+    ErrorCollector,
+    Scenario,
+    ScenarioError,
+    ToolPose,
+    WallSurfaceCoordinates,
+)
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
 __all__ = ["ArmReach", "CheckPlausible", "LogMemoryEstimate"]
@@ -70,23 +80,42 @@ MEMORY_SHARE = 0.5
 def CheckPlausible(scenario: Scenario, theta0: np.ndarray) -> None:
     """Refuses a validated scenario (``CheckScenario``) that cannot run sensibly (module docstring).
 
+    Every problem is reported (:class:`~rrc_drake.diagrams.scenario.ErrorCollector`); a check that depends
+    on another (θ(0)'s tip against x_d(0) needs a regular θ(0) and a reachable x_d) runs only if that one
+    passed, and the memory estimate (which builds the closed loops) only if all others passed.
+
     Args:
         theta0: θ(0) (``InitialConfiguration(scenario)``).
 
     Raises:
-        ScenarioError: naming the field and the reason.
+        ScenarioError: naming the field and the reason, one message per problem.
     """
-    _check_sampling(scenario)
-    _check_gains(scenario)
-    _check_force_setpoints(scenario)
-    _check_trajectory_rate(scenario)
+    errors = ErrorCollector()
+    for check in (_check_sampling, _check_gains, _check_force_setpoints, _check_trajectory_rate):
+        with errors.check():
+            check(scenario)
     plant = MakeControllerPlant(scenario.plant)
     context = plant.CreateDefaultContext()
-    plant.SetPositions(context, np.asarray(theta0, dtype=float))
-    _check_stiffness(scenario, plant, context)
-    _check_rank(scenario, plant, theta0)
-    _check_reach(scenario, plant, context)
-    _check_memory(scenario, theta0)
+    theta0 = np.asarray(theta0, dtype=float)
+    plant.SetPositions(context, theta0)
+    with errors.check():
+        _check_stiffness(scenario, plant, context)
+    with errors.check():
+        _check_limits(scenario, plant, theta0)
+    before = len(errors.messages)
+    with errors.check():
+        _check_rank(scenario, plant, theta0)
+    with errors.check():
+        _check_reach(scenario, plant, context)
+    if len(errors.messages) == before:  # θ(0) regular and x_d reachable: compare the two
+        with errors.check():
+            _check_start(scenario, theta0)
+        with errors.check():
+            _check_approach(scenario, plant, context)
+    if errors.ok:
+        with errors.check():
+            _check_memory(scenario, theta0)
+    errors.raise_if_any()
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -375,8 +404,65 @@ def _check_rank(s: Scenario, plant: MultibodyPlant, theta0: np.ndarray) -> None:
     sigma = np.linalg.svd(J, compute_uv=False)
     ratio = float(sigma[-1] / sigma[0]) if sigma[0] > 0 else 0.0
     if not ratio >= MIN_SINGULAR_RATIO:
-        where = "theta0 ('optimal' from theta0_start)" if isinstance(s.theta0, str) else "theta0"
+        where = _theta0_name(s)
         raise ScenarioError(
             f"{where}: θ(0) is a singular pose of the task Jacobian (σ_min/σ_max = {ratio:.3g} < "
             f"{MIN_SINGULAR_RATIO:g}, rank < m = {m}): the arm is stretched or folded; choose another theta0"
         )
+
+
+def _theta0_name(s: Scenario) -> str:
+    if isinstance(s.theta0, str):
+        return "theta0 ('optimal' from theta0_start)"
+    return "theta0 (from the tool pose)" if isinstance(s.theta0, ToolPose) else "theta0"
+
+
+def _check_limits(s: Scenario, plant: MultibodyPlant, theta0: np.ndarray) -> None:
+    """θ(0) inside the model's joint limits (to :data:`LIMIT_TOLERANCE`); every joint outside is named."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    outside = np.flatnonzero((theta0 < lower - LIMIT_TOLERANCE) | (theta0 > upper + LIMIT_TOLERANCE))
+    if not outside.size:
+        return
+    names = {plant.get_joint(i).position_start(): plant.get_joint(i).name() for i in plant.GetJointIndices()}
+    what = "; ".join(
+        f"θ{i + 1} = {theta0[i]:.4g} rad ({names.get(i, f'joint {i + 1}')}) not in [{lower[i]:.4g}, "
+        f"{upper[i]:.4g}]"
+        for i in outside
+    )
+    raise ScenarioError(f"{_theta0_name(s)}: outside the model's joint limits: {what}")
+
+
+def _check_start(s: Scenario, theta0: np.ndarray) -> None:
+    """The tip at θ(0) within ``start_tolerance`` of x_d(0) in the translational position rows."""
+    frame = s.task_frame
+    if frame.l_p == 0:
+        return
+    y = ScenarioKinematics(s, theta0).evaluate(theta0).y[: frame.l_p]
+    x_d0 = DesiredTrajectory(frame.l_p, frame.j, s.trajectory).x_d(0.0)
+    gap = float(np.linalg.norm(y - x_d0))
+    if gap > s.start_tolerance:
+        raise ScenarioError(
+            f"{_theta0_name(s)}: the tip at θ(0) is {gap:.4g} m from x_d(0) in the position subspace (tip "
+            f"{_shown(y)}, x_d(0) {_shown(x_d0)} m), more than start_tolerance = {s.start_tolerance:g} m: "
+            "start the tip at x_d(0) (trajectory.x0, or theta0 as a tool pose: rrc-drake pose)"
+        )
+
+
+def _check_approach(s: Scenario, plant: MultibodyPlant, context) -> None:
+    """With force rows: the tip's gap to the wall at θ(0) closes in the settle time at the assumed speed."""
+    if s.task_frame.j == 0:
+        return
+    wall = s.plant.wall
+    p_E = plant.GetFrameByName(TIP_FRAME_NAME).CalcPoseInWorld(context).translation()
+    gap = float(wall.unit_normal @ (p_E - np.asarray(wall.point, dtype=float)))  # > 0: off the wall
+    allowed = s.max_approach_speed * s.settle_time
+    if gap > allowed + 1e-12:
+        raise ScenarioError(
+            f"{_theta0_name(s)}: the tip at θ(0) is {gap:.4g} m from the wall, farther than it closes in "
+            f"settle_time = {s.settle_time:g} s at max_approach_speed = {s.max_approach_speed:g} m/s "
+            f"({allowed:.4g} m): start it nearer the wall (or lengthen settle_time)"
+        )
+
+
+def _shown(v: np.ndarray) -> str:
+    return "[" + ", ".join(f"{float(x):.4g}" for x in v) + "]"

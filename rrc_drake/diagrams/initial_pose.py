@@ -1,0 +1,196 @@
+"""θ(0) from a tool pose: inverse kinematics within the joint limits, nearest to a seed.
+
+A user bringing up an arm knows where the tool should start ("10 cm above the table, pointing down"), not
+the joint angles. ``theta0: {tool_position: [x, y, z], tool_rpy: [r, p, y], seed: [...]}``
+(:class:`~rrc_drake.diagrams.scenario.ToolPose`) is solved here with pydrake's ``InverseKinematics``:
+
+- the tip point E (``plant.tip``: its frame's origin plus the offset, the project's frame
+  :data:`~rrc_drake.diagrams.arm_model.TIP_FRAME_NAME`) at ``tool_position`` in world, a position constraint;
+- with ``tool_rpy``, the tip frame's orientation R* = RollPitchYaw(tool_rpy): two more points of the tip frame
+  (E + L x̂ and E + L ŷ, L = :data:`AXIS_POINT_LENGTH`) at their places. Three points fix the pose with
+  well-conditioned equality constraints; Drake's ``AddOrientationConstraint`` with a zero angle bound is a
+  degenerate inequality (trace R ≥ 3) at which the solver stops 1e-5 rad short and away from the optimum;
+- the model's joint limits (``with_joint_limits``); the cost ‖θ − seed‖², the seed being ``seed`` or the
+  centres of the joint ranges (0 for an unbounded joint);
+- solved by ``pydrake.solvers.Solve`` from the seed, then from the range centres and a few fixed points inside
+  the limits until one succeeds; then a few Gauss–Newton steps on the pose residual (minimum-norm, Drake's
+  Jacobian) take the solver's ~1e-7 m feasibility down to round-off. A solution is accepted only if E is
+  within :data:`POSITION_TOLERANCE` of the target, the orientation within :data:`ANGLE_TOLERANCE`, and θ
+  within the limits; else the scenario is refused with the closest miss.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.solvers import Solve
+
+from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
+from rrc_drake.diagrams.scenario import ScenarioError, ToolPose
+from rrc_drake.kinematics import rotation_vector
+
+__all__ = ["JointRangeCentres", "PoseResidual", "SolveToolPose"]
+
+#: The distance [m] of the two extra points of the tip frame that fix its orientation.
+AXIS_POINT_LENGTH = 0.1
+#: The largest accepted distance [m] of E from tool_position.
+POSITION_TOLERANCE = 1e-9
+#: The largest accepted angle [rad] between the tip frame and RollPitchYaw(tool_rpy).
+ANGLE_TOLERANCE = 1e-9
+#: How far [rad] θ may lie beyond a joint limit (round-off of the solver).
+LIMIT_TOLERANCE = 1e-9
+#: Starting points tried before the pose is refused (the seed, the range centres, fixed points).
+STARTS = 8
+#: Gauss–Newton steps after the solver.
+POLISH_STEPS = 8
+
+
+def JointRangeCentres(plant: MultibodyPlant) -> np.ndarray:
+    """The centres of the joint ranges (n,) [rad]; 0 for a joint that is unbounded on a side."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    finite = np.isfinite(lower) & np.isfinite(upper)
+    return np.where(finite, 0.5 * (lower + upper), np.clip(0.0, lower, upper))
+
+
+def _target(pose: ToolPose) -> tuple[np.ndarray, np.ndarray | None]:
+    p = np.asarray(pose.tool_position, dtype=float)
+    R = (
+        RotationMatrix(RollPitchYaw(np.asarray(pose.tool_rpy, dtype=float))).matrix()
+        if pose.tool_rpy
+        else None
+    )
+    return p, R
+
+
+def PoseResidual(plant: MultibodyPlant, context, pose: ToolPose, theta: np.ndarray) -> tuple[float, float]:
+    """(|E − tool_position| [m], the angle of R_WE R*ᵀ [rad], 0 without tool_rpy) at θ."""
+    p, R = _target(pose)
+    plant.SetPositions(context, np.asarray(theta, dtype=float))
+    X = plant.GetFrameByName(TIP_FRAME_NAME).CalcPoseInWorld(context)
+    angle = float(np.linalg.norm(rotation_vector(X.rotation().matrix() @ R.T))) if R is not None else 0.0
+    return float(np.linalg.norm(X.translation() - p)), angle
+
+
+def _program(plant: MultibodyPlant, pose: ToolPose, seed: np.ndarray) -> InverseKinematics:
+    tip, world = plant.GetFrameByName(TIP_FRAME_NAME), plant.world_frame()
+    p, R = _target(pose)
+    ik = InverseKinematics(plant, with_joint_limits=True)
+    points = [np.zeros(3)]
+    if R is not None:
+        points += [AXIS_POINT_LENGTH * np.eye(3)[0], AXIS_POINT_LENGTH * np.eye(3)[1]]
+    for p_EQ in points:
+        p_WQ = p + (R @ p_EQ if R is not None else 0.0)
+        ik.AddPositionConstraint(tip, p_EQ, world, p_WQ, p_WQ)
+    ik.get_mutable_prog().AddQuadraticErrorCost(np.eye(plant.num_positions()), seed, ik.q())
+    return ik
+
+
+def _polish(plant: MultibodyPlant, context, pose: ToolPose, theta: np.ndarray) -> np.ndarray:
+    """Gauss–Newton on [E − p*; rotvec(R_WE R*ᵀ)] with the minimum-norm step (the pose is an equality)."""
+    p, R = _target(pose)
+    tip, world = plant.GetFrameByName(TIP_FRAME_NAME), plant.world_frame()
+    q = theta.copy()
+    for _ in range(POLISH_STEPS):
+        plant.SetPositions(context, q)
+        X = tip.CalcPoseInWorld(context)
+        Js = plant.CalcJacobianSpatialVelocity(
+            context, JacobianWrtVariable.kQDot, tip, np.zeros(3), world, world
+        )
+        r, J = X.translation() - p, Js[3:]
+        if R is not None:
+            r = np.concatenate([r, rotation_vector(X.rotation().matrix() @ R.T)])
+            J = np.vstack([J, Js[:3]])
+        if np.linalg.norm(r) < 1e-14:
+            break
+        q = q - np.linalg.lstsq(J, r, rcond=None)[0]
+    return q
+
+
+def _starts(plant: MultibodyPlant, seed: np.ndarray) -> list[np.ndarray]:
+    """The seed, the range centres, then fixed points spread inside the limits (reproducible)."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    lo, hi = np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi)
+    rng = np.random.default_rng(0)
+    spread = [lo + (hi - lo) * rng.uniform(0.1, 0.9, lo.size) for _ in range(STARTS - 2)]
+    return [seed, JointRangeCentres(plant), *spread]
+
+
+def _shown(v) -> str:
+    return "[" + ", ".join(f"{float(x):.6g}" for x in v) + "]"
+
+
+def SolveToolPose(plant: MultibodyPlant, pose: ToolPose) -> np.ndarray:
+    """θ within the joint limits with the tip at ``pose``, nearest to its seed (module docstring).
+
+    Args:
+        plant: a finalized plant of the arm with the tip frame (``MakeControllerPlant``).
+
+    Raises:
+        ScenarioError: naming theta0, if no θ within the limits reaches the pose (with the closest miss).
+    """
+    n = plant.num_positions()
+    seed = np.asarray(pose.seed, dtype=float) if len(pose.seed) else JointRangeCentres(plant)
+    if seed.shape != (n,):
+        raise ScenarioError(f"theta0.seed must be {n} numbers (one per joint), got {pose.seed!r}")
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    context = plant.CreateDefaultContext()
+    ik = _program(plant, pose, seed)
+    best: tuple[float, float] | None = None
+    for start in _starts(plant, seed):
+        result = Solve(ik.prog(), start)
+        q = _polish(plant, context, pose, result.GetSolution(ik.q()))
+        miss = PoseResidual(plant, context, pose, q)
+        inside = bool(np.all(q >= lower - LIMIT_TOLERANCE) and np.all(q <= upper + LIMIT_TOLERANCE))
+        if inside and miss[0] <= POSITION_TOLERANCE and miss[1] <= ANGLE_TOLERANCE:
+            return np.clip(q, lower, upper)
+        if inside and (best is None or sum(miss) < sum(best)):
+            best = miss
+    rpy = f" with tool_rpy {_shown(pose.tool_rpy)}" if pose.tool_rpy else ""
+    closest = f"; the closest found misses by {best[0]:.3g} m and {best[1]:.3g} rad" if best else ""
+    raise ScenarioError(
+        f"theta0: no θ within the model's joint limits puts the tip at tool_position "
+        f"{_shown(pose.tool_position)}{rpy} ({STARTS} starts){closest}: move it into the arm's workspace"
+    )
+
+
+def PrintToolPose(path: str, tool_position: list[float], tool_rpy: list[float], seed: list[float]) -> int:
+    """``rrc-drake pose``: θ for a tool pose on the scenario's arm, its task coordinates and the wall gap.
+
+    The scenario supplies the plant, its tip, the task frame and the wall (its own theta0 is not used, so a
+    wrong θ(0) there does not stop this). Prints a ``theta0: [...]`` line to paste into the file.
+
+    Raises:
+        ScenarioError: a bad scenario or model names, or a pose that no θ within the limits reaches.
+    """
+    from rrc_drake.diagrams.input_check import CheckModelNames, ModelPlant
+    from rrc_drake.diagrams.scenario import LoadScenario, WallSurfaceCoordinates
+    from rrc_drake.kinematics import TaskKinematics
+
+    scenario = LoadScenario(filename=path)
+    pose = ToolPose(list(tool_position), list(tool_rpy), list(seed))
+    for name, v in (("--tool-position", pose.tool_position), ("--tool-rpy", pose.tool_rpy), ("--seed", seed)):
+        if not np.all(np.isfinite(v)):
+            raise ScenarioError(f"{name} must be finite numbers, got {_shown(v)}")
+    CheckModelNames(scenario)
+    plant = ModelPlant(scenario)
+    theta = SolveToolPose(plant, pose)
+    kin = TaskKinematics(plant, TIP_FRAME_NAME, scenario.task_frame, theta)
+    sample = kin.evaluate(theta)
+    frame, wall = scenario.task_frame, scenario.plant.wall
+    gap = float(wall.unit_normal @ (sample.p_WE - np.asarray(wall.point, dtype=float)))
+    print("theta0: [" + ", ".join(f"{v:.12g}" for v in theta) + "]")
+    print(
+        f"  # tip point E at {_shown(sample.p_WE)} m in world"
+        + (f", rpy {_shown(pose.tool_rpy)}" if pose.tool_rpy else "")
+    )
+    rows = [f"x{i + 1}" for i in range(frame.l_p)] + [f"o{i + 1}" for i in range(frame.l_o)]
+    rows += [f"z{i + 1}" for i in range(frame.j)]
+    coordinates = ", ".join(f"{r} = {v:.6g}" for r, v in zip(rows, sample.y, strict=True))
+    print(f"  # task coordinates y_C (x: position [m], o: orientation [rad], z: force [m]): {coordinates}")
+    if frame.j:
+        print(f"  # wall surface at z = {_shown(WallSurfaceCoordinates(scenario))} m")
+    print(f"  # distance of E from the wall surface along its normal: {gap:.6g} m (> 0: off the wall)")
+    return 0
