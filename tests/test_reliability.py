@@ -42,20 +42,22 @@ def _short(text: str, duration: float = 0.05) -> str:
 SHORT = _short(SIM1B)
 
 
-def _bad_exit(capsys, argv: list[str], field: str) -> str:
-    """Runs ``argv``; asserts exit 2 with one stderr line naming ``field``; returns the line."""
+def _bad_exit(capsys, argv: list[str], field: str, lines: int = 1) -> str:
+    """Runs ``argv``; asserts exit 2 with ``lines`` stderr lines (one per mistake), one of them naming
+    ``field``; returns stderr."""
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1, err
-    assert err.startswith("rrc-drake: error:") and field in err, err
+    assert len(err.splitlines()) == lines, err
+    assert all(line.startswith("rrc-drake: error:") for line in err.splitlines()), err
+    assert field in err, err
     return err
 
 
-def _simulate_bad(tmp_path: Path, capsys, text: str, field: str) -> str:
+def _simulate_bad(tmp_path: Path, capsys, text: str, field: str, lines: int = 1) -> str:
     path = tmp_path / "bad.yaml"
     path.write_text(text)
     out = tmp_path / "out"
-    err = _bad_exit(capsys, ["simulate", str(path), "--out", str(out)], field)
+    err = _bad_exit(capsys, ["simulate", str(path), "--out", str(out)], field, lines)
     assert not out.exists() and not list(tmp_path.glob(".out.*"))  # nothing written, not even staged
     return err
 
@@ -522,7 +524,7 @@ def test_the_reach_of_the_paper_arm_is_its_link_lengths():
 def test_a_diverged_run_exits_3_with_its_outputs(tmp_path, capsys):
     """A run the runtime monitor stops is written, says "diverged" in its metrics, and exits 3."""
     path = tmp_path / "diverge.yaml"
-    path.write_text(SHORT.replace("x0: [2.0]", "x0: [3.9]"))  # within reach, too far from θ(0)'s tip
+    path.write_text(SHORT + "limits: {max_joint_speed: 0.05}\n")  # sim1b's arm passes 0.05 rad/s at 0.028 s
     out = tmp_path / "out"
     assert main(["simulate", str(path), "--out", str(out)]) == 3
     err = capsys.readouterr().err.strip()
@@ -652,8 +654,9 @@ def test_random_bad_values_run_or_exit_2_never_a_traceback(capsys, mutations):
         code = main(["simulate", str(path), "--out", str(out)])  # an exception here fails the test
         err = capsys.readouterr().err.strip()
         assert code in (0, 2, 3), (code, err)
-        if code == 2:
-            assert len(err.splitlines()) == 1 and err.startswith("rrc-drake: error:"), err
+        if code == 2:  # one line per mistake found
+            assert 1 <= len(err.splitlines()) <= 20, err
+            assert all(line.startswith("rrc-drake: error:") for line in err.splitlines()), err
             assert not out.exists()
         else:
             assert (out / "metrics.json").exists()

@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
 
 from rrc_drake.diagrams.arm_model import MakeParser, ResolveModelFile
 from rrc_drake.diagrams.closed_loop import CheckScenario, InitialConfiguration
-from rrc_drake.diagrams.plant import MakeControllerPlant, PlantConfig
+from rrc_drake.diagrams.plant import AddArmAndWall, MakeControllerPlant, PlantConfig
 from rrc_drake.diagrams.plausibility import CheckPlausible
 from rrc_drake.diagrams.scenario import ErrorCollector, Scenario, ScenarioError, ToolPose, ValidateScenario
 
@@ -73,8 +74,10 @@ def CheckModelNames(scenario: Scenario) -> None:
 
 
 def ModelPlant(scenario: Scenario) -> MultibodyPlant:
-    """The arm's controller plant (``MakeControllerPlant``: the model checks), or ScenarioError."""
+    """The arm's controller plant, after the model checks of the simulated plant (``AddArmAndWall``:
+    joints, actuators, the tip, the wall), or ScenarioError."""
     try:
+        AddArmAndWall(DiagramBuilder(), scenario.plant)
         return MakeControllerPlant(scenario.plant)
     except ValueError as e:
         raise ScenarioError(str(e) if str(e).startswith("plant") else f"plant: {e}") from e

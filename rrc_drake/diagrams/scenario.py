@@ -566,7 +566,17 @@ def LoadScenario(*, filename: str | Path | None = None, data: str | None = None)
         raise ScenarioError(f"scenario: {_first_line(e)}") from e
     except Exception as e:  # the YAML parser's own errors (malformed text)
         raise ScenarioError(f"scenario: malformed YAML: {_first_line(e)}") from e
-    ValidateScenario(scenario)
+    try:
+        ValidateScenario(scenario)
+    except ScenarioError as e:
+        # The model's joint and frame names belong in the same report (else they come one run later).
+        from rrc_drake.diagrams.input_check import CheckModelNames
+
+        errors = ErrorCollector()
+        with errors.check():
+            CheckModelNames(scenario)
+        errors.add(*e.messages)
+        errors.raise_if_any()
     return scenario
 
 
