@@ -498,6 +498,49 @@ def test_impossible_setups_are_refused_with_their_reason(tmp_path, capsys, case)
     _simulate_bad(tmp_path, capsys, text, field)
 
 
+def test_three_independent_mistakes_are_three_lines_in_one_run(tmp_path, capsys):
+    """A bad locked joint, a bad tip frame and a negative stiffness: all three at once, before the run."""
+    panda = (EXAMPLES / "panda_table.yaml").read_text()
+    text = (
+        panda.replace("panda_finger_joint2]", "panda_finger_jointX]")
+        .replace("frame: panda_hand_tcp", "frame: panda_hand_tpc")
+        .replace("stiffness: 1.0e4 ", "stiffness: -1.0e4 ")
+    )
+    assert text.count("jointX") == text.count("tpc") == text.count("-1.0e4") == 1
+    err = _simulate_bad(tmp_path, capsys, text, "plant.locked_joints[1]: 'panda_finger_jointX'", lines=3)
+    assert "plant.tip.frame: 'panda_hand_tpc' is not a frame" in err
+    assert "plant.wall.stiffness must be a positive number" in err
+
+
+def test_schema_problems_are_all_reported_up_to_20(tmp_path, capsys):
+    two = SHORT + "settle_time: '0.05'\nplant: {wall: {stifness: 3.0}}\n"
+    err = _simulate_bad(tmp_path, capsys, two, "settle_time must be a number", lines=2)
+    assert "plant.wall.stifness: unknown key" in err
+    many = SHORT + "".join(f"typo{i}: 1.0\n" for i in range(30))
+    err = _simulate_bad(tmp_path, capsys, many, "typo0: unknown key", lines=20)
+    assert "typo19" in err and "typo20" not in err
+
+
+def test_field_problems_are_all_reported(tmp_path, capsys):
+    text = SHORT.replace("P_d: [10.0]", "P_d: [10.0, 5.0]") + "    rho: -2.0\nsettle_time: -1.0\n"
+    err = _simulate_bad(tmp_path, capsys, text, "trajectory.P_d has 2 entries", lines=3)
+    assert "settle_time must be a non-negative number" in err and "controllers.wp.rho must be" in err
+
+
+def test_plausibility_problems_are_all_reported(tmp_path, capsys):
+    text = SHORT.replace("P_d: [10.0]", "P_d: [-5.0]") + "    rho: 1.0e30\nsimulator: {accuracy: 1.0e-300}\n"
+    err = _simulate_bad(tmp_path, capsys, text, "trajectory.P_d: the desired force", lines=3)
+    assert "controllers.wp.rho = 1e+30" in err and "simulator.accuracy = 1e-300" in err
+
+
+def test_a_huge_theta0_is_refused_not_diverged(tmp_path, capsys):
+    """``theta0: [1e300, …]`` used to end as a diverged run (exit 3)."""
+    text = SHORT.replace(
+        THETA0, "theta0: [1.0e300, -2.0943951023931953, 2.0943951023931953, -2.0943951023931953]"
+    )
+    _simulate_bad(tmp_path, capsys, text, "theta0[0] = 1e+300 rad: every |θᵢ(0)| must be at most 100 rad")
+
+
 def test_logs_beyond_the_machines_memory_are_refused(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(plausibility, "_physical_memory", lambda: 10_000_000)  # 10 MB
     _simulate_bad(tmp_path, capsys, _short(SIM1B, duration=100.0), "more than half of this machine's")

@@ -387,13 +387,14 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
                 section.validate()
             except ValueError as e:
                 raise ScenarioError(str(e)) from e
+    before = len(errors.messages)
     for section in (s.plant, s.plant.wall, s.task_frame):
         with errors.check():
             try:
                 section.__post_init__()
             except ValueError as e:
                 raise ScenarioError(_in_section("plant.wall", e)) from e
-    frame_ok = errors.ok
+    frame_ok = len(errors.messages) == before
     if frame_ok:  # the trajectory's sizes need a valid task frame
         l_p, j = s.task_frame.l_p, s.task_frame.j
         with errors.check():
