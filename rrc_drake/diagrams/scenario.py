@@ -418,7 +418,8 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
     for name, c in s.controllers.items():
         _check_controller(errors, name, c, sizes, num_joints)
     with errors.check():
-        if s.theta0 == "optimal" and not any(c.map == "constrained" for c in s.controllers.values()):
+        maps = [c.map for c in s.controllers.values()]
+        if s.theta0 == "optimal" and all(m in MAP_NAMES for m in maps) and "constrained" not in maps:
             # Without an objective "optimal" has no meaning; the scenario must say which objective.
             raise ScenarioError("theta0: 'optimal' needs a controller with map 'constrained' (its objective)")
     _check_simulator(errors, s)
@@ -531,8 +532,11 @@ def _check_simulator(errors: ErrorCollector, s: Scenario) -> None:
                 f"simulator.integrator: unknown scheme {s.simulator.integrator!r}; "
                 f"one of {', '.join(GetIntegrationSchemes())}"
             )
-    for name, c in s.controllers.items():
-        with errors.check():
+    periods = [c.period for c in s.controllers.values()] + [s.simulator.log_period]
+    if not all(isinstance(p, (int, float)) and math.isfinite(p) and p > 0 for p in periods):
+        return  # a bad period is reported above, not once more as a mismatch
+    with errors.check():  # one mistake (the log period), one line: the first controller it disagrees with
+        for name, c in s.controllers.items():
             # The logs are aligned sample by sample (closed_loop's module docstring).
             if not math.isclose(c.period, s.simulator.log_period, rel_tol=1e-12):
                 raise ScenarioError(
