@@ -78,6 +78,17 @@ def test_the_solution_is_nearest_to_the_seed(plant):
     assert np.linalg.norm(free - centres) <= np.linalg.norm(panda - centres) + 1e-6
 
 
+def test_an_arm_without_real_limits_stays_within_a_turn_of_the_seed():
+    """The paper's URDF gives ±1e6 rad limits: the search keeps each revolute joint within seed ± π (every
+    configuration is there), and seeded with sim1b's θ(0), whose tip is at (2, 0, 0), it returns θ(0)."""
+    planar = MakeControllerPlant(LoadScenario(filename=EXAMPLES / "sim1b.yaml").plant)
+    theta = SolveToolPose(planar, ToolPose([2.0, 0.0, 0.0]))
+    assert np.linalg.norm(_tip_pose(planar, theta).translation() - [2.0, 0.0, 0.0]) < 1e-6
+    assert np.all(np.abs(theta) <= np.pi + 1e-9)
+    sim1b = [np.pi / 3, -2 * np.pi / 3, 2 * np.pi / 3, -2 * np.pi / 3]
+    assert SolveToolPose(planar, ToolPose([2.0, 0.0, 0.0], seed=sim1b)) == pytest.approx(sim1b, abs=1e-6)
+
+
 def test_a_pose_out_of_reach_is_refused(plant):
     with pytest.raises(ScenarioError, match=r"theta0: no θ within the model's joint limits puts the tip"):
         SolveToolPose(plant, ToolPose([2.0, 0.0, 0.25], RPY))

@@ -10,8 +10,9 @@ the joint angles. ``theta0: {tool_position: [x, y, z], tool_rpy: [r, p, y], seed
   (E + L x̂ and E + L ŷ, L = :data:`AXIS_POINT_LENGTH`) at their places. Three points fix the pose with
   well-conditioned equality constraints; Drake's ``AddOrientationConstraint`` with a zero angle bound is a
   degenerate inequality (trace R ≥ 3) at which the solver stops 1e-5 rad short and away from the optimum;
-- the model's joint limits (``with_joint_limits``); the cost ‖θ − seed‖², the seed being ``seed`` or the
-  centres of the joint ranges (0 for an unbounded joint);
+- the model's joint limits (``with_joint_limits``), and seed ± π for a revolute joint (:func:`SearchBox`);
+  the cost ‖θ − seed‖², the seed being ``seed`` or the centres of the joint ranges (0 for an unbounded
+  joint);
 - solved by ``pydrake.solvers.Solve`` from the seed, then from the range centres and a few fixed points inside
   the limits until one succeeds; then a few Gauss–Newton steps on the pose residual (minimum-norm, Drake's
   Jacobian) take the solver's ~1e-7 m feasibility down to round-off. A solution is accepted only if E is
@@ -25,14 +26,14 @@ import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.multibody.tree import JacobianWrtVariable, RevoluteJoint
 from pydrake.solvers import Solve
 
 from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
 from rrc_drake.diagrams.scenario import ScenarioError, ToolPose
 from rrc_drake.kinematics import rotation_vector
 
-__all__ = ["JointRangeCentres", "PoseResidual", "SolveToolPose"]
+__all__ = ["JointRangeCentres", "PoseResidual", "PrintToolPose", "SearchBox", "SolveToolPose"]
 
 #: The distance [m] of the two extra points of the tip frame that fix its orientation.
 AXIS_POINT_LENGTH = 0.1
@@ -74,6 +75,22 @@ def PoseResidual(plant: MultibodyPlant, context, pose: ToolPose, theta: np.ndarr
     return float(np.linalg.norm(X.translation() - p)), angle
 
 
+def SearchBox(plant: MultibodyPlant, seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) [rad] of the search: the joint limits, and for a revolute joint also seed ± π.
+
+    A revolute joint's angles repeat every 2π, so seed ± π holds every configuration; without it, a model
+    with no real limits (the paper's URDF says ±1e6 rad) lets the solver wander to θ ~ 1e5 rad.
+    """
+    lower, upper = plant.GetPositionLowerLimits().copy(), plant.GetPositionUpperLimits().copy()
+    for index in plant.GetJointIndices():
+        joint = plant.get_joint(index)
+        if isinstance(joint, RevoluteJoint):
+            i = joint.position_start()
+            lower[i] = max(lower[i], seed[i] - np.pi)
+            upper[i] = min(upper[i], seed[i] + np.pi)
+    return lower, upper
+
+
 def _program(plant: MultibodyPlant, pose: ToolPose, seed: np.ndarray) -> InverseKinematics:
     tip, world = plant.GetFrameByName(TIP_FRAME_NAME), plant.world_frame()
     p, R = _target(pose)
@@ -85,6 +102,7 @@ def _program(plant: MultibodyPlant, pose: ToolPose, seed: np.ndarray) -> Inverse
         p_WQ = p + (R @ p_EQ if R is not None else 0.0)
         ik.AddPositionConstraint(tip, p_EQ, world, p_WQ, p_WQ)
     ik.get_mutable_prog().AddQuadraticErrorCost(np.eye(plant.num_positions()), seed, ik.q())
+    ik.get_mutable_prog().AddBoundingBoxConstraint(*SearchBox(plant, seed), ik.q())
     return ik
 
 
@@ -110,12 +128,12 @@ def _polish(plant: MultibodyPlant, context, pose: ToolPose, theta: np.ndarray) -
 
 
 def _starts(plant: MultibodyPlant, seed: np.ndarray) -> list[np.ndarray]:
-    """The seed, the range centres, then fixed points spread inside the limits (reproducible)."""
-    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
-    lo, hi = np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi)
+    """The seed, the range centres, then fixed points spread inside the search box (reproducible)."""
+    lower, upper = SearchBox(plant, seed)
+    lo, hi = np.where(np.isfinite(lower), lower, seed - 1.0), np.where(np.isfinite(upper), upper, seed + 1.0)
     rng = np.random.default_rng(0)
     spread = [lo + (hi - lo) * rng.uniform(0.1, 0.9, lo.size) for _ in range(STARTS - 2)]
-    return [seed, JointRangeCentres(plant), *spread]
+    return [seed, np.clip(JointRangeCentres(plant), lo, hi), *spread]
 
 
 def _shown(v) -> str:
@@ -135,7 +153,7 @@ def SolveToolPose(plant: MultibodyPlant, pose: ToolPose) -> np.ndarray:
     seed = np.asarray(pose.seed, dtype=float) if len(pose.seed) else JointRangeCentres(plant)
     if seed.shape != (n,):
         raise ScenarioError(f"theta0.seed must be {n} numbers (one per joint), got {pose.seed!r}")
-    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    lower, upper = SearchBox(plant, seed)
     context = plant.CreateDefaultContext()
     ik = _program(plant, pose, seed)
     best: tuple[float, float] | None = None
