@@ -15,6 +15,12 @@ The model contract (what a model file needs, and what this module supplies):
 - A joint without a ``<transmission>`` gets an actuator with the model's effort limit (URDF ``<limit
   effort>``; SDFormat ``<limit><effort>``; +∞ where the model gives none). Drake's MultibodyPlant clamps the
   actuation input to the actuators' effort limits.
+- The model's own collision geometry is loaded only with ``plant.link_collisions`` (then its meshes must be
+  ones Drake's contact reads); otherwise it is left out of the parsed text, so any mesh format loads
+  (:mod:`rrc_drake.diagrams.model_geometry`). Visual geometry is always loaded.
+- Drake's parser warnings are captured on every parse and summarized once per model file, one line per
+  kind (:mod:`rrc_drake.diagrams.model_notes`, :func:`ArmModelNotes`): joint friction and URDF gear
+  reductions are among what Drake does not simulate. ``reflected_inertia`` supplies the motors' inertia.
 - The tip is declared by the scenario (:class:`TipConfig`): a frame of the model and an offset in it. The
   project adds a frame :data:`TIP_FRAME_NAME` at that point (the end-effector point E of the task) and, in
   the simulated plant, the tip's contact sphere (:mod:`rrc_drake.diagrams.plant`); the model needs none.
@@ -47,6 +53,9 @@ from pydrake.multibody.tree import (
 from pydrake.systems.framework import Context
 
 from rrc_drake import FOUR_LINK_URDF
+from rrc_drake.diagrams.model_geometry import CheckCollisionMeshes, ParseModel
+from rrc_drake.diagrams.model_notes import NotesFor, ParseOnce
+from rrc_drake.diagrams.motors import SetReflectedInertia
 
 #: The frame the project adds at the task's end-effector point E (the tip frame's origin plus the offset).
 TIP_FRAME_NAME = "rrc_tip"
@@ -154,6 +163,10 @@ class ArmModelConfig:
         mass_scale: the links' masses and inertias scaled by this factor: one number for every link, or
             one per moving link (n, from the base). Applied to a plant's context (:func:`SetArmParameters`).
         damping_scale: the joints' viscous damping scaled by this factor: one number, or one per joint.
+        reflected_inertia: the motors' inertia reflected through their gears, ρ²·I_r [kg·m²], added to
+            each joint's diagonal of the mass matrix (Drake's actuator rotor inertia and gear ratio): one
+            number for every actuated joint, or one per actuated joint (from the base); empty: none (or the
+            model's own). A data sheet's rotor inertia I_r times the gear ratio ρ squared.
     """
 
     model_file: str = str(FOUR_LINK_URDF)
@@ -163,6 +176,7 @@ class ArmModelConfig:
     payload: PayloadConfig = field(default_factory=PayloadConfig)
     mass_scale: list[float] = field(default_factory=lambda: [1.0])
     damping_scale: list[float] = field(default_factory=lambda: [1.0])
+    reflected_inertia: list[float] = field(default_factory=list)
 
     def is_nominal(self) -> bool:
         """No payload and unit scales: the model as the file states it."""
@@ -317,25 +331,34 @@ def _add_tip_frame(plant: MultibodyPlant, instance: ModelInstanceIndex, tip: Tip
     return plant.AddFrame(FixedOffsetFrame(TIP_FRAME_NAME, frame.body().body_frame(), X_BE))
 
 
-def AddArmModel(plant: MultibodyPlant, config: ArmModelConfig) -> tuple[ModelInstanceIndex, Frame]:
+def AddArmModel(
+    plant: MultibodyPlant, config: ArmModelConfig, link_collisions: bool = False
+) -> tuple[ModelInstanceIndex, Frame]:
     """Parses the arm into ``plant`` (not finalized) and completes it (module docstring).
+
+    Args:
+        link_collisions: keep the model's own collision geometry (``plant.link_collisions``); without it
+            the model is parsed without its ``<collision>`` elements (:mod:`.model_geometry`).
 
     Returns:
         (the model instance, the added tip frame :data:`TIP_FRAME_NAME`).
 
     Raises:
-        ValueError: naming the field (plant.model_file, plant.locked_joints, plant.tip.frame).
+        ValueError: naming the field (plant.model_file, plant.link_collisions, plant.locked_joints,
+            plant.reflected_inertia, plant.tip.frame).
     """
     parser = MakeParser(plant)
     path = ResolveModelFile(config.model_file, parser)
+    if link_collisions:
+        CheckCollisionMeshes(path, config.model_file)
     try:
-        models = parser.AddModels(str(path))
+        models = ParseOnce(path, lambda: ParseModel(parser, path, link_collisions))
     except Exception as e:  # Drake raises RuntimeError with the parser's message
         hint = ""
-        if "MakeConvexHull" in str(e):  # e.g. panda.urdf's .stl collision meshes, in a plant with contact
+        if "MakeConvexHull" in str(e):  # a collision mesh Drake's contact cannot read
             hint = (
-                "; point contact needs collision meshes as .obj, .vtk or .gltf (or primitive shapes): use a "
-                "model with those (example-robot-data's panda_collision.urdf for the Panda)"
+                "; Drake's contact reads collision meshes only as .obj, .vtk or .gltf: give the links convex "
+                ".obj collision meshes or primitive shapes, or set plant.link_collisions: false"
             )
         raise ValueError(
             f"plant.model_file: cannot parse {config.model_file!r}: {_first_line(e)}{hint}"
@@ -347,9 +370,24 @@ def AddArmModel(plant: MultibodyPlant, config: ArmModelConfig) -> tuple[ModelIns
     _lock_joints(plant, instance, config)
     _add_missing_actuators(plant, instance, path)
     _scale_damping(plant, instance, config.damping_scale)
+    SetReflectedInertia(plant, _moving_joints(plant, instance), config.reflected_inertia)
     tip = _add_tip_frame(plant, instance, config.tip)
     _add_payload(plant, instance, tip, config.payload)
     return instance, tip
+
+
+def ArmModelNotes(config: ArmModelConfig) -> tuple[str, ...]:
+    """What the simulation makes of the model, for the run's report: the summary of Drake's parser
+    warnings about the model file (:mod:`.model_notes`, once per file) and the reflected inertia given."""
+    path = ResolveModelFile(config.model_file)
+    notes = NotesFor(path)
+    if notes is None:  # not parsed yet in this process: parse it once (no SceneGraph, no geometry)
+        AddArmModel(MultibodyPlant(0.0), config)
+        notes = NotesFor(path) or ()
+    if config.reflected_inertia:
+        values = ", ".join(f"{v:.4g}" for v in config.reflected_inertia)
+        notes += (f"reflected rotor inertia [{values}] kg·m² added to the joints (plant.reflected_inertia)",)
+    return notes
 
 
 def _per_joint(name: str, value: list[float], n: int) -> np.ndarray:
