@@ -23,6 +23,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from rrc_drake.diagrams.arm_model import MakeParser, ResolveModelFile
 from rrc_drake.diagrams.closed_loop import CheckScenario, InitialConfiguration
+from rrc_drake.diagrams.model_geometry import ParseModel
+from rrc_drake.diagrams.model_notes import ParseOnce
 from rrc_drake.diagrams.plant import AddArmAndWall, MakeControllerPlant, PlantConfig
 from rrc_drake.diagrams.plausibility import CheckPlausible
 from rrc_drake.diagrams.scenario import ErrorCollector, Scenario, ScenarioError, ToolPose, ValidateScenario
@@ -36,7 +38,8 @@ def _names_of(config: PlantConfig, where: str, errors: ErrorCollector) -> None:
     parser = MakeParser(plant)
     try:
         path = ResolveModelFile(config.model_file, parser)
-        models = parser.AddModels(str(path))
+        # As the run parses it: Drake's warnings captured (summarized once per file), no collision geometry.
+        models = ParseOnce(path, lambda: ParseModel(parser, path, link_collisions=False))
     except Exception:  # a model that does not parse: the build in stage 2 words it, with its remedy
         return
     if len(models) != 1:
