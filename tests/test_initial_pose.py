@@ -89,6 +89,20 @@ def test_an_arm_without_real_limits_stays_within_a_turn_of_the_seed():
     assert SolveToolPose(planar, ToolPose([2.0, 0.0, 0.0], seed=sim1b)) == pytest.approx(sim1b, abs=1e-6)
 
 
+def test_the_xarm7_pose_of_the_issue():
+    """Issue 16's user solved the xArm7's θ(0) with their own InverseKinematics script: the tool point at
+    (0.45, 0, 0.25) m pointing down gave [0, 0.124, 0, 0.852, 0, 0.728, 0] (3 digits)."""
+    xarm = PANDA.replace(
+        "package://example-robot-data/robots/panda_description/urdf/panda_collision.urdf",
+        "package://example-robot-data/robots/xarm_description/urdf/xarm7.urdf",
+    ).replace("[panda_finger_joint1, panda_finger_joint2]", "[]")
+    arm = MakeControllerPlant(
+        LoadScenario(data=xarm.replace("frame: panda_hand_tcp", "frame: link_eef")).plant
+    )
+    theta = SolveToolPose(arm, ToolPose(POSITION, RPY))
+    assert theta == pytest.approx([0.0, 0.124, 0.0, 0.852, 0.0, 0.728, 0.0], abs=1e-3)
+
+
 def test_a_pose_out_of_reach_is_refused(plant):
     with pytest.raises(ScenarioError, match=r"theta0: no θ within the model's joint limits puts the tip"):
         SolveToolPose(plant, ToolPose([2.0, 0.0, 0.25], RPY))
