@@ -124,6 +124,15 @@ def test_theta0_as_a_plain_mapping_in_the_yaml(plant, written, capsys):
     assert np.linalg.norm(_tip_pose(plant, theta).translation() - POSITION) < 1e-6
 
 
+def test_an_unreachable_tool_pose_in_the_file_is_refused(tmp_path, capsys):
+    path = tmp_path / "far.yaml"
+    path.write_text(PANDA.replace(THETA0, "theta0: {tool_position: [2.0, 0.0, 0.25]}"))
+    assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rrc-drake: error: theta0: no θ within the model's joint limits puts the tip"), err
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_tool_pose_with_a_bad_field_names_it():
     with pytest.raises(ScenarioError, match=r"theta0.tool_rpy must be 3 finite numbers"):
         LoadScenario(

@@ -135,8 +135,11 @@ def InitialConfiguration(scenario: Scenario) -> np.ndarray:
     (for a :class:`~rrc_drake.diagrams.scenario.ToolPose`) the inverse kinematics of the tool pose.
 
     Raises:
-        ScenarioError: if (29) cannot be solved from ``theta0_start`` (singular pose, no convergence).
+        ScenarioError: if (29) cannot be solved from ``theta0_start`` (singular pose, no convergence), or
+            no θ within the joint limits reaches the tool pose.
     """
+    if isinstance(scenario.theta0, ToolPose):  # inverse kinematics within the joint limits
+        return SolveToolPose(MakeControllerPlant(scenario.plant), scenario.theta0)
     try:
         return _initial_configuration(scenario)
     except (ValueError, np.linalg.LinAlgError, DidNotConvergeError) as e:
@@ -158,8 +161,6 @@ def MakeObjective(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndar
 
 
 def _initial_configuration(scenario: Scenario) -> np.ndarray:
-    if isinstance(scenario.theta0, ToolPose):  # inverse kinematics within the joint limits
-        return SolveToolPose(MakeControllerPlant(scenario.plant), scenario.theta0)
     if not isinstance(scenario.theta0, str):
         return np.asarray(scenario.theta0, dtype=float)
     start = np.asarray(scenario.theta0_start, dtype=float)
