@@ -42,20 +42,22 @@ def _short(text: str, duration: float = 0.05) -> str:
 SHORT = _short(SIM1B)
 
 
-def _bad_exit(capsys, argv: list[str], field: str) -> str:
-    """Runs ``argv``; asserts exit 2 with one stderr line naming ``field``; returns the line."""
+def _bad_exit(capsys, argv: list[str], field: str, lines: int = 1) -> str:
+    """Runs ``argv``; asserts exit 2 with ``lines`` stderr lines (one per mistake), one of them naming
+    ``field``; returns stderr."""
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1, err
-    assert err.startswith("rrc-drake: error:") and field in err, err
+    assert len(err.splitlines()) == lines, err
+    assert all(line.startswith("rrc-drake: error:") for line in err.splitlines()), err
+    assert field in err, err
     return err
 
 
-def _simulate_bad(tmp_path: Path, capsys, text: str, field: str) -> str:
+def _simulate_bad(tmp_path: Path, capsys, text: str, field: str, lines: int = 1) -> str:
     path = tmp_path / "bad.yaml"
     path.write_text(text)
     out = tmp_path / "out"
-    err = _bad_exit(capsys, ["simulate", str(path), "--out", str(out)], field)
+    err = _bad_exit(capsys, ["simulate", str(path), "--out", str(out)], field, lines)
     assert not out.exists() and not list(tmp_path.glob(".out.*"))  # nothing written, not even staged
     return err
 
@@ -496,6 +498,49 @@ def test_impossible_setups_are_refused_with_their_reason(tmp_path, capsys, case)
     _simulate_bad(tmp_path, capsys, text, field)
 
 
+def test_three_independent_mistakes_are_three_lines_in_one_run(tmp_path, capsys):
+    """A bad locked joint, a bad tip frame and a negative stiffness: all three at once, before the run."""
+    panda = (EXAMPLES / "panda_table.yaml").read_text()
+    text = (
+        panda.replace("panda_finger_joint2]", "panda_finger_jointX]")
+        .replace("frame: panda_hand_tcp", "frame: panda_hand_tpc")
+        .replace("stiffness: 1.0e4 ", "stiffness: -1.0e4 ")
+    )
+    assert text.count("jointX") == text.count("tpc") == text.count("-1.0e4") == 1
+    err = _simulate_bad(tmp_path, capsys, text, "plant.locked_joints[1]: 'panda_finger_jointX'", lines=3)
+    assert "plant.tip.frame: 'panda_hand_tpc' is not a frame" in err
+    assert "plant.wall.stiffness must be a positive number" in err
+
+
+def test_schema_problems_are_all_reported_up_to_20(tmp_path, capsys):
+    two = SHORT + "settle_time: '0.05'\nplant: {wall: {stifness: 3.0}}\n"
+    err = _simulate_bad(tmp_path, capsys, two, "settle_time must be a number", lines=2)
+    assert "plant.wall.stifness: unknown key" in err
+    many = SHORT + "".join(f"typo{i}: 1.0\n" for i in range(30))
+    err = _simulate_bad(tmp_path, capsys, many, "typo0: unknown key", lines=20)
+    assert "typo19" in err and "typo20" not in err
+
+
+def test_field_problems_are_all_reported(tmp_path, capsys):
+    text = SHORT.replace("P_d: [10.0]", "P_d: [10.0, 5.0]") + "    rho: -2.0\nsettle_time: -1.0\n"
+    err = _simulate_bad(tmp_path, capsys, text, "trajectory.P_d has 2 entries", lines=3)
+    assert "settle_time must be a non-negative number" in err and "controllers.wp.rho must be" in err
+
+
+def test_plausibility_problems_are_all_reported(tmp_path, capsys):
+    text = SHORT.replace("P_d: [10.0]", "P_d: [-5.0]") + "    rho: 1.0e30\nsimulator: {accuracy: 1.0e-300}\n"
+    err = _simulate_bad(tmp_path, capsys, text, "trajectory.P_d: the desired force", lines=3)
+    assert "controllers.wp.rho = 1e+30" in err and "simulator.accuracy = 1e-300" in err
+
+
+def test_a_huge_theta0_is_refused_not_diverged(tmp_path, capsys):
+    """``theta0: [1e300, …]`` used to end as a diverged run (exit 3)."""
+    text = SHORT.replace(
+        THETA0, "theta0: [1.0e300, -2.0943951023931953, 2.0943951023931953, -2.0943951023931953]"
+    )
+    _simulate_bad(tmp_path, capsys, text, "theta0[0] = 1e+300 rad: every |θᵢ(0)| must be at most 100 rad")
+
+
 def test_logs_beyond_the_machines_memory_are_refused(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(plausibility, "_physical_memory", lambda: 10_000_000)  # 10 MB
     _simulate_bad(tmp_path, capsys, _short(SIM1B, duration=100.0), "more than half of this machine's")
@@ -522,7 +567,7 @@ def test_the_reach_of_the_paper_arm_is_its_link_lengths():
 def test_a_diverged_run_exits_3_with_its_outputs(tmp_path, capsys):
     """A run the runtime monitor stops is written, says "diverged" in its metrics, and exits 3."""
     path = tmp_path / "diverge.yaml"
-    path.write_text(SHORT.replace("x0: [2.0]", "x0: [3.9]"))  # within reach, too far from θ(0)'s tip
+    path.write_text(SHORT + "limits: {max_joint_speed: 0.05}\n")  # sim1b's arm passes 0.05 rad/s at 0.028 s
     out = tmp_path / "out"
     assert main(["simulate", str(path), "--out", str(out)]) == 3
     err = capsys.readouterr().err.strip()
@@ -652,8 +697,9 @@ def test_random_bad_values_run_or_exit_2_never_a_traceback(capsys, mutations):
         code = main(["simulate", str(path), "--out", str(out)])  # an exception here fails the test
         err = capsys.readouterr().err.strip()
         assert code in (0, 2, 3), (code, err)
-        if code == 2:
-            assert len(err.splitlines()) == 1 and err.startswith("rrc-drake: error:"), err
+        if code == 2:  # one line per mistake found
+            assert 1 <= len(err.splitlines()) <= 20, err
+            assert all(line.startswith("rrc-drake: error:") for line in err.splitlines()), err
             assert not out.exists()
         else:
             assert (out / "metrics.json").exists()

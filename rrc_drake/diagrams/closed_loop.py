@@ -50,6 +50,7 @@ from pydrake.systems.primitives import (
 )
 
 from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, PayloadConfig, SetArmParameters
+from rrc_drake.diagrams.initial_pose import SolveToolPose
 from rrc_drake.diagrams.logs import CHUNK_SAMPLES, IN_MEMORY_ROWS, LogCollector, LogStore, StoredRows
 from rrc_drake.diagrams.measurement import (
     AddMeasurements,
@@ -69,6 +70,7 @@ from rrc_drake.diagrams.scenario import (
     ControllerConfig,
     Scenario,
     ScenarioError,
+    ToolPose,
     ValidateScenario,
     WallSurfaceCoordinates,
 )
@@ -153,11 +155,15 @@ class RunResult:
 
 
 def InitialConfiguration(scenario: Scenario) -> np.ndarray:
-    """θ(0): the scenario's vector, or (for "optimal") the maximizer of (29) at the trajectory's start.
+    """θ(0): the scenario's vector, or (for "optimal") the maximizer of (29) at the trajectory's start, or
+    (for a :class:`~rrc_drake.diagrams.scenario.ToolPose`) the inverse kinematics of the tool pose.
 
     Raises:
-        ScenarioError: if (29) cannot be solved from ``theta0_start`` (singular pose, no convergence).
+        ScenarioError: if (29) cannot be solved from ``theta0_start`` (singular pose, no convergence), or
+            no θ within the joint limits reaches the tool pose.
     """
+    if isinstance(scenario.theta0, ToolPose):  # inverse kinematics within the joint limits
+        return SolveToolPose(MakeControllerPlant(scenario.plant), scenario.theta0)
     try:
         return _initial_configuration(scenario)
     except (ValueError, np.linalg.LinAlgError, DidNotConvergeError) as e:
