@@ -6,9 +6,11 @@
 name: xarm7_table
 duration: 8.0        # [s]: two turns of the circle
 settle_time: 0.5     # [s]: the "after" metrics leave out the first 0.5 s
-# theta(0): the tool point (link_eef) at (0.45, 0, 0.2501) m, its z axis pointing down, found with
-# `rrc-drake pose examples/xarm7_table.yaml --tool-position 0.45 0 0.2501 --tool-rpy 3.14159265 0 0`.
-theta0: [0.0, 0.124, 0.0, 0.852, 0.0, 0.728, 0.0]
+# theta(0) from a tool pose: the tool point (link_eef) at (0.45, 0, 0.2501) m, 1 mm above the table, its z
+# axis pointing down (roll pi), solved by Drake's InverseKinematics within the joint limits, nearest to the
+# joint-range centres: [0, 0.12386, 0, 0.85165, 0, 0.72780, 0] (`rrc-drake pose examples/xarm7_table.yaml
+# --tool-position 0.45 0 0.2501 --tool-rpy 3.141592653589793 0 0` prints it).
+theta0: {tool_position: [0.45, 0.0, 0.2501], tool_rpy: [3.141592653589793, 0.0, 0.0]}
 theta0_start: [0.0, 0.124, 0.0, 0.852, 0.0, 0.728, 0.0]
 plant:
   model_file: package://example-robot-data/robots/xarm_description/urdf/xarm7.urdf
