@@ -1,23 +1,11 @@
 """The closed loop of the paper: plant + wall + sensors + trajectory + adaptive controller + one F→T map.
 
-Data flow (every signal on a port)::
-
-    plant.state ──► task_space_sensor ──► x, ẋ, ż ──┐
-    plant.contact_results ──► force_sensor ──► P ───┼─► cartesian_controller (4)-(6), 1 ms ──► F ─┐
-    trajectory ──► x_d, ẋ_d, ẍ_d, P_d ──────────────┘                                              │
-    plant.state ──► sample_and_hold (1 ms) ──► joint_state ─────────────────► ftot_map ──► T ──► plant
-    [map (18) only]  plant.state ──► kinematic_constraint ──► ψ, ψ̇ ──► constraint_controller (19) ──► F_c
-
-Sampling (SPEC §2): the controllers' periodic discrete updates at t_k read the measurements at t_k and store
-their outputs, which are held until t_{k+1}; the map reads the held F (and F_c) and the joint state held by a
-ZeroOrderHold that samples at the same instants, so T is constant between samples and computed from the
-same θ_k as F (no one-sample delay; the kinematics objects memoize on θ, so θ_k's kinematics are computed
-once per sample although two systems ask for them).
-
-F (and F_c) reach the map as the first entries of the controllers' state, cut by C++ Selectors. The fast
-configuration (``MakeClosedLoop(..., fused=True)``) replaces everything between the plant's outputs and its
-actuation input by one :class:`~rrc_drake.systems.fused.FusedControlSystem` that runs the same objects in
-the same order (bit-identical logs at equal simulator settings).
+The entry points: :func:`MakeClosedLoop` builds the named Diagram of one controller of a scenario, either
+the modular diagram (:mod:`rrc_drake.diagrams.modular_loop`: one Drake system per signal, the readable
+reference) or the fast configuration (``fused=True``, :mod:`rrc_drake.diagrams.fused_loop`: the plant and one
+:class:`~rrc_drake.systems.fused.FusedControlSystem`, one compiled call per sample; the two agree to 1e-12,
+tested); :func:`SimulateClosedLoop` runs it. The parts both builders use are in
+:mod:`rrc_drake.diagrams.loop_parts`.
 
 Loggers: Drake publishes a logger at t_k *before* the discrete updates at t_k, so a held signal logged at
 t_k is the value held over [t_{k−1}, t_k). :func:`SimulateClosedLoop` aligns the held signals (T, F, F_c)
@@ -26,79 +14,33 @@ to the sample at which they were computed: row k is the value applied over [t_k,
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
-from pydrake.geometry import Meshcat, MeshcatVisualizer
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import (
-    Adder,
-    ConstantVectorSource,
-    LogVectorOutput,
-    VectorLogSink,
-    ZeroOrderHold,
-)
+from pydrake.systems.framework import DiagramBuilder
 
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, PayloadConfig, SetArmParameters
+from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, SetArmParameters
+from rrc_drake.diagrams.fused_loop import MakeFusedClosedLoop
 from rrc_drake.diagrams.logs import CHUNK_SAMPLES, LogCollector, Thinned
-from rrc_drake.diagrams.measurement import (
-    AddMeasurements,
-    FillDelays,
-    InitializeMeasurements,
-    Measurements,
+from rrc_drake.diagrams.loop_parts import (  # noqa: F401 (re-exported: the entry points' names)
+    MODEL_BASED_MAPS,
+    CartesianController,
+    ClosedLoop,
+    ControllerModelConfig,
+    MakeObjective,
 )
-from rrc_drake.diagrams.plant import (
-    AddArmAndWall,
-    AddSensors,
-    ArmAndWall,
-    MakeControllerPlant,
-    PlantConfig,
-    Sensors,
-)
-from rrc_drake.diagrams.scenario import (
-    ControllerConfig,
-    Scenario,
-    ScenarioError,
-    ValidateScenario,
-    WallSurfaceCoordinates,
-)
-from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
+from rrc_drake.diagrams.measurement import FillDelays, InitializeMeasurements
+from rrc_drake.diagrams.modular_loop import MakeModularClosedLoop
+from rrc_drake.diagrams.plant import AddArmAndWall, MakeControllerPlant
+from rrc_drake.diagrams.scenario import Scenario, ScenarioError, ValidateScenario, WallSurfaceCoordinates
+from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.metrics import FullRateMetrics
-from rrc_drake.objectives import (
-    DidNotConvergeError,
-    KinematicObjective,
-    NullspaceBasis,
-    OptimalityConstraint,
-    make_null_space,
-    make_objective,
-    optimal_configuration,
-)
-from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
-from rrc_drake.systems.constraint import KinematicConstraint
-from rrc_drake.systems.fused import FusedControlSystem
-from rrc_drake.systems.maps import make_map
-from rrc_drake.systems.monitor import RuntimeMonitor
-from rrc_drake.systems.sensors import ContactForceSensor, SliceSelector
+from rrc_drake.objectives import DidNotConvergeError, optimal_configuration
+from rrc_drake.systems.adaptive import AdaptiveConstraintController
 from rrc_drake.systems.trajectory import DesiredTrajectory
-
-
-class ClosedLoop(NamedTuple):
-    """A built closed-loop diagram and handles to its parts."""
-
-    diagram: Diagram
-    arm: ArmAndWall
-    sensors: Sensors | None  # None in the fused configuration
-    loggers: dict[str, VectorLogSink]
-    theta0: np.ndarray
-    controller_name: str
-    visualizer: MeshcatVisualizer | None = None
-    fused: FusedControlSystem | None = None
-    measurements: Measurements | None = None
 
 
 @dataclass
@@ -146,14 +88,6 @@ def ScenarioKinematics(scenario: Scenario, theta_reference: np.ndarray | None = 
     return TaskKinematics(plant, TIP_FRAME_NAME, scenario.task_frame, theta_reference)
 
 
-def MakeObjective(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndarray) -> KinematicObjective:
-    """The kinematic objective G(θ) of a constrained controller (posture: θ_nom = θ(0) unless given)."""
-    if config.objective == "posture":
-        nominal = config.posture.nominal if len(config.posture.nominal) else theta0
-        return make_objective("posture", kin, nominal=nominal, weights=config.posture.weights)
-    return make_objective(config.objective, kin)
-
-
 def _initial_configuration(scenario: Scenario) -> np.ndarray:
     if not isinstance(scenario.theta0, str):
         return np.asarray(scenario.theta0, dtype=float)
@@ -194,7 +128,7 @@ def CheckScenario(scenario: Scenario) -> int:
     frame = scenario.task_frame
     for name, c in scenario.controllers.items():  # sizes of the gains (e.g. initial_values) need l, j, r
         try:
-            _CartesianController(frame, c)
+            CartesianController(frame, c)
             if c.map == "constrained":
                 AdaptiveConstraintController(n - frame.m, c.constraint, c.period)
         except (ValueError, TypeError) as e:
@@ -221,235 +155,18 @@ def MakeClosedLoop(
     Raises:
         ScenarioError: naming the field, for anything the scenario gets wrong.
     """
-    n = CheckScenario(scenario)
+    CheckScenario(scenario)
     if controller_name not in scenario.controllers:
         raise ScenarioError(
             f"controllers: no controller {controller_name!r}; "
             f"the scenario has {', '.join(scenario.controllers)}"
         )
-    config: ControllerConfig = scenario.controllers[controller_name]
     builder = DiagramBuilder()
     arm = AddArmAndWall(builder, scenario.plant)
     theta0 = InitialConfiguration(scenario) if theta0 is None else np.asarray(theta0, dtype=float)
     if fused:
-        return _MakeFusedClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat)
-    frame = scenario.task_frame
-    l_p, l_o, j = frame.l_p, frame.l_o, frame.j
-    period = config.period
-    state_port = arm.plant.get_state_output_port(arm.model_instance)  # the plant's truth
-    meas = AddMeasurements(builder, arm, scenario.sensors, period, j)  # what the controller reads
-    sensors = AddSensors(builder, arm, frame, theta0, meas.joint_state, meas.contact_results)
-    kin = sensors.kinematics  # shared with the maps: one kinematics evaluation per sample
-
-    trajectory = builder.AddNamedSystem("trajectory", DesiredTrajectory(l_p, j, scenario.trajectory))
-    controller = builder.AddNamedSystem("cartesian_controller", _CartesianController(frame, config))
-    wired = {"x_d": l_p, "xdot_d": l_p, "xddot_d": l_p, "P_d": j}
-    for name in (name for name, size in wired.items() if size):
-        builder.Connect(trajectory.GetOutputPort(name), controller.GetInputPort(name))
-    for name, size in (("x", l_p), ("xdot", l_p), ("o", l_o), ("odot", l_o), ("zdot", j)):
-        if size:
-            builder.Connect(sensors.task.GetOutputPort(name), controller.GetInputPort(name))
-    if l_o:  # a held orientation: x_o → 0 at rest (rrc_drake.kinematics)
-        zero_o = builder.AddNamedSystem("o_d", ConstantVectorSource(np.zeros(l_o)))
-        for name in ("o_d", "odot_d", "oddot_d"):
-            builder.Connect(zero_o.get_output_port(), controller.GetInputPort(name))
-    if j:
-        P_measured = sensors.force.GetOutputPort("P")
-        if meas.force_noise is not None:
-            noisy = builder.AddNamedSystem("force_noise_adder", Adder(2, j))
-            builder.Connect(P_measured, noisy.get_input_port(0))
-            builder.Connect(meas.force_noise, noisy.get_input_port(1))
-            P_measured = noisy.get_output_port()
-        builder.Connect(P_measured, controller.GetInputPort("P"))
-
-    hold = builder.AddNamedSystem("sample_and_hold", ZeroOrderHold(period, 2 * n))
-    builder.Connect(meas.joint_state, hold.get_input_port())
-
-    objective = MakeObjective(config, kin, theta0) if config.map == "constrained" else None
-    ftot = builder.AddNamedSystem("ftot_map", _MakeMap(config, scenario, kin, arm))
-    # F = the first m entries of the controller's state (its documented layout), cut in C++ (a Python
-    # output port would cost a Python callback for the map and another for the logger at every sample).
-    F_port = _StatePrefix(builder, controller, frame.m, "F")
-    builder.Connect(F_port, ftot.GetInputPort("F"))
-    builder.Connect(hold.get_output_port(), ftot.GetInputPort("joint_state"))
-    builder.Connect(ftot.GetOutputPort("T"), arm.plant.get_actuation_input_port(arm.model_instance))
-
-    loggers: dict[str, VectorLogSink] = {}
-    log_period = scenario.simulator.log_period
-
-    def log(name: str, port) -> None:
-        loggers[name] = LogVectorOutput(port, builder, log_period)
-        loggers[name].set_name(f"log_{name}")
-
-    if config.map == "constrained":
-        constraint = builder.AddNamedSystem(
-            "kinematic_constraint",
-            KinematicConstraint(kin, objective, null_space=_NullSpace(config, kin, theta0)),
-        )
-        builder.Connect(meas.joint_state, constraint.GetInputPort("joint_state"))
-        r = constraint.GetOutputPort("psi").size()
-        constraint_controller = builder.AddNamedSystem(
-            "constraint_controller", AdaptiveConstraintController(r, config.constraint, period)
-        )
-        zero = builder.AddNamedSystem("psi_d", ConstantVectorSource(np.zeros(r)))  # ψ_d = 0, eq (23)
-        for name in ("psi_d", "psidot_d", "psiddot_d"):
-            builder.Connect(zero.get_output_port(), constraint_controller.GetInputPort(name))
-        builder.Connect(constraint.GetOutputPort("psi"), constraint_controller.GetInputPort("psi"))
-        builder.Connect(constraint.GetOutputPort("psidot"), constraint_controller.GetInputPort("psidot"))
-        F_c_port = _StatePrefix(builder, constraint_controller, r, "F_c")
-        builder.Connect(F_c_port, ftot.GetInputPort("F_c"))
-        # ∂g/∂θ at θ_k, held like the joint state (it is sampled at t_k from the continuous state, and the
-        # constraint controller's update reads ψ at the same θ_k, so g is evaluated once per sample).
-        hold_dg = builder.AddNamedSystem("sample_and_hold_dg", ZeroOrderHold(period, r * n))
-        builder.Connect(constraint.GetOutputPort("dg_dtheta"), hold_dg.get_input_port())
-        builder.Connect(hold_dg.get_output_port(), ftot.GetInputPort("dg_dtheta"))
-        log("F_c", F_c_port)
-        log("psi", constraint.GetOutputPort("psi"))
-        log("constraint_state", constraint_controller.GetOutputPort("adaptive_state"))
-
-    log("state", state_port)
-    log("T", ftot.GetOutputPort("T"))
-    log("F", F_port)
-    log("adaptive_state", controller.GetOutputPort("adaptive_state"))
-    truth = sensors
-    if not meas.trivial:  # the logs show the plant's truth, not the sensors' view
-        truth = AddSensors(builder, arm, frame, theta0, prefix="true_")
-    if j:
-        log("P", truth.force.GetOutputPort("P"))
-    monitor = builder.AddNamedSystem("runtime_monitor", RuntimeMonitor(n, j, config.period, scenario.limits))
-    builder.Connect(state_port, monitor.GetInputPort("joint_state"))
-    builder.Connect(ftot.GetOutputPort("T"), monitor.GetInputPort("T"))
-    if j:
-        builder.Connect(truth.force.GetOutputPort("P"), monitor.GetInputPort("P"))
-    log("y", truth.task.GetOutputPort("y"))
-    if l_p:
-        log("x_d", trajectory.GetOutputPort("x_d"))
-    if j:
-        log("P_d", trajectory.GetOutputPort("P_d"))
-
-    visualizer = None
-    if meshcat is not None:
-        visualizer = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
-    diagram = builder.Build()
-    diagram.set_name(f"{scenario.name}_{controller_name}")
-    return ClosedLoop(diagram, arm, sensors, loggers, theta0, controller_name, visualizer, None, meas)
-
-
-def ControllerModelConfig(scenario: Scenario) -> PlantConfig:
-    """The plant the model-based maps and gravity compensation believe in: ``scenario.controller_model``,
-    or by default the nominal model of ``scenario.plant`` (no payload, unit mass and damping scales), so a
-    perturbed plant does not perturb the comparison controllers' model."""
-    if scenario.controller_model is not None:
-        return scenario.controller_model
-    return dataclasses.replace(scenario.plant, payload=PayloadConfig(), mass_scale=[1.0], damping_scale=[1.0])
-
-
-def _ControllerPlantFor(config: ControllerConfig, scenario: Scenario) -> MultibodyPlant | None:
-    """The dynamic model for the model-based maps (8), (15), (27) and gravity compensation; else None."""
-    if config.gravity_compensation or config.map in MODEL_BASED_MAPS:
-        return MakeControllerPlant(ControllerModelConfig(scenario))
-    return None
-
-
-#: The maps that use the dynamic model (SPEC §3): they, and ``gravity_compensation``, get a controller plant.
-MODEL_BASED_MAPS = ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse")
-
-
-def _MakeMap(config: ControllerConfig, scenario: Scenario, kin: TaskKinematics, arm: ArmAndWall):
-    """The controller's F→T map system, clipped to the arm's effort limits."""
-    return make_map(
-        config.map,
-        kin,
-        controller_plant=_ControllerPlantFor(config, scenario),
-        rho=config.rho,
-        effort_limits=arm.effort_limits,
-        gravity_compensation=config.gravity_compensation,
-        configure=lambda plant, context: SetArmParameters(plant, context, ControllerModelConfig(scenario)),
-    )
-
-
-def _CartesianController(frame: TaskFrameConfig, config: ControllerConfig) -> AdaptiveCartesianController:
-    """The adaptive Cartesian controller (4)-(6) for the task's split (position, orientation, force)."""
-    return AdaptiveCartesianController(
-        frame.l, frame.j, config.position, config.force, config.period, config.orientation, frame.l_o
-    )
-
-
-def _NullSpace(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndarray) -> NullspaceBasis:
-    """The null-space basis A of (23): the configured one; "auto" and "projected" are built at θ(0)."""
-    return make_null_space(config.null_space, kin, theta0)
-
-
-def _MakeFusedClosedLoop(
-    scenario: Scenario,
-    controller_name: str,
-    builder: DiagramBuilder,
-    arm: ArmAndWall,
-    theta0: np.ndarray,
-    meshcat: Meshcat | None,
-) -> ClosedLoop:
-    """The fast configuration of :func:`MakeClosedLoop`: plant + one FusedControlSystem + two loggers."""
-    config = scenario.controllers[controller_name]
-    frame = scenario.task_frame
-    meas = AddMeasurements(builder, arm, scenario.sensors, config.period, frame.j)
-    kin = TaskKinematics(arm.plant, arm.tip_frame, frame, theta0)
-    constraint = constraint_controller = None
-    if config.map == "constrained":
-        objective = MakeObjective(config, kin, theta0)
-        constraint = OptimalityConstraint(kin, objective, null_space=_NullSpace(config, kin, theta0))
-        constraint_controller = AdaptiveConstraintController(constraint.r, config.constraint, config.period)
-    control = builder.AddNamedSystem(
-        "fused_control",
-        FusedControlSystem(
-            kin,
-            arm.plant,
-            ContactForceSensor(arm.plant, arm.tip_body, frame) if frame.j else None,
-            DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory),
-            _CartesianController(frame, config),
-            _MakeMap(config, scenario, kin, arm),
-            constraint,
-            constraint_controller,
-            scenario.limits,
-            measured=not meas.trivial,
-            force_noise=meas.force_noise is not None,
-        ),
-    )
-    state_port = arm.plant.get_state_output_port(arm.model_instance)
-    builder.Connect(state_port, control.GetInputPort("joint_state"))
-    builder.Connect(arm.plant.get_contact_results_output_port(), control.GetInputPort("contact_results"))
-    if not meas.trivial:
-        builder.Connect(meas.joint_state, control.GetInputPort("measured_joint_state"))
-        builder.Connect(meas.contact_results, control.GetInputPort("measured_contact_results"))
-    if meas.force_noise is not None:
-        builder.Connect(meas.force_noise, control.GetInputPort("force_noise"))
-    # T = the first n entries of the fused state, cut in C++ (the "T" port would be a Python callback).
-    state, n = control.GetOutputPort("control_state"), arm.plant.num_velocities()
-    split = builder.AddNamedSystem(
-        "T_from_state", SliceSelector(state.size(), [("T", n), ("rest", state.size() - n)])
-    )
-    builder.Connect(state, split.get_input_port())
-    builder.Connect(split.GetOutputPort("T"), arm.plant.get_actuation_input_port(arm.model_instance))
-    log_period = scenario.simulator.log_period
-    loggers = {
-        "state": LogVectorOutput(state_port, builder, log_period),
-        "control_state": LogVectorOutput(control.GetOutputPort("control_state"), builder, log_period),
-    }
-    visualizer = None
-    if meshcat is not None:
-        visualizer = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
-    diagram = builder.Build()
-    diagram.set_name(f"{scenario.name}_{controller_name}_fused")
-    return ClosedLoop(diagram, arm, None, loggers, theta0, controller_name, visualizer, control, meas)
-
-
-def _StatePrefix(builder: DiagramBuilder, controller, size: int, name: str):
-    """The first ``size`` entries of ``controller``'s "adaptive_state" port (its held outputs), cut in C++."""
-    state = controller.GetOutputPort("adaptive_state")
-    split = builder.AddNamedSystem(
-        f"{name}_from_state", SliceSelector(state.size(), [(name, size), ("rest", state.size() - size)])
-    )
-    builder.Connect(state, split.get_input_port())
-    return split.GetOutputPort(name)
+        return MakeFusedClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat)
+    return MakeModularClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat)
 
 
 def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:

@@ -1,0 +1,102 @@
+"""The parts every closed-loop builder shares: the built loop's handles and the controller's pieces made
+from a scenario (the adaptive Cartesian controller, the F→T map with its controller plant, the objective and
+null-space basis of map (18))."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.geometry import MeshcatVisualizer
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import VectorLogSink
+
+from rrc_drake.diagrams.arm_model import PayloadConfig, SetArmParameters
+from rrc_drake.diagrams.measurement import Measurements
+from rrc_drake.diagrams.plant import ArmAndWall, MakeControllerPlant, PlantConfig, Sensors
+from rrc_drake.diagrams.scenario import ControllerConfig, Scenario
+from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
+from rrc_drake.objectives import KinematicObjective, NullspaceBasis, make_null_space, make_objective
+from rrc_drake.systems.adaptive import AdaptiveCartesianController
+from rrc_drake.systems.fused import FusedControlSystem
+from rrc_drake.systems.maps import make_map
+from rrc_drake.systems.sensors import SliceSelector
+
+
+class ClosedLoop(NamedTuple):
+    """A built closed-loop diagram and handles to its parts."""
+
+    diagram: Diagram
+    arm: ArmAndWall
+    sensors: Sensors | None  # None in the fused configuration
+    loggers: dict[str, VectorLogSink]
+    theta0: np.ndarray
+    controller_name: str
+    visualizer: MeshcatVisualizer | None = None
+    fused: FusedControlSystem | None = None
+    measurements: Measurements | None = None
+
+
+def MakeObjective(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndarray) -> KinematicObjective:
+    """The kinematic objective G(θ) of a constrained controller (posture: θ_nom = θ(0) unless given)."""
+    if config.objective == "posture":
+        nominal = config.posture.nominal if len(config.posture.nominal) else theta0
+        return make_objective("posture", kin, nominal=nominal, weights=config.posture.weights)
+    return make_objective(config.objective, kin)
+
+
+def ControllerModelConfig(scenario: Scenario) -> PlantConfig:
+    """The plant the model-based maps and gravity compensation believe in: ``scenario.controller_model``,
+    or by default the nominal model of ``scenario.plant`` (no payload, unit mass and damping scales), so a
+    perturbed plant does not perturb the comparison controllers' model."""
+    if scenario.controller_model is not None:
+        return scenario.controller_model
+    return dataclasses.replace(scenario.plant, payload=PayloadConfig(), mass_scale=[1.0], damping_scale=[1.0])
+
+
+def ControllerPlantFor(config: ControllerConfig, scenario: Scenario) -> MultibodyPlant | None:
+    """The dynamic model for the model-based maps (8), (15), (27) and gravity compensation; else None."""
+    if config.gravity_compensation or config.map in MODEL_BASED_MAPS:
+        return MakeControllerPlant(ControllerModelConfig(scenario))
+    return None
+
+
+#: The maps that use the dynamic model (SPEC §3): they, and ``gravity_compensation``, get a controller plant.
+MODEL_BASED_MAPS = ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse")
+
+
+def MakeMap(config: ControllerConfig, scenario: Scenario, kin: TaskKinematics, arm: ArmAndWall):
+    """The controller's F→T map system, clipped to the arm's effort limits."""
+    return make_map(
+        config.map,
+        kin,
+        controller_plant=ControllerPlantFor(config, scenario),
+        rho=config.rho,
+        effort_limits=arm.effort_limits,
+        gravity_compensation=config.gravity_compensation,
+        configure=lambda plant, context: SetArmParameters(plant, context, ControllerModelConfig(scenario)),
+    )
+
+
+def CartesianController(frame: TaskFrameConfig, config: ControllerConfig) -> AdaptiveCartesianController:
+    """The adaptive Cartesian controller (4)-(6) for the task's split (position, orientation, force)."""
+    return AdaptiveCartesianController(
+        frame.l, frame.j, config.position, config.force, config.period, config.orientation, frame.l_o
+    )
+
+
+def NullSpace(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndarray) -> NullspaceBasis:
+    """The null-space basis A of (23): the configured one; "auto" and "projected" are built at θ(0)."""
+    return make_null_space(config.null_space, kin, theta0)
+
+
+def StatePrefix(builder: DiagramBuilder, controller, size: int, name: str):
+    """The first ``size`` entries of ``controller``'s "adaptive_state" port (its held outputs), cut in C++."""
+    state = controller.GetOutputPort("adaptive_state")
+    split = builder.AddNamedSystem(
+        f"{name}_from_state", SliceSelector(state.size(), [(name, size), ("rest", state.size() - size)])
+    )
+    builder.Connect(state, split.get_input_port())
+    return split.GetOutputPort(name)
