@@ -3,7 +3,7 @@ sample, :mod:`rrc_drake.systems.fused`), two loggers.
 
 The contact force: by default from the plant's generalized contact forces on the arm (a vector port; P is
 recovered inside the compiled step from the tip's Jacobian). Where that is not exact, the fused system reads
-the contact results instead, and :func:`force_source` says why: ``plant.link_collisions`` (contact can be
+the contact results instead, and :func:`ForceSource` says why: ``plant.link_collisions`` (contact can be
 anywhere on the arm), ``plant.wall.friction`` > 0 (a tangential force on the sphere has a moment about its
 centre), ``sensors.delay_samples`` > 0 (the delayed force is the delayed contact results').
 """
@@ -27,7 +27,7 @@ from rrc_drake.systems.sensors import ContactForceSensor, SliceSelector
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
 
-def force_source(scenario: Scenario) -> tuple[str, str]:
+def ForceSource(scenario: Scenario) -> tuple[str, str]:
     """(the fused system's force source, why it is not the default: "" when it is)."""
     if scenario.plant.link_collisions:
         return "contact_results", "plant.link_collisions: contact can be anywhere on the arm"
@@ -45,13 +45,19 @@ def MakeFusedClosedLoop(
     arm: ArmAndWall,
     theta0: np.ndarray,
     meshcat: Meshcat | None,
+    force_source: str | None = None,
 ) -> ClosedLoop:
-    """The fast configuration of :func:`MakeClosedLoop`: plant + one FusedControlSystem + two loggers."""
+    """The fast configuration of :func:`~rrc_drake.diagrams.closed_loop.MakeClosedLoop`: plant + one
+    FusedControlSystem + two loggers, on ``builder`` that already holds the plant ``arm``.
+
+    Args:
+        force_source: the fused system's force source (default: :func:`ForceSource` of the scenario).
+    """
     config = scenario.controllers[controller_name]
     frame = scenario.task_frame
     meas = AddMeasurements(builder, arm, scenario.sensors, config.period, frame.j)
     kin = TaskKinematics(arm.plant, arm.tip_frame, frame, theta0)
-    source, _ = force_source(scenario)
+    source = ForceSource(scenario)[0] if force_source is None else force_source
     constraint = constraint_controller = None
     if config.map == "constrained":
         objective = MakeObjective(config, kin, theta0)

@@ -1,0 +1,115 @@
+"""The fast configuration's compiled step against the modular diagram, and the force from τ_c.
+
+- Sample by sample over 0.2 s, the fused loop (one compiled call per sample, kernels/step.py) gives the
+  modular diagram's T, y, P, F (and ψ, F_c) to 1e-12 relative on every paper run and the Panda, with the same
+  force reading (the contact results); with the default reading from the generalized contact forces the two
+  force readings differ by rounding (≤ 1e-15 N), which the closed loop carries to ≤ 1e-9 relative in 0.2 s.
+- P from τ_c = J_cᵀ f equals the contact results' reading to 1e-9 N at poses in contact.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+
+from rrc_drake import EXAMPLES_DIR
+from rrc_drake.diagrams.closed_loop import (
+    CheckScenario,
+    InitialConfiguration,
+    MakeClosedLoop,
+    SimulateClosedLoop,
+)
+from rrc_drake.diagrams.fused_loop import ForceSource, MakeFusedClosedLoop
+from rrc_drake.diagrams.plant import AddArmAndWall
+from rrc_drake.diagrams.scenario import LoadScenario
+from rrc_drake.kernels.step import force_from_generalized
+from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.systems.fused import motion_rows
+from rrc_drake.systems.sensors import ContactForceSensor
+
+DURATION = 0.2
+CASES = [
+    ("sim1a", "proposed"),
+    ("sim1a", "wp"),
+    ("sim1b", "proposed"),
+    ("sim1b", "wp"),
+    ("sim2", "proposed"),
+    ("sim2", "wp"),
+    ("panda_table", "proposed"),
+]
+
+
+def _scenario(name: str):
+    scenario = LoadScenario(filename=str(EXAMPLES_DIR / f"{name}.yaml"))
+    scenario.duration = DURATION
+    return scenario
+
+
+def _fused(scenario, controller: str, theta0: np.ndarray, source: str):
+    CheckScenario(scenario)
+    builder = DiagramBuilder()
+    arm = AddArmAndWall(builder, scenario.plant)
+    return MakeFusedClosedLoop(scenario, controller, builder, arm, theta0, None, force_source=source)
+
+
+def _worst(a: dict, b: dict) -> float:
+    """The largest |a − b| / max(1, max|b|) over the compared signals."""
+    worst = 0.0
+    for key in ("T", "y", "P", "F", "psi", "F_c"):
+        if key in b:
+            assert a[key].shape == b[key].shape, key
+            scale = max(1.0, float(np.abs(b[key]).max(initial=0.0)))
+            worst = max(worst, float(np.abs(a[key] - b[key]).max(initial=0.0)) / scale)
+    return worst
+
+
+@pytest.mark.parametrize(("name", "controller"), CASES)
+def test_compiled_step_equals_the_modular_diagram(name: str, controller: str) -> None:
+    scenario = _scenario(name)
+    theta0 = InitialConfiguration(scenario)
+    modular = SimulateClosedLoop(MakeClosedLoop(scenario, controller, theta0), scenario)
+    same_force = SimulateClosedLoop(_fused(scenario, controller, theta0, "contact_results"), scenario)
+    default = SimulateClosedLoop(MakeClosedLoop(scenario, controller, theta0, fused=True), scenario)
+    assert modular.status == same_force.status == default.status == "complete"
+    assert len(modular.t) == round(DURATION / 1e-3) + 1
+    assert modular.signals["P"].max() > 1.0  # in contact: the force path is exercised
+    assert _worst(same_force.signals, modular.signals) <= 1e-12
+    assert _worst(default.signals, modular.signals) <= 1e-9
+
+
+def test_the_fast_configuration_reads_tau_c_unless_contact_can_be_elsewhere() -> None:
+    scenario = _scenario("sim1b")
+    assert ForceSource(scenario) == ("generalized_contact_forces", "")
+    scenario.plant.link_collisions = True
+    source, why = ForceSource(scenario)
+    assert source == "contact_results" and "link_collisions" in why
+
+
+@pytest.mark.parametrize("name", ["sim1b", "panda_table"])
+def test_force_from_tau_c_equals_the_contact_results(name: str) -> None:
+    scenario = _scenario(name)
+    builder = DiagramBuilder()
+    arm = AddArmAndWall(builder, scenario.plant)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant, frame = arm.plant, scenario.task_frame
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    kin = TaskKinematics(plant, arm.tip_frame, frame, np.asarray(scenario.theta0, dtype=float))
+    sensor = ContactForceSensor(plant, arm.tip_body, frame)
+    R_c = motion_rows(kin)
+    assert R_c.shape[0] == (2 if name == "sim1b" else 3)
+    rng = np.random.default_rng(3)
+    theta0 = InitialConfiguration(scenario)
+    checked = 0
+    for _ in range(20):  # poses around θ(0), pushed into the wall along the force axis
+        q = theta0 + rng.normal(0.0, 0.02, theta0.size)
+        plant.SetPositions(plant_context, arm.model_instance, q)
+        plant.SetVelocities(plant_context, arm.model_instance, rng.normal(0.0, 0.1, theta0.size))
+        P_ref = sensor.measure(plant.get_contact_results_output_port().Eval(plant_context))
+        tau = plant.get_generalized_contact_forces_output_port(arm.model_instance).Eval(plant_context)
+        P = np.empty(frame.j)
+        assert force_from_generalized(kin.evaluate(q).Jv_WE, R_c, frame.R_force, tau, P)
+        np.testing.assert_allclose(P, P_ref, rtol=0.0, atol=1e-9)
+        checked += bool(P_ref[0] > 1.0)
+    assert checked >= 5  # most poses are in contact
