@@ -136,17 +136,23 @@ def test_bad_scenarios_name_the_field():
 
 @pytest.mark.parametrize("case", [("sim1b", "proposed"), ("sim1b", "wp"), ("sim2", "proposed")])
 def test_fused_configuration_equals_the_modular_diagram(short_runs, case):
-    """The fast configuration's one-system controller computes exactly what the diagram of systems does."""
+    """The fast configuration's compiled step computes what the diagram of systems does (not bitwise: its
+    products are loops, not BLAS, and it reads P from τ_c; rounding grows through the closed loop, so 1e-10
+    relative here; sample by sample 1e-12: tests/test_compiled_step.py)."""
     scenario, _, modular = short_runs[case]
     loop = MakeClosedLoop(scenario, case[1], modular.theta0, fused=True)
     dot = loop.diagram.GetGraphvizString(max_depth=1)
     assert "fused_control" in dot and "ftot_map" not in dot
     fused = SimulateClosedLoop(loop, scenario)
-    for key in ("t", "state", "T", "F", "y", "P", "E_p", "E_f", "adaptive_state"):
-        np.testing.assert_array_equal(fused.signals[key], modular.signals[key], err_msg=key)
+    np.testing.assert_array_equal(fused.signals["t"], modular.signals["t"])
+    keys = ["state", "T", "F", "y", "P", "E_p", "E_f", "adaptive_state"]
     if case[0] == "sim2":
-        for key in ("psi", "F_c", "constraint_state"):
-            np.testing.assert_array_equal(fused.signals[key], modular.signals[key], err_msg=key)
+        keys += ["psi", "F_c", "constraint_state"]
+    for key in keys:
+        scale = max(1.0, float(np.abs(modular.signals[key]).max()))
+        np.testing.assert_allclose(
+            fused.signals[key], modular.signals[key], rtol=0, atol=1e-10 * scale, err_msg=key
+        )
 
 
 @pytest.mark.parametrize("map_name", ["min_torque", "min_kinetic_energy"])

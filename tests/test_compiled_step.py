@@ -1,9 +1,8 @@
 """The fast configuration's compiled step against the modular diagram, and the force from τ_c.
 
-- Sample by sample over 0.2 s, the fused loop (one compiled call per sample, kernels/step.py) gives the
-  modular diagram's T, y, P, F (and ψ, F_c) to 1e-12 relative on every paper run and the Panda, with the same
-  force reading (the contact results); with the default reading from the generalized contact forces the two
-  force readings differ by rounding (≤ 1e-15 N), which the closed loop carries to ≤ 1e-9 relative in 0.2 s.
+- Sample by sample over 0.2 s (the modular run's plant states replayed through both configurations), the
+  compiled step (kernels/step.py) gives the modular diagram's T_k to 1e-12 relative on every paper run and
+  the Panda; closed loop, their T, y, P, F (ψ, F_c) agree to 1e-11 (rounding carried through the loop).
 - P from τ_c = J_cᵀ f equals the contact results' reading to 1e-9 N at poses in contact.
 """
 
@@ -14,6 +13,7 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 
 from rrc_drake import EXAMPLES_DIR
+from rrc_drake.bench.timers import FusedUpdateTimer, UpdateTimer
 from rrc_drake.diagrams.closed_loop import (
     CheckScenario,
     InitialConfiguration,
@@ -68,14 +68,26 @@ def _worst(a: dict, b: dict) -> float:
 def test_compiled_step_equals_the_modular_diagram(name: str, controller: str) -> None:
     scenario = _scenario(name)
     theta0 = InitialConfiguration(scenario)
-    modular = SimulateClosedLoop(MakeClosedLoop(scenario, controller, theta0), scenario)
-    same_force = SimulateClosedLoop(_fused(scenario, controller, theta0, "contact_results"), scenario)
-    default = SimulateClosedLoop(MakeClosedLoop(scenario, controller, theta0, fused=True), scenario)
-    assert modular.status == same_force.status == default.status == "complete"
-    assert len(modular.t) == round(DURATION / 1e-3) + 1
+    modular_loop = MakeClosedLoop(scenario, controller, theta0)
+    modular = SimulateClosedLoop(modular_loop, scenario)
+    assert modular.status == "complete" and len(modular.t) == round(DURATION / 1e-3) + 1
     assert modular.signals["P"].max() > 1.0  # in contact: the force path is exercised
-    assert _worst(same_force.signals, modular.signals) <= 1e-12
-    assert _worst(default.signals, modular.signals) <= 1e-9
+    # Sample by sample: both configurations compute T_k from the same plant state x(t_k), each carrying its
+    # own adaptive state from sample to sample.
+    states = modular.signals["state"]
+    T_modular = UpdateTimer(modular_loop, modular.t, states).replay()
+    fused_loop = MakeClosedLoop(scenario, controller, theta0, fused=True)
+    assert fused_loop.fused.force_source == "generalized_contact_forces"
+    T_fused = FusedUpdateTimer(fused_loop, modular.t, states).replay()
+    scale = max(1.0, float(np.abs(T_modular).max()))
+    assert np.abs(T_fused - T_modular).max() <= 1e-12 * scale
+    # Closed loop: rounding differences (the step's products are loops, not BLAS; τ_c's reading differs from
+    # the contact results' by 1e-15 N) grow through 0.2 s of the closed loop (measured: ≤ 9e-13 relative).
+    same_force = SimulateClosedLoop(_fused(scenario, controller, theta0, "contact_results"), scenario)
+    default = SimulateClosedLoop(fused_loop, scenario)
+    assert same_force.status == default.status == "complete"
+    assert _worst(same_force.signals, modular.signals) <= 1e-11
+    assert _worst(default.signals, modular.signals) <= 1e-11
 
 
 def test_the_fast_configuration_reads_tau_c_unless_contact_can_be_elsewhere() -> None:

@@ -144,8 +144,11 @@ def test_fused_equals_modular_under_variations():
     scenario.plant.payload.mass = 1.5
     scenario.simulator = dataclasses.replace(scenario.simulator, integrator="runge_kutta3")
     modular, fused = _run(scenario, "wp", fused=False), _run(scenario, "wp", fused=True)
-    for key in ("theta", "T", "F", "y", "P"):
-        np.testing.assert_array_equal(modular.signals[key], fused.signals[key], err_msg=key)
+    for key in ("theta", "T", "F", "y", "P"):  # to rounding: the compiled step's products are loops, not BLAS
+        scale = max(1.0, float(np.abs(modular.signals[key]).max()))
+        np.testing.assert_allclose(
+            fused.signals[key], modular.signals[key], rtol=0, atol=1e-12 * scale, err_msg=key
+        )
 
 
 @pytest.mark.parametrize(
