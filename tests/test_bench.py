@@ -38,6 +38,7 @@ from rrc_drake.bench import (
     verdict,
 )
 from rrc_drake.bench.context import get
+from rrc_drake.bench.table import _integrator_lines
 from rrc_drake.diagrams.closed_loop import InitialConfiguration, MakeClosedLoop, RunResult, SimulateClosedLoop
 from rrc_drake.diagrams.scenario import LoadScenario
 
@@ -86,7 +87,8 @@ def quick_bench(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, dict, s
 def test_run_benchmark_smoke(quick_bench: tuple[dict, dict, str]) -> None:
     result, saved, text = quick_bench
     scaling_n = list(QUICK.scaling_n)
-    assert set(saved) == ISSUE_KEYS | NEW_KEYS | {"profile", "configuration", "diagram", "fast_vs_reference"}
+    sections = {"profile", "configuration", "diagram", "fast_vs_reference", "integrators"}
+    assert set(saved) == ISSUE_KEYS | NEW_KEYS | sections
     # The issue's keys: the fast configuration; the modular diagram's under "diagram", same structure.
     _check_issue_keys(saved, scaling_n, RUN_KEYS | {"plant_only_sim1b"})
     assert set(saved["diagram"]) == ISSUE_KEYS  # no reference runs: no realtime_factor_reference
@@ -94,6 +96,7 @@ def test_run_benchmark_smoke(quick_bench: tuple[dict, dict, str]) -> None:
     assert set(saved["configuration"]) == {"fast", "diagram"}
     assert saved["configuration"]["fast"] == "fused + runge_kutta3 1e-4 max_step 1e-2"
     assert saved["fast_vs_reference"] is None  # skipped with reference_runs=False
+    assert saved["integrators"] is None  # (it compares with the reference runs)
     profile = saved["profile"]
     assert set(profile["stages_us"]) == {"proposed", "wp", "constrained"}  # the modular diagram's
     assert "kinematic constraint" in profile["stages_us"]["constrained"]
@@ -111,15 +114,18 @@ def test_run_benchmark_smoke(quick_bench: tuple[dict, dict, str]) -> None:
 
 def test_both_timers_replay_the_reference_torques_exactly() -> None:
     """What is timed is the update that computes T_k: both configurations, fed the reference run's samples,
-    give its torques bit for bit (the constrained map (18), the one with the most parts)."""
+    give its torques (the constrained map (18), the one with the most parts): the modular diagram's bit for
+    bit, the compiled step's to 1e-12 relative (its products are loops, not BLAS; P from τ_c)."""
     scenario = LoadScenario(filename=EXAMPLES / "sim2.yaml")
     scenario.duration = 0.02
     timers = update_timers(scenario, "proposed", InitialConfiguration(scenario), log=lambda _: None)
     assert isinstance(timers["fast"], FusedUpdateTimer) and isinstance(timers["diagram"], UpdateTimer)
     reference = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", timers["fast"].loop.theta0), scenario)
     # (The last logged row repeats the one before: the run ends on that sample, before its update.)
-    for timer in timers.values():
-        np.testing.assert_array_equal(timer.replay()[:-1], reference.signals["T"][:-1])
+    T_ref = reference.signals["T"][:-1]
+    np.testing.assert_array_equal(timers["diagram"].replay()[:-1], T_ref)
+    scale = max(1.0, float(np.abs(T_ref).max()))
+    np.testing.assert_allclose(timers["fast"].replay()[:-1], T_ref, rtol=0, atol=1e-12 * scale)
 
 
 def _fake_run(scale: float = 1.0, terminated: str = "") -> RunResult:
@@ -387,3 +393,20 @@ def test_slice_selector_cuts_exact_slices_and_keeps_narrow_prerequisites() -> No
     assert source.calls == 1
     with pytest.raises(ValueError, match="add up"):
         SliceSelector(4, [("a", 1), ("b", 2)])
+
+
+def test_the_integrator_table_picks_the_fastest_setting_within_the_tolerances() -> None:
+    def row(rtf: float, diff: float, within: bool) -> dict:
+        return {"realtime_factor": rtf, "worst_rel_diff": diff, "worst_metric": "m", "within": within}
+
+    table = {
+        "tolerance": {"proposed": 5e-3, "wp": 3e-2},
+        "chosen": "b",
+        "settings": {
+            "a": {"settings": "fast", "wall_s": 1.0, "runs": {"x_proposed": row(30.0, 2e-2, False)}},
+            "b": {"settings": "slow", "wall_s": 2.0, "runs": {"x_proposed": row(15.0, 1e-4, True)}},
+        },
+    }
+    text = "\n".join(_integrator_lines({"integrators": table}))
+    assert "fastest within the tolerances: b" in text
+    assert "15.00 / 1.00e-04*" in text and "30.00 / 2.00e-02 " in text

@@ -84,6 +84,8 @@ class Bench:
     result: dict = field(default_factory=dict)
     runs: dict[str, dict[str, TimedRun]] = field(default_factory=lambda: {c: {} for c in CONFIGURATIONS})
     plant_s: dict[str, float] = field(default_factory=dict)
+    references: dict[str, RunResult] = field(default_factory=dict)
+    """The modular diagram's runs at the scenarios' own settings (``fast_vs_reference``), by run key."""
 
     @classmethod
     def create(cls, out: Path, config: BenchConfig, log: Callable[[str], None] = print) -> Bench:

@@ -19,11 +19,14 @@ from rrc_drake.bench.settings import (
     CONFIGURATIONS,
     FAST_SIMULATOR,
     FAST_TOLERANCE,
+    INTEGRATOR_TOLERANCE,
+    INTEGRATORS,
     PLANT_ONLY_RUN,
     RUN_CASES,
     SCALING_CONTROLLERS,
     UPDATE_CASES,
     conf_key,
+    describe_settings,
 )
 from rrc_drake.bench.timers import update_stats, update_timers
 from rrc_drake.diagrams.scenario import Scenario
@@ -143,6 +146,7 @@ def measure_fast_vs_reference(bench: Bench) -> dict[str, Any]:
         s = bench.scenarios[scen]
         _, run = timed_run(s, controller, bench.theta0[scen], 1)
         out[f"diagram.realtime_factor_reference.{key}"] = _rtf(run.sim_time_s, run.wall_time_s)
+        bench.references[key] = run
         comparisons[key] = compare_runs(bench.runs["fast"][key].run, run, settle_time=s.settle_time)
     worst = max(comparisons, key=lambda k: comparisons[k]["worst_rel_diff"])
     out["fast_vs_reference"] = {
@@ -155,6 +159,34 @@ def measure_fast_vs_reference(bench: Bench) -> dict[str, Any]:
         "runs": comparisons,
     }
     return out
+
+
+def measure_integrators(bench: Bench) -> dict[str, Any]:
+    """The integrator table: for each setting of :data:`INTEGRATORS` and each run of RUN_CASES, the fast
+    configuration's real-time factor (best of ``repeats``) and its worst relative metric difference against
+    the reference run; ``integrators.chosen``: the fastest setting (least total wall time) within
+    :data:`INTEGRATOR_TOLERANCE` on every run (null without reference runs: ``--quick``)."""
+    if not bench.config.reference_runs:
+        return {"integrators": None}
+    table: dict[str, dict] = {}
+    for name, settings in INTEGRATORS:
+        rows, wall = {}, 0.0
+        for key, scen, controller in RUN_CASES:
+            s = with_simulator(bench.scenarios[scen], settings, bench.config.run_duration)
+            _, run = timed_run(s, controller, bench.theta0[scen], bench.config.repeats, fused=True)
+            cmp = compare_runs(run, bench.references[key], settle_time=s.settle_time)
+            tolerance = INTEGRATOR_TOLERANCE["wp" if controller == "wp" else "proposed"]
+            rows[key] = {
+                "realtime_factor": _rtf(run.sim_time_s, run.wall_time_s),
+                "worst_rel_diff": cmp["worst_rel_diff"],
+                "worst_metric": cmp["worst_metric"],
+                "within": bool(cmp["worst_rel_diff"] <= tolerance and not run.terminated_early),
+            }
+            wall += run.wall_time_s
+        table[name] = {"settings": describe_settings(settings), "wall_s": wall, "runs": rows}
+    passing = [n for n, e in table.items() if all(r["within"] for r in e["runs"].values())]
+    chosen = min(passing, key=lambda n: table[n]["wall_s"]) if passing else None
+    return {"integrators": {"tolerance": INTEGRATOR_TOLERANCE, "chosen": chosen, "settings": table}}
 
 
 def _scaling_medians(bench: Bench, scenario: Scenario, controller: str) -> dict[str, float]:
@@ -240,6 +272,7 @@ MEASUREMENTS: tuple[Measurement, ...] = (
         ("fast_vs_reference", *_paths(("diagram.realtime_factor_reference",), RUN_KEYS)),
         requires=("realtime_factor",),
     ),
+    Measurement("integrators", measure_integrators, ("integrators",), requires=("fast_vs_reference",)),
     Measurement("scaling", measure_scaling, _paths(("scaling", "diagram.scaling"), SCALING_KEYS)),
     Measurement("jit_compile_s", measure_jit_compile, ("jit_compile_s", "profile.jit_compile")),
 )

@@ -15,18 +15,34 @@ EXAMPLES = EXAMPLES_DIR
 #: of the reference-accuracy runs (runge_kutta3, 1e-6 or 1e-8; see the report of issue 6).
 FAST_SIMULATOR = _FAST_SIMULATOR  # the fast configuration (rrc_drake.diagrams.scenario)
 
-#: The targets of issue 10 (item 6), for the fast configuration: update medians [µs] (≤) ...
-UPDATE_TARGET_US = {"proposed": 20.0, "wp": 30.0, "constrained": 40.0}
+#: The targets of issue 17 (issue 10's, tightened), for the fast configuration: update medians [µs] (≤) ...
+UPDATE_TARGET_US = {"proposed": 15.0, "wp": 20.0, "constrained": 25.0}
 #: ... real-time factors [×] (≥) ...
 RTF_TARGET = {"sim1b_proposed": 25.0, "sim1b_wp": 20.0, "sim2_proposed": 18.0}
 #: ... the closed loop vs the plant alone (≥): realtime_factor.sim1b_proposed / .plant_only_sim1b ...
-CLOSED_LOOP_VS_PLANT_TARGET = 0.6
+CLOSED_LOOP_VS_PLANT_TARGET = 0.7
 #: ... the update of SCALING_TARGET_CONTROLLER at the largest n ≤ SCALING_TARGET × its cost at the smallest
 #: n ...
 SCALING_TARGET = 2.0
 SCALING_TARGET_CONTROLLER = "constrained"
 #: ... and the first run's compile time from a cold numba cache [s] (≤).
 JIT_COMPILE_TARGET_S = 10.0
+
+#: The integrator table (``rrc-drake bench``, issue 17): (name, settings) on the fast configuration. "Fixed
+#: step" RK3 is Drake's error-controlled RK3 with its error control off (accuracy 1: no step is shrunk; the
+#: first steps grow from h/10 to max_step); at 1e-4 with max_step 1e-2 each 1 ms period is one step too.
+INTEGRATORS = (
+    ("rk2_1ms", SimulatorSettings(integrator="runge_kutta2", max_step=1e-3)),
+    ("rk2_0.5ms", SimulatorSettings(integrator="runge_kutta2", max_step=5e-4)),
+    ("rk2_0.25ms", SimulatorSettings(integrator="runge_kutta2", max_step=2.5e-4)),
+    ("rk3_1ms", SimulatorSettings(integrator="runge_kutta3", accuracy=1.0, max_step=1e-3)),
+    ("rk3_0.5ms", SimulatorSettings(integrator="runge_kutta3", accuracy=1.0, max_step=5e-4)),
+    ("rk3_0.25ms", SimulatorSettings(integrator="runge_kutta3", accuracy=1.0, max_step=2.5e-4)),
+    ("rk3_1e-4", SimulatorSettings(integrator="runge_kutta3", accuracy=1e-4, max_step=1e-2)),
+)
+#: The integrator table's tolerances on the worst relative metric difference against the reference runs:
+#: WP's runs leave the wall and their peaks are sensitive, so they get the wider one.
+INTEGRATOR_TOLERANCE = {"proposed": 5e-3, "wp": 3e-2}
 
 #: The fast configuration's metrics agree with the reference-accuracy runs within this relative difference.
 FAST_TOLERANCE = 1e-3

@@ -285,6 +285,32 @@ def _cprofile_lines(result: dict) -> list[str]:
     return lines
 
 
+def _integrator_lines(result: dict) -> list[str]:
+    """The integrator table: real-time factor [×] and worst relative metric difference against the
+    reference runs, per setting and run; the chosen setting."""
+    table = result.get("integrators")
+    if not table:
+        return []
+    settings = table["settings"]
+    runs = list(next(iter(settings.values()))["runs"])
+    tol = table["tolerance"]
+    lines = [
+        "",
+        "integrators (fast configuration): real-time factor [×] / worst relative metric difference vs the "
+        f"reference runs (within {tol['proposed']:.1%} proposed, {tol['wp']:.0%} WP: *)",
+        f"  {'':<12s}" + "".join(f"{k:>22s}" for k in runs) + f"{'wall [s]':>10s}",
+    ]
+    for name, entry in settings.items():
+        cells = []
+        for k in runs:
+            r = entry["runs"][k]
+            mark = "*" if r["within"] else " "
+            cells.append(f"{r['realtime_factor']:9.2f} / {r['worst_rel_diff']:8.2e}{mark}")
+        lines.append(f"  {name:<12s}" + "".join(f"{c:>22s}" for c in cells) + _num(entry["wall_s"], 10, 2))
+    lines.append(f"  fastest within the tolerances: {table['chosen']}")
+    return lines
+
+
 def _target_lines(result: dict) -> list[str]:
     rows = targets(result)
     met = sum(t.met(v) is True for t, v in rows)
@@ -302,6 +328,7 @@ SECTIONS = (
     _scaling_lines,
     _jit_lines,
     _fast_vs_reference_lines,
+    _integrator_lines,
     _stage_lines,
     _missed_update_lines,
     _run_profile_lines,
