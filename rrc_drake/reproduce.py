@@ -32,6 +32,7 @@ from rrc_drake.diagrams.closed_loop import (
     ScenarioKinematics,
     SimulateClosedLoop,
 )
+from rrc_drake.diagrams.fused_loop import ForceSource
 from rrc_drake.diagrams.plant import MakeControllerPlant
 from rrc_drake.diagrams.plausibility import CheckPlausible
 from rrc_drake.diagrams.scenario import (
@@ -41,6 +42,7 @@ from rrc_drake.diagrams.scenario import (
     ScenarioError,
     WallSurfaceCoordinates,
 )
+from rrc_drake.kernels import FIRST_RUN_MESSAGE, cache_folder, cache_is_cold
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.metrics import compute_metrics
 from rrc_drake.objectives import (
@@ -156,6 +158,9 @@ def run_scenario(
         loop = modular if reference else MakeClosedLoop(scenario, name, theta0, meshcat=meshcat, fused=True)
         if not reference:
             write_diagram(loop, out / "diagrams")
+            source, why = ForceSource(scenario)
+            if why:  # the configuration line's exception: the force from the contact results
+                print(f"{scenario.name:>8s} {name:>9s}: fast configuration, P from {source} ({why})")
         run = SimulateClosedLoop(loop, scenario)
         runs[name] = run
         if meshcat is not None:
@@ -252,6 +257,8 @@ def reproduce(out: Path | str, animate: bool = False, reference: bool = False, f
     names = PAPER_SCENARIOS + BEYOND_PAPER
     scenarios = [LoadScenario(filename=EXAMPLES / f"{name}.yaml") for name in names]
     theta0s = [_checked(scenario) for scenario in scenarios]  # before anything is written
+    if not reference and cache_is_cold():
+        print(FIRST_RUN_MESSAGE.format(where=cache_folder()), flush=True)
     with target as stage:
         for name, scenario, theta0 in zip(names, scenarios, theta0s, strict=True):
             all_runs[name] = (scenario, run_scenario(scenario, stage, results, animate, reference, theta0))

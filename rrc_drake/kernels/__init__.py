@@ -15,3 +15,28 @@ which this project does not depend on, and the matrices here are tiny (m ≤ 6, 
 The first call of each kernel compiles it (LLVM); ``cache=True`` stores the machine code next to the
 source, so later processes load it.
 """
+
+import os
+from pathlib import Path
+
+#: What ``make reproduce`` prints on a run that finds no compiled step in numba's cache.
+FIRST_RUN_MESSAGE = (
+    "First run: numba is compiling the controller's kernels to machine code (about 10 s on a quick machine, "
+    "longer on a loaded one). It happens once: the code is cached ({where}) and later runs load it."
+)
+
+
+def cache_is_cold() -> bool:
+    """Whether numba's cache holds no compiled fused step (:func:`rrc_drake.kernels.step.control_step`) yet,
+    i.e. the next fast run compiles first (``NUMBA_CACHE_DIR``, else ``__pycache__`` beside the source)."""
+    return not any(cache_folder().glob("step.control_step-*.nbi"))
+
+
+def cache_folder() -> Path:
+    """Where numba caches this package's kernels."""
+    root = os.environ.get("NUMBA_CACHE_DIR")
+    here = Path(__file__).resolve().parent
+    if not root:
+        return here / "__pycache__"
+    # numba mirrors the source folder's absolute path under NUMBA_CACHE_DIR (without the drive/anchor)
+    return Path(root) / here.relative_to(here.anchor)
