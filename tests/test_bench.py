@@ -202,10 +202,10 @@ def test_every_measurement_fills_its_keys_in_quick_mode(quick_bench: tuple[dict,
         assert any(k == m.name or k.startswith(f"{m.name}.") for k in m.keys), m.name  # named by its key
         assert all(names.index(r) < names.index(m.name) for r in m.requires), m.name
         for path in m.keys:
-            if m.name == "fast_vs_reference":
+            if m.name in ("fast_vs_reference", "integrators"):
                 continue  # below, with reference runs
             assert get(saved, path, None) is not None, f"{m.name}: {path}"
-    assert saved["fast_vs_reference"] is None
+    assert saved["fast_vs_reference"] is None and saved["integrators"] is None
 
 
 def test_new_keys_of_issue_10(quick_bench: tuple[dict, dict, str]) -> None:
@@ -345,8 +345,8 @@ def test_verdicts_of_the_targets() -> None:
     assert not met["constrained update, n = 32 / n = 4 [×]"]
     text = format_table(result)
     assert "targets (issue 10, item 6; fast configuration): 4 of 9 met" in text
-    assert "≤  20  met" in text and "≤  30  NOT MET" in text and "≥  25  met" in text
-    assert "closed loop / plant alone        0.75" in text and "≥ 0.6  met" in text
+    assert "≤  15  met" in text and "≤  20  NOT MET" in text and "≥  25  met" in text
+    assert "closed loop / plant alone        0.75" in text and "≥ 0.7  met" in text
     assert "fast constrained n = 32 / n = 4: 2.50× (target ≤ 2×: NOT MET)" in text
     assert "fast proposed n = 32 / n = 4: 3.00×" in text  # no target for the proposed map
     assert "4.00 s (cold 5.00 s − warm 1.00 s)   ≤  10  met" in text

@@ -241,15 +241,20 @@ def test_panda_table_bounds_on_a_shortened_run():
 
 def test_panda_fused_equals_modular():
     """Map (18) with the posture objective and the projected null space ('auto' at this pose, see
-    tests/test_spatial.py::test_auto_null_space_choice): bit for bit over 0.05 s."""
+    tests/test_spatial.py::test_auto_null_space_choice): to 1e-12 over 0.05 s."""
     scenario = _panda_scenario(0.05)
     config = scenario.controllers["proposed"]
     assert (config.map, config.objective, config.null_space) == ("constrained", "posture", "auto")
     modular = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed"), scenario)
     fused = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
     assert len(fused.signals["t"]) == 51
-    for key in ("t", "state", "T", "F", "y", "P", "E_p", "E_o", "E_f", "adaptive_state", "psi", "F_c"):
-        np.testing.assert_array_equal(fused.signals[key], modular.signals[key], err_msg=key)
+    np.testing.assert_array_equal(fused.signals["t"], modular.signals["t"])
+    for key in ("state", "T", "F", "y", "P", "E_p", "E_o", "E_f", "adaptive_state", "psi", "F_c"):
+        # to rounding: the compiled step's products are loops, not BLAS, and it reads P from τ_c
+        scale = max(1.0, float(np.abs(modular.signals[key]).max()))
+        np.testing.assert_allclose(
+            fused.signals[key], modular.signals[key], rtol=0, atol=1e-12 * scale, err_msg=key
+        )
     assert np.abs(modular.signals["psi"]).max() > 0.0  # the constraint moved
 
 
