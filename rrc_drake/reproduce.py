@@ -33,6 +33,7 @@ from rrc_drake.diagrams.closed_loop import (
     ScenarioKinematics,
     SimulateClosedLoop,
 )
+from rrc_drake.diagrams.fused_loop import ForceSource
 from rrc_drake.diagrams.input_check import CheckInput
 from rrc_drake.diagrams.logs import IterRows, WriteNpz
 from rrc_drake.diagrams.plant import MakeControllerPlant
@@ -44,6 +45,7 @@ from rrc_drake.diagrams.scenario import (
     ScenarioError,
     WallSurfaceCoordinates,
 )
+from rrc_drake.kernels import FIRST_RUN_MESSAGE, cache_folder, cache_is_cold
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.metrics import acceptance_verdict, compute_metrics
 from rrc_drake.objectives import (
@@ -177,6 +179,9 @@ def run_scenario(
         loop = modular if reference else MakeClosedLoop(scenario, name, theta0, meshcat=meshcat, fused=True)
         if not reference:
             write_diagram(loop, out / "diagrams")
+            source, why = ForceSource(scenario)
+            if why:  # the configuration line's exception: the force from the contact results
+                print(f"{scenario.name:>8s} {name:>9s}: fast configuration, P from {source} ({why})")
         run = SimulateClosedLoop(
             loop,
             scenario,
@@ -319,6 +324,8 @@ def reproduce(
     names = PAPER_SCENARIOS + OTHER_EXAMPLES
     scenarios = [LoadScenario(filename=EXAMPLES / f"{name}.yaml") for name in names]
     theta0s = [_checked(scenario) for scenario in scenarios]  # before anything is written
+    if not reference and cache_is_cold():
+        print(FIRST_RUN_MESSAGE.format(where=cache_folder()), flush=True)
     checks = [_stability(s, t, stability_check) for s, t in zip(scenarios, theta0s, strict=True)]
     with target as stage:
         for name, scenario, theta0, check in zip(names, scenarios, theta0s, checks, strict=True):

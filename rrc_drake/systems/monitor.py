@@ -129,6 +129,10 @@ class ChatterCheck:
             self.limits.check_saturation,
             self.limits.check_sign_flips,
         )
+        return self.reason(kind, joint)
+
+    def reason(self, kind: int, joint: int) -> str:
+        """The words for what :func:`~rrc_drake.kernels.monitor.chatter_step` found ("" for nothing)."""
         ms = self.window * self.period * 1e3
         span = f"{self.window} samples in a row ({ms:.4g} ms, limits.chatter_window)"
         if kind == CHATTER_SATURATED:
