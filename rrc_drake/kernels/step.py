@@ -305,10 +305,10 @@ def _monitor(cf, ci, v, T, P, x, x_new):  # pragma: no cover
     n = ci[I_N]
     chatter = _block(cf, ci, B_CHATTER)  # [window, check saturation, check flips, effort (n)]
     o = ci[I_MON]
-    kind, joint = chatter_step(
-        T, x[:n], chatter[3:], x[o : o + 2 * n], x_new[o : o + 2 * n], chatter[0], chatter[1] > 0.5,
-        chatter[2] > 0.5,
-    )  # fmt: skip  (T_{k−1} is the state's T, at offset 0)
+    counts, counts_new = x[o : o + 2 * n], x_new[o : o + 2 * n]
+    flags = chatter[1] > 0.5, chatter[2] > 0.5
+    # T_{k−1} is the state's T, at offset 0.
+    kind, joint = chatter_step(T, x[:n], chatter[3:], counts, counts_new, chatter[0], flags[0], flags[1])
     if kind:
         return STATUS_CHATTER * kind + joint
     return 0
