@@ -38,6 +38,45 @@ def ForceSource(scenario: Scenario) -> tuple[str, str]:
     return "generalized_contact_forces", ""
 
 
+def MakeFusedControlSystem(
+    scenario: Scenario,
+    controller_name: str,
+    kin: TaskKinematics,
+    effort_limits: np.ndarray,
+    theta0: np.ndarray,
+    force_source: str,
+    force_sensor: ContactForceSensor | None = None,
+    measured: bool = False,
+    force_noise: bool = False,
+    system_class: type[FusedControlSystem] = FusedControlSystem,
+) -> FusedControlSystem:
+    """The fused control system of ``controller_name``: sensing, trajectory, laws, map and monitor, on the
+    kinematics ``kin`` (of the simulated plant, or of a controller's own model on a real robot,
+    :mod:`rrc_drake.hardware`); ``force_sensor`` reads P from contact results (force source
+    "contact_results" only)."""
+    config = scenario.controllers[controller_name]
+    frame = scenario.task_frame
+    constraint = constraint_controller = None
+    if config.map == "constrained":
+        objective = MakeObjective(config, kin, theta0)
+        constraint = OptimalityConstraint(kin, objective, null_space=NullSpace(config, kin, theta0))
+        constraint_controller = AdaptiveConstraintController(constraint.r, config.constraint, config.period)
+    return system_class(
+        kin,
+        kin.plant,
+        force_sensor,
+        DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory),
+        CartesianController(frame, config),
+        MakeMap(config, scenario, kin, effort_limits),
+        constraint,
+        constraint_controller,
+        scenario.limits,
+        measured=measured,
+        force_noise=force_noise,
+        force_source=force_source,
+    )
+
+
 def MakeFusedClosedLoop(
     scenario: Scenario,
     controller_name: str,
@@ -56,28 +95,19 @@ def MakeFusedClosedLoop(
     config = scenario.controllers[controller_name]
     frame = scenario.task_frame
     meas = AddMeasurements(builder, arm, scenario.sensors, config.period, frame.j)
-    kin = TaskKinematics(arm.plant, arm.tip_frame, frame, theta0)
     source = ForceSource(scenario)[0] if force_source is None else force_source
-    constraint = constraint_controller = None
-    if config.map == "constrained":
-        objective = MakeObjective(config, kin, theta0)
-        constraint = OptimalityConstraint(kin, objective, null_space=NullSpace(config, kin, theta0))
-        constraint_controller = AdaptiveConstraintController(constraint.r, config.constraint, config.period)
     control = builder.AddNamedSystem(
         "fused_control",
-        FusedControlSystem(
-            kin,
-            arm.plant,
-            ContactForceSensor(arm.plant, arm.tip_body, frame) if frame.j else None,
-            DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory),
-            CartesianController(frame, config),
-            MakeMap(config, scenario, kin, arm),
-            constraint,
-            constraint_controller,
-            scenario.limits,
+        MakeFusedControlSystem(
+            scenario,
+            controller_name,
+            TaskKinematics(arm.plant, arm.tip_frame, frame, theta0),
+            arm.effort_limits,
+            theta0,
+            source,
+            force_sensor=ContactForceSensor(arm.plant, arm.tip_body, frame) if frame.j else None,
             measured=not meas.trivial,
             force_noise=meas.force_noise is not None,
-            force_source=source,
         ),
     )
     state_port = arm.plant.get_state_output_port(arm.model_instance)

@@ -67,14 +67,14 @@ def ControllerPlantFor(config: ControllerConfig, scenario: Scenario) -> Multibod
 MODEL_BASED_MAPS = ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse")
 
 
-def MakeMap(config: ControllerConfig, scenario: Scenario, kin: TaskKinematics, arm: ArmAndWall):
-    """The controller's F→T map system, clipped to the arm's effort limits."""
+def MakeMap(config: ControllerConfig, scenario: Scenario, kin: TaskKinematics, effort_limits: np.ndarray):
+    """The controller's F→T map system, clipped to the arm's effort limits [N·m]."""
     return make_map(
         config.map,
         kin,
         controller_plant=ControllerPlantFor(config, scenario),
         rho=config.rho,
-        effort_limits=arm.effort_limits,
+        effort_limits=effort_limits,
         gravity_compensation=config.gravity_compensation,
         configure=lambda plant, context: SetArmParameters(plant, context, ControllerModelConfig(scenario)),
     )

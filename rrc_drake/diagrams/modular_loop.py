@@ -91,7 +91,7 @@ def MakeModularClosedLoop(
     builder.Connect(meas.joint_state, hold.get_input_port())
 
     objective = MakeObjective(config, kin, theta0) if config.map == "constrained" else None
-    ftot = builder.AddNamedSystem("ftot_map", MakeMap(config, scenario, kin, arm))
+    ftot = builder.AddNamedSystem("ftot_map", MakeMap(config, scenario, kin, arm.effort_limits))
     # F = the first m entries of the controller's state (its documented layout), cut in C++ (a Python
     # output port would cost a Python callback for the map and another for the logger at every sample).
     F_port = StatePrefix(builder, controller, frame.m, "F")

@@ -12,12 +12,7 @@ import math
 
 import numpy as np
 
-from rrc_drake.diagrams.closed_loop import (
-    MakeObjective,
-    _CartesianController,
-    _MakeMap,
-    _NullSpace,
-)
+from rrc_drake.diagrams.loop_parts import CartesianController, MakeMap, MakeObjective, NullSpace
 from rrc_drake.diagrams.scenario import ControllerConfig, Scenario
 from rrc_drake.diagrams.stability_model import (
     ForceLawLinear,
@@ -80,7 +75,7 @@ class LinearLoop:
             k = M.shape[0]
             return np.block([[M, Z((k, n)), Z((k, j))], [Z((k, n)), M, Z((k, j))]])
 
-        cart = _CartesianController(frame, config)
+        cart = CartesianController(frame, config)
         laws, F0 = [], []
         for law in cart._laws:
             if law.output_name == "F_p":
@@ -101,13 +96,13 @@ class LinearLoop:
         constraint, F_c0 = None, np.zeros(0)
         if config.map == "constrained":
             objective = MakeObjective(config, kin, theta0)
-            constraint = OptimalityConstraint(kin, objective, null_space=_NullSpace(config, kin, theta0))
+            constraint = OptimalityConstraint(kin, objective, null_space=NullSpace(config, kin, theta0))
             (law,) = AdaptiveConstraintController(constraint.r, config.constraint, config.period)._laws
             sigma0 = TrackingOperatingRegressor(law, *(np.zeros(constraint.r),) * 3)
             laws.append(_Law("constraint", law, rows(constraint(theta)[1]), sigma0))
             F_c0 = law.law.G0 @ sigma0
         self.laws = laws
-        ftot = _MakeMap(config, scenario, kin, arm)
+        ftot = MakeMap(config, scenario, kin, arm.effort_limits)
 
         def torque(q, v, F, F_c):
             Jq = kin.evaluate(q).J

@@ -169,8 +169,11 @@ class FusedControlSystem(LeafSystem):
         if constraint_controller is not None and constraint_controller.period != controller.period:
             raise ValueError("the constraint controller must sample with the Cartesian controller's period")
         n, m, l, j = kinematics.n, kinematics.m, kinematics.l, kinematics.j
-        if (force_sensor is None) != (j == 0):
-            raise ValueError("a force sensor is needed exactly when the task has a force subspace (j ≥ 1)")
+        if force_source == "contact_results" and (force_sensor is None) != (j == 0):
+            raise ValueError(
+                "reading P from contact results needs a force sensor exactly when the task has a force "
+                "subspace (j ≥ 1)"
+            )
         self._kin, self._sensor, self._traj = kinematics, force_sensor, trajectory
         self._controller, self._map = controller, ftot_map
         self._constraint, self._constraint_controller = constraint, constraint_controller
