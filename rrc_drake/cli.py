@@ -78,6 +78,12 @@ def _parser() -> argparse.ArgumentParser:
         help="update cost, real-time factors, scaling, profile (see rrc-drake bench --help)",
         add_help=False,
     )
+    for name, text in (
+        ("control", "the controller alone on Drake's LCM Panda protocol, in real time"),
+        ("sim-robot", "a simulated Panda driver on LCM, in real time"),
+        ("hil", "controller and simulated robot on one memq:// LCM bus, with simulate's metrics beside"),
+    ):
+        sub.add_parser(name, help=f"{text} (see rrc-drake {name} --help)", add_help=False)
     sub.add_parser(
         "sweep",
         help="a scenario over a grid of overrides on dask.distributed (see rrc-drake sweep --help)",
@@ -115,6 +121,10 @@ def _bench(argv: list[str]) -> int:
 def _run(argv: list[str]) -> int:
     if argv[:1] == ["bench"]:  # the benchmark has its own options (rrc-drake bench --help)
         return _bench(argv[1:])
+    if argv[:1] and argv[0] in ("control", "sim-robot", "hil"):  # the LCM robot protocol (rrc_drake.hardware)
+        from rrc_drake.hardware.cli import main as hardware_main
+
+        return hardware_main(argv[0], argv[1:])
     if argv[:1] == ["sweep"]:  # the sweep has its own options (rrc-drake sweep --help)
         from rrc_drake.sweep import main as sweep_main
 

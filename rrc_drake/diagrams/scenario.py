@@ -25,6 +25,7 @@ from pydrake.systems.analysis import GetIntegrationSchemes
 from rrc_drake.diagrams.measurement import SensorConfig
 from rrc_drake.diagrams.plant import PlantConfig
 from rrc_drake.diagrams.strict_yaml import StrictYamlError, check_document, read_yaml_text
+from rrc_drake.hardware.config import HardwareConfig
 from rrc_drake.kinematics import TaskFrameConfig
 from rrc_drake.objectives import NULL_SPACE_NAMES, OBJECTIVE_NAMES
 from rrc_drake.systems.adaptive import (
@@ -137,6 +138,8 @@ class Scenario:
         limits: the runtime monitor's limits (:class:`~rrc_drake.systems.monitor.RuntimeLimits`): a run
             that passes one stops there and is reported as diverged.
         sensors: sensor noise and delay (:class:`~rrc_drake.diagrams.measurement.SensorConfig`).
+        hardware: the LCM robot protocol of ``rrc-drake control`` / ``sim-robot`` / ``hil``
+            (:class:`~rrc_drake.hardware.config.HardwareConfig`); unused by ``simulate``.
         controller_model: the plant that the model-based maps (8), (15), (27) and gravity compensation
             believe in; by default the nominal model of ``plant`` (no payload, unit mass and damping
             scales), so perturbing the simulated plant does not perturb their model.
@@ -159,6 +162,7 @@ class Scenario:
     limits: RuntimeLimits = field(default_factory=RuntimeLimits)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     controller_model: PlantConfig | None = None
+    hardware: HardwareConfig = field(default_factory=HardwareConfig)
 
 
 #: The longest run a scenario may ask for [s]: at a 1 ms log period its logs take about 1 GB.

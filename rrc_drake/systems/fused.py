@@ -34,6 +34,9 @@ from rrc_drake.systems.monitor import RuntimeLimits, limit_violation
 from rrc_drake.systems.sensors import ContactForceSensor
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
+#: Where the fused system's P comes from (``force_source``).
+FORCE_SOURCES = ("contact_results", "generalized_contact_forces", "force")
+
 
 class FusedControlSystem(LeafSystem):
     """Sensing, trajectory, adaptive laws (4)-(6) [and (19)] and one F→T map in one 1 ms discrete update.
@@ -72,6 +75,7 @@ class FusedControlSystem(LeafSystem):
         limits: RuntimeLimits | None = None,
         measured: bool = False,
         force_noise: bool = False,
+        force_source: str = "contact_results",
     ) -> None:
         super().__init__()
         self.limits = RuntimeLimits() if limits is None else limits
@@ -107,9 +111,18 @@ class FusedControlSystem(LeafSystem):
         self._x0 = np.concatenate(parts)
         self._state = self.DeclareDiscreteState(BasicVector(self._x0))
         self._joint_state = self.DeclareVectorInputPort(name="joint_state", size=2 * n)
-        self._contact_results = self.DeclareAbstractInputPort(
-            name="contact_results", model_value=plant.get_contact_results_output_port().Allocate()
-        )
+        if force_source not in FORCE_SOURCES:
+            raise ValueError(f"force_source must be one of {FORCE_SOURCES}, got {force_source!r}")
+        self.force_source = force_source
+        self._contact_results = self._tau_c = self._P_in = None
+        if force_source == "contact_results":
+            self._contact_results = self.DeclareAbstractInputPort(
+                name="contact_results", model_value=plant.get_contact_results_output_port().Allocate()
+            )
+        elif force_source == "generalized_contact_forces" and j:
+            self._tau_c = self.DeclareVectorInputPort(name="generalized_contact_forces", size=n)
+        elif j:
+            self._P_in = self.DeclareVectorInputPort(name="measured_force", size=j)
         self._measured_state = self._measured_contacts = self._force_noise = None
         if measured:
             self._measured_state = self.DeclareVectorInputPort(name="measured_joint_state", size=2 * n)
@@ -131,7 +144,7 @@ class FusedControlSystem(LeafSystem):
         self.DeclareStateOutputPort("control_state", self._state)
         self._zeros_r = np.zeros(r)
         self._zeros_j = np.zeros(j)
-        if (force_sensor is None) != (j == 0):
+        if force_source == "contact_results" and (force_sensor is None) != (j == 0):
             raise ValueError("a force sensor is needed exactly when the task has a force subspace (j ≥ 1)")
 
     @property
@@ -190,9 +203,18 @@ class FusedControlSystem(LeafSystem):
         return EventStatus.Succeeded()
 
     def _measure_P(self, context: Context, port=None) -> np.ndarray:
-        """P (j) from the contact results on ``port`` (the plant's by default); empty without a force
-        subspace."""
-        if self._sensor is None:
+        """P (j) from the contact results on ``port`` (the plant's by default), or from the force input
+        (``force_source``); empty without a force subspace."""
+        if self._sensor is None and self.force_source == "contact_results":
+            return self._zeros_j
+        if self._tau_c is not None:
+            q = self._joint_state.Eval(context)[: self.n]
+            Jv = self._kin.evaluate(q).Jv_WE
+            f_W = np.linalg.solve(Jv @ Jv.T, Jv @ self._tau_c.Eval(context))  # τ_c = Jvᵀ f
+            return -self._kin.task_frame.R_force @ f_W
+        if self._P_in is not None:
+            return self._P_in.Eval(context)
+        if self._contact_results is None:
             return self._zeros_j
         return self._sensor.measure((port or self._contact_results).Eval(context))
 

@@ -1,0 +1,160 @@
+"""``rrc-drake control | sim-robot | hil``: the controller and a simulated robot on Drake's LCM Panda
+protocol.
+
+- ``control SCENARIO.yaml [--controller NAME] [--lcm URL] [--duration S] [--stats]``: the controller alone,
+  in real time, against whatever publishes the status (drake-franka-driver on a real Panda, or ``sim-robot``).
+- ``sim-robot SCENARIO.yaml [--lcm URL] [--duration S] [--out FILE.npz]``: the simulated robot, in real time,
+  logging the truth (joint state, contact force).
+- ``hil SCENARIO.yaml [--controller NAME] [--duration S]``: both on one ``memq://`` bus in one process, as
+  fast as the machine runs, with the metrics next to ``simulate``'s.
+
+Exit status as the other commands (0 complete, 2 bad input, 3 a safety stop or the monitor stopped the run,
+130 Ctrl-C); after a stop or Ctrl-C the controller commands zero torque once and sends nothing more.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+
+def _parser(command: str) -> argparse.ArgumentParser:
+    from rrc_drake.cli import OneLineParser
+
+    parser = OneLineParser(prog=f"rrc-drake {command}")
+    parser.add_argument("scenario", help="scenario YAML file (its hardware section)")
+    if command in ("control", "hil"):
+        parser.add_argument("--controller", default=None, help="controller name (default: the first)")
+    if command in ("control", "sim-robot"):
+        parser.add_argument("--lcm", default=None, help="LCM URL (default: hardware.lcm_url)")
+    parser.add_argument("--duration", type=float, default=None, help="[s] (default: the scenario's)")
+    if command == "control":
+        parser.add_argument("--stats", action="store_true", help="print the loop timing at the end")
+    if command == "sim-robot":
+        parser.add_argument("--out", default=None, help="write the robot's truth logs to this .npz file")
+    return parser
+
+
+def _load(args):
+    from rrc_drake.diagrams.closed_loop import InitialConfiguration
+    from rrc_drake.diagrams.scenario import LoadScenario, ScenarioError
+
+    scenario = LoadScenario(filename=args.scenario)
+    if getattr(args, "lcm", None):
+        scenario.hardware.lcm_url = args.lcm
+    if args.duration is not None:
+        if not (np.isfinite(args.duration) and args.duration > 0):
+            raise ScenarioError(f"--duration: a positive number of seconds, got {args.duration!r}")
+        scenario.duration = args.duration
+    name = getattr(args, "controller", None) or next(iter(scenario.controllers))
+    return scenario, name, InitialConfiguration(scenario)
+
+
+def _stopped(reason: str, t: float) -> int:
+    from rrc_drake.cli import EXIT_DIVERGED, _one_line
+
+    print(_one_line(f"rrc-drake: stopped at t = {t:.3f} s: {reason}; zero torque commanded"), file=sys.stderr)
+    return EXIT_DIVERGED
+
+
+def _control(args) -> int:
+    from pydrake.lcm import DrakeLcm
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.lcm import LcmInterfaceSystem
+
+    from rrc_drake.hardware.controller_side import CommandZeroTorque, MakeControllerSide
+
+    scenario, name, theta0 = _load(args)
+    lcm = DrakeLcm(scenario.hardware.lcm_url)
+    side = MakeControllerSide(scenario, name, theta0, lcm, wait_for_status=scenario.hardware.wait_for_status)
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("lcm_bus", LcmInterfaceSystem(lcm))
+    builder.AddSystem(side.diagram)
+    simulator = Simulator(builder.Build())
+    simulator.set_target_realtime_rate(1.0)
+    context = simulator.get_mutable_context()
+    try:
+        simulator.Initialize()
+        if not side.stats.last_arrival:
+            CommandZeroTorque(side)
+            hw = scenario.hardware
+            return _stopped(f"no status on {hw.status_channel} within {hw.wait_for_status:g} s", 0.0)
+        status = simulator.AdvanceTo(scenario.duration)
+    except KeyboardInterrupt:
+        CommandZeroTorque(side, round(context.get_time() * 1e6))
+        raise
+    if args.stats:
+        print(json.dumps(side.stats.summary(side.control.period), indent=1))
+    if status.reason() != status.ReturnReason.kReachedBoundaryTime:
+        CommandZeroTorque(side, round(context.get_time() * 1e6))
+        return _stopped(status.message(), context.get_time())
+    CommandZeroTorque(side, round(context.get_time() * 1e6))  # the task is over: leave the robot unloaded
+    return 0
+
+
+def _sim_robot(args) -> int:
+    from pydrake.lcm import DrakeLcm
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.lcm import LcmInterfaceSystem
+
+    from rrc_drake.hardware.robot_side import MakeRobotSide, SetRobotInitialState
+
+    scenario, _name, theta0 = _load(args)
+    lcm = DrakeLcm(scenario.hardware.lcm_url)
+    robot = MakeRobotSide(scenario, lcm)
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("lcm_bus", LcmInterfaceSystem(lcm))
+    builder.AddSystem(robot.diagram)
+    simulator = Simulator(builder.Build())
+    simulator.set_target_realtime_rate(1.0)
+    context = simulator.get_mutable_context()
+    SetRobotInitialState(robot, context, scenario, theta0)
+    try:
+        simulator.Initialize()
+        simulator.AdvanceTo(scenario.duration)
+    finally:
+        if args.out:
+            logs = {}
+            for key, logger in robot.loggers.items():
+                log = logger.FindLog(context)
+                logs[f"{key}_t"], logs[key] = log.sample_times(), log.data().T
+            np.savez(args.out, **logs)
+    return 0
+
+
+def _hil(args) -> int:
+    from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
+    from rrc_drake.hardware.hil import HilRunResult, RunHil, SimulateEquivalent
+    from rrc_drake.metrics import compute_metrics
+
+    scenario, name, theta0 = _load(args)
+    start = time.perf_counter()
+    run = RunHil(scenario, name, theta0)
+    hil = compute_metrics(HilRunResult(run, scenario, name), settle_time=scenario.settle_time)
+    equivalent = SimulateEquivalent(scenario, name)
+    sim = compute_metrics(
+        SimulateClosedLoop(MakeClosedLoop(equivalent, name, theta0, fused=True), equivalent),
+        settle_time=scenario.settle_time,
+    )
+    keys = [k for k in hil if k.startswith(("max_abs", "rms", "max_T", "min_P")) and hil[k] is not None]
+    print(f"{'metric':40s} {'hil (memq)':>12s} {'simulate':>12s}")
+    for k in keys:
+        print(f"{k:40s} {hil[k]:12.5g} {sim.get(k) or float('nan'):12.5g}")
+    print(f"wall time {time.perf_counter() - start:.1f} s; status {run.status}")
+    if run.reason:
+        return _stopped(run.reason, run.stopped_at_s or 0.0)
+    return 0
+
+
+COMMANDS = {"control": _control, "sim-robot": _sim_robot, "hil": _hil}
+
+
+def main(command: str, argv: list[str]) -> int:
+    """Runs ``rrc-drake COMMAND ARGV`` (errors are reported by :func:`rrc_drake.cli.main`)."""
+    return COMMANDS[command](_parser(command).parse_args(argv))
