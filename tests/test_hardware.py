@@ -1,0 +1,164 @@
+"""The LCM robot protocol (rrc_drake.hardware): safety stops, the simulated driver, and HIL vs simulate.
+
+The controller side runs against a hand-driven status stream (a test publishes each lcmt_panda_status) for
+the stops, and against the simulated robot over memq:// for the closed loop.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from drake import lcmt_panda_command, lcmt_panda_status
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.lcm import LcmInterfaceSystem
+
+from rrc_drake import EXAMPLES_DIR
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
+from rrc_drake.diagrams.scenario import LoadScenario, ScenarioError
+from rrc_drake.hardware.controller_side import CommandZeroTorque, MakeControllerSide
+from rrc_drake.hardware.hil import HilRunResult, RunHil, SimulateEquivalent
+from rrc_drake.hardware.safety import joint_limit_violation, rate_limited
+from rrc_drake.metrics import compute_metrics
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
+
+
+def _status(q, v=None, utime=0):
+    msg = lcmt_panda_status()
+    n = len(q)
+    z = [0.0] * n
+    msg.utime, msg.num_joints = int(utime), n
+    msg.joint_position = [float(x) for x in q]
+    msg.joint_velocity = z if v is None else [float(x) for x in v]
+    msg.joint_position_desired = msg.joint_velocity_desired = msg.joint_acceleration_desired = z
+    msg.joint_torque = msg.joint_torque_desired = msg.joint_torque_external = z
+    return msg
+
+
+class HandDrivenRobot:
+    """The controller side alone; the test publishes the status of each sample by hand."""
+
+    def __init__(self, scenario, controller="proposed"):
+        self.lcm = DrakeLcm("memq://")
+        self.theta0 = np.asarray(scenario.theta0, float)
+        self.side = MakeControllerSide(scenario, controller, self.theta0, self.lcm)
+        builder = DiagramBuilder()
+        builder.AddSystem(LcmInterfaceSystem(self.lcm))
+        builder.AddSystem(self.side.diagram)
+        self.simulator = Simulator(builder.Build())
+        self.commands = []
+        self.lcm.Subscribe(
+            scenario.hardware.command_channel,
+            lambda data: self.commands.append(lcmt_panda_command.decode(data)),
+        )
+        self.k = 0
+
+    def step(self, q=None, publish=True):
+        """Publishes the status of sample k (unless not ``publish``) and advances one period; returns the
+        simulator's status."""
+        if publish:
+            q = self.theta0 if q is None else q
+            self.lcm.Publish("PANDA_STATUS", _status(q, utime=1000 * (self.k + 1)).encode())
+            self.lcm.HandleSubscriptions(0)
+        if self.k == 0:
+            self.simulator.Initialize()
+        self.k += 1
+        status = self.simulator.AdvanceTo(self.k * 1e-3)
+        self.lcm.HandleSubscriptions(0)
+        return status
+
+    def run(self, samples, **kw):
+        for _ in range(samples):
+            status = self.step(**kw)
+            if status.reason() != status.ReturnReason.kReachedBoundaryTime:
+                return status
+        return None
+
+
+def test_rate_limit_and_joint_limits_are_what_they_say():
+    T = rate_limited(np.array([5.0, -5.0, 0.3]), np.array([0.0, 0.0, 0.0]), 1.0)
+    np.testing.assert_array_equal(T, [1.0, -1.0, 0.3])
+    lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    assert joint_limit_violation(np.array([0.0, 0.94]), lo, hi, 0.05) == ""
+    assert "joint 2" in joint_limit_violation(np.array([0.0, 0.96]), lo, hi, 0.05)
+    assert "joint 1" in joint_limit_violation(np.array([-0.951, 0.0]), lo, hi, 0.05)
+
+
+def test_stale_status_stops_and_zero_torque_is_the_last_command(panda):
+    robot = HandDrivenRobot(panda)
+    assert robot.run(10) is None  # a status every sample: no stop
+    sent = len(robot.commands)
+    assert sent >= 8
+    status = robot.run(20, publish=False)  # the robot process stops publishing
+    assert status is not None and "stale status" in status.message()
+    stop_time = robot.simulator.get_context().get_time()
+    # The newest status is from sample 10 (t = 9 ms as the controller sees it, utime 10 ms); the stop comes
+    # after status_timeout = 5 ms without a new one.
+    assert 0.014 <= stop_time <= 0.017
+    CommandZeroTorque(robot.side, int(stop_time * 1e6))
+    robot.lcm.HandleSubscriptions(0)
+    assert list(robot.commands[-1].joint_torque) == [0.0] * 7
+    n_after = len(robot.commands)
+    robot.lcm.HandleSubscriptions(0)
+    assert len(robot.commands) == n_after  # nothing more is sent
+
+
+def test_a_nan_in_the_status_stops_the_run(panda):
+    robot = HandDrivenRobot(panda)
+    assert robot.run(3) is None
+    q = robot.theta0.copy()
+    q[3] = math.nan
+    status = robot.run(2, q=q)  # seen at the next sample's update (the status of sample k arrives after it)
+    assert status is not None and "not finite" in status.message()
+
+
+def test_a_joint_near_its_limit_stops_the_run(panda):
+    robot = HandDrivenRobot(panda)
+    assert robot.run(3) is None
+    upper = robot.side.control._kin.plant.GetPositionUpperLimits()
+    q = robot.theta0.copy()
+    q[5] = upper[5] - 0.01  # inside the 0.05 rad margin (θ₆(0) = 2.31, limit 3.75)
+    status = robot.run(3, q=q)
+    assert status is not None and "joint 6" in status.message() and "joint_limit_margin" in status.message()
+
+
+def test_a_robot_away_from_theta0_is_refused_at_the_first_sample(panda):
+    robot = HandDrivenRobot(panda)
+    q = robot.theta0.copy()
+    q[0] += 0.2
+    status = robot.step(q=q)
+    assert "not at the scenario's θ(0)" in status.message()
+
+
+def test_gravity_compensation_twice_is_refused(panda):
+    scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
+    scenario.controllers["proposed"].gravity_compensation = True
+    with pytest.raises(ScenarioError, match="robot adds gravity itself"):
+        MakeControllerSide(scenario, "proposed", np.asarray(scenario.theta0), DrakeLcm("memq://"))
+
+
+def test_hil_matches_simulate_and_its_commands_respect_the_rate_and_effort_limits(panda):
+    """0.3 s of the Panda task over memq (the robot adds gravity, as the Panda's firmware) against simulate
+    with the controller adding the same g(q); the message path delays the state by one sample."""
+    scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
+    scenario.duration = 0.3
+    scenario.settle_time = 0.1
+    scenario.hardware.max_torque_rate = 1.0e3  # the Panda's gains step by more than 1 N·m (docs/hardware.md)
+    theta0 = np.asarray(scenario.theta0)
+    run = RunHil(scenario, "proposed", theta0)
+    assert run.status == "complete", run.reason
+    hil = compute_metrics(HilRunResult(run, scenario, "proposed"), settle_time=0.1)
+    eq = SimulateEquivalent(scenario, "proposed")
+    loop = MakeClosedLoop(eq, "proposed", theta0, fused=True)
+    sim = compute_metrics(SimulateClosedLoop(loop, eq), settle_time=0.1)
+    assert hil["max_abs_Ep_after_0.1s"] < 1e-3 and sim["max_abs_Ep_after_0.1s"] < 1e-3
+    assert abs(hil["max_abs_Ef_after_0.1s"] - sim["max_abs_Ef_after_0.1s"]) < 2.0
+    T = run.logs["controller.T_command"]
+    effort = run.controller.safety._effort
+    assert np.all(np.abs(T) <= effort + 1e-12)
+    assert np.max(np.abs(np.diff(T, axis=0))) <= 1.0e3 + 1e-9
