@@ -148,7 +148,11 @@ def test_hil_matches_simulate_and_its_commands_respect_the_rate_and_effort_limit
     scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
     scenario.duration = 0.3
     scenario.settle_time = 0.1
-    scenario.hardware.max_torque_rate = 1.0e3  # the Panda's gains step by more than 1 N·m (docs/hardware.md)
+    # Only the message path differs from simulate: no torque-rate limits, no driver low-pass (the Panda's
+    # table gains are not stable with them: docs/hardware.md).
+    scenario.hardware.max_torque_rate = 1.0e3
+    scenario.hardware.driver_max_torque_rate = 1.0e6
+    scenario.hardware.driver_low_pass_hz = 1000.0
     theta0 = np.asarray(scenario.theta0)
     run = RunHil(scenario, "proposed", theta0)
     assert run.status == "complete", run.reason
@@ -162,3 +166,49 @@ def test_hil_matches_simulate_and_its_commands_respect_the_rate_and_effort_limit
     effort = run.controller.safety._effort
     assert np.all(np.abs(T) <= effort + 1e-12)
     assert np.max(np.abs(np.diff(T, axis=0))) <= 1.0e3 + 1e-9
+
+
+@pytest.mark.parametrize("source", ["joint_torque_external", "ft_sensor"])
+def test_the_force_the_controller_reads_is_the_plants_contact_force(panda, source):
+    """P from τ_ext (f̂ = (J_v J_vᵀ)⁻¹ J_v τ_ext) or from the F/T message equals the plant's contact force of
+    the status it came from (the message path: two logged rows later)."""
+    scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
+    scenario.hardware.force_source = source
+    run = RunHil(scenario, "proposed", np.asarray(scenario.theta0), duration=0.08)
+    assert run.status == "complete", run.reason
+    truth = run.logs["robot.P"][:, 0]
+    j0 = 7 + 6 + 6  # control_state: [T (7) | y (6) | ẏ (6) | P (1) …]
+    measured = run.logs["controller.control_state"][:, j0]
+    assert truth.max() > 5.0  # the tip is on the table and pressing
+    np.testing.assert_allclose(measured[2:], truth[:-2], rtol=1e-9, atol=1e-9)
+
+
+def test_ctrl_c_commands_zero_torque_and_is_reraised(panda):
+    scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
+    seen = []
+
+    def interrupt(context):
+        if context.get_time() >= 0.02:
+            raise KeyboardInterrupt
+
+    lcm_commands = []
+    original = CommandZeroTorque
+
+    def record(side, utime=0):
+        side.lcm.Subscribe(
+            side.hardware.command_channel, lambda d: lcm_commands.append(lcmt_panda_command.decode(d))
+        )
+        original(side, utime)
+        side.lcm.HandleSubscriptions(0)
+        seen.append(utime)
+
+    import rrc_drake.hardware.controller_side as cs
+
+    cs.CommandZeroTorque = record
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            RunHil(scenario, "proposed", np.asarray(scenario.theta0), duration=0.5, monitor=interrupt)
+    finally:
+        cs.CommandZeroTorque = original
+    assert len(seen) == 1 and 19_000 <= seen[0] <= 21_000
+    assert list(lcm_commands[-1].joint_torque) == [0.0] * 7

@@ -67,7 +67,7 @@ def _control(args) -> int:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
 
-    from rrc_drake.hardware.controller_side import CommandZeroTorque, MakeControllerSide
+    from rrc_drake.hardware.controller_side import AdvanceSafely, CommandZeroTorque, MakeControllerSide
 
     scenario, name, theta0 = _load(args)
     lcm = DrakeLcm(scenario.hardware.lcm_url)
@@ -77,24 +77,15 @@ def _control(args) -> int:
     builder.AddSystem(side.diagram)
     simulator = Simulator(builder.Build())
     simulator.set_target_realtime_rate(1.0)
-    context = simulator.get_mutable_context()
-    try:
-        simulator.Initialize()
-        if not side.stats.last_arrival:
-            CommandZeroTorque(side)
-            hw = scenario.hardware
-            return _stopped(f"no status on {hw.status_channel} within {hw.wait_for_status:g} s", 0.0)
-        status = simulator.AdvanceTo(scenario.duration)
-    except KeyboardInterrupt:
-        CommandZeroTorque(side, round(context.get_time() * 1e6))
-        raise
+    simulator.Initialize()
+    if not side.stats.last_arrival:
+        CommandZeroTorque(side)
+        hw = scenario.hardware
+        return _stopped(f"no status on {hw.status_channel} within {hw.wait_for_status:g} s", 0.0)
+    reason, t = AdvanceSafely(simulator, side, scenario.duration)
     if args.stats:
         print(json.dumps(side.stats.summary(side.control.period), indent=1))
-    if status.reason() != status.ReturnReason.kReachedBoundaryTime:
-        CommandZeroTorque(side, round(context.get_time() * 1e6))
-        return _stopped(status.message(), context.get_time())
-    CommandZeroTorque(side, round(context.get_time() * 1e6))  # the task is over: leave the robot unloaded
-    return 0
+    return _stopped(reason, t) if reason else 0
 
 
 def _sim_robot(args) -> int:
@@ -103,6 +94,8 @@ def _sim_robot(args) -> int:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
 
+    from rrc_drake.diagrams.scenario import FAST_SIMULATOR
+    from rrc_drake.hardware.hil import ConfigureIntegrator
     from rrc_drake.hardware.robot_side import MakeRobotSide, SetRobotInitialState
 
     scenario, _name, theta0 = _load(args)
@@ -112,6 +105,7 @@ def _sim_robot(args) -> int:
     builder.AddNamedSystem("lcm_bus", LcmInterfaceSystem(lcm))
     builder.AddSystem(robot.diagram)
     simulator = Simulator(builder.Build())
+    ConfigureIntegrator(simulator, FAST_SIMULATOR)
     simulator.set_target_realtime_rate(1.0)
     context = simulator.get_mutable_context()
     SetRobotInitialState(robot, context, scenario, theta0)

@@ -42,6 +42,13 @@ class HardwareConfig:
             Panda's 1 N·m per 1 ms); larger steps are limited to it.
         start_tolerance: the largest |θᵢ − θᵢ(0)| [rad] of the robot at the first sample: the scenario's task
             starts at θ(0) (its x_d(0), its posture); move the robot there first.
+        command_clock: what stamps a command's ``utime``: ``wall_clock`` (microseconds since the epoch, what
+            drake-franka-driver compares with its system clock to expire commands) or ``diagram_time`` (the
+            controller Diagram's time; ``hil`` always uses it: both sides share one simulated clock).
+        driver_low_pass_hz: the simulated driver's low-pass on the received torque (drake-franka-driver's
+            ``--low_pass_freq``, default 30 Hz, passed to libfranka; ≥ 1000 Hz: off).
+        driver_max_torque_rate: the simulated driver's torque-rate limit [N·m/s] (libfranka's limitRate,
+            1000 N·m/s, on because drake-franka-driver calls robot.control with limit_rate = true).
         wait_for_status: how long ``rrc-drake control`` waits for the first status [s] before giving up.
         command_offset: the command of the sample at t_k is published at t_k + command_offset [s] (0 <
             offset < period): the controller's compute and network time, after which a real robot applies it
@@ -62,6 +69,9 @@ class HardwareConfig:
     max_torque_rate: float = 1.0
     command_offset: float = 1e-4
     start_tolerance: float = 0.05
+    command_clock: str = "wall_clock"
+    driver_low_pass_hz: float = 30.0
+    driver_max_torque_rate: float = 1000.0
     wait_for_status: float = 5.0
 
     def validate(self) -> list[str]:
@@ -82,7 +92,9 @@ class HardwareConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 errors.append(f"hardware.{name}: a positive number, got {value!r}")
-        for name in ("start_tolerance", "wait_for_status"):
+        if self.command_clock not in ("wall_clock", "diagram_time"):
+            errors.append(f"hardware.command_clock: wall_clock or diagram_time, got {self.command_clock!r}")
+        for name in ("start_tolerance", "wait_for_status", "driver_low_pass_hz", "driver_max_torque_rate"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 errors.append(f"hardware.{name}: a positive number, got {value!r}")

@@ -7,7 +7,10 @@ One Diagram, sharing nothing with the robot but LCM messages (Drake's ``drake-fr
     [LcmSubscriberSystem(FT_SENSOR) ─► ft_force ─► measured_force] ─────┘   `simulate` runs: trajectory,
                                                                               laws, map, monitor), 1 ms
     fused_control.T ─► safety_filter (stale status, NaN, joint limits; rate limit, effort clip)
-        ─► PandaCommandSender(kTorque) ─► LcmPublisherSystem(PANDA_COMMAND), every 1 ms
+        ─► TorqueCommandSender (kTorque) ─► LcmPublisherSystem(PANDA_COMMAND), every 1 ms
+
+The sender is :class:`~rrc_drake.hardware.messages.TorqueCommandSender`, not Drake's PandaCommandSender,
+because the real driver expires commands that are not stamped with the wall clock (see that module).
 
 The controller samples with a 1 kHz periodic update that reads the newest status message, not an event per
 message arrival: it is the update that ``simulate`` runs, unchanged, and a missing status is then seen as a
@@ -23,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from drake import lcmt_force_torque, lcmt_panda_command, lcmt_panda_status
 from pydrake.lcm import DrakeLcm, DrakeLcmInterface
-from pydrake.manipulation import PandaCommandSender, PandaControlMode, PandaStatusReceiver
+from pydrake.manipulation import PandaControlMode, PandaStatusReceiver
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import Gain, LogVectorOutput, Multiplexer, VectorLogSink
@@ -39,6 +42,7 @@ from rrc_drake.diagrams.plant import MakeControllerPlant
 from rrc_drake.diagrams.scenario import Scenario, ScenarioError
 from rrc_drake.hardware.config import HardwareConfig
 from rrc_drake.hardware.force import FtSensorForce
+from rrc_drake.hardware.messages import TorqueCommandSender, diagram_utime, wall_clock_utime
 from rrc_drake.hardware.safety import SafetyFilter
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
@@ -201,12 +205,14 @@ def MakeControllerSide(
     theta0: np.ndarray,
     lcm: DrakeLcmInterface | None = None,
     wait_for_status: float = 0.0,
+    clock: str | None = None,
 ) -> ControllerSide:
     """Builds the controller diagram of ``controller_name`` (module docstring) on ``lcm``.
 
     Args:
         lcm: the LCM bus (default: a DrakeLcm on ``scenario.hardware.lcm_url``); the caller pumps it with an
             LcmInterfaceSystem (one per process).
+        clock: the command stamp, ``wall_clock`` or ``diagram_time`` (default: ``hardware.command_clock``).
         wait_for_status: at initialization, wait up to this long [s] for the first status (0: use what has
             arrived; Drake's ``wait_for_message_on_initialization_timeout``).
 
@@ -218,6 +224,7 @@ def MakeControllerSide(
         raise ScenarioError("\n".join(errors))
     hw: HardwareConfig = scenario.hardware
     lcm = lcm or DrakeLcm(hw.lcm_url)
+    clock = clock or hw.command_clock
     force_source = "force" if hw.force_source == "ft_sensor" else "generalized_contact_forces"
     control, kin, effort = MakeControlSystem(scenario, controller_name, theta0, force_source)
     n, j, period = kin.n, kin.j, control.period
@@ -284,7 +291,8 @@ def MakeControllerSide(
     )
     b.Connect(split.GetOutputPort("T"), safety.GetInputPort("T_desired"))
     b.Connect(status_py.get_output_port(), safety.GetInputPort("lcmt_panda_status"))
-    sender = b.AddNamedSystem("command_sender", PandaCommandSender(n, PandaControlMode.kTorque))
+    clock = wall_clock_utime if clock == "wall_clock" else diagram_utime
+    sender = b.AddNamedSystem("command_sender", TorqueCommandSender(n, clock))
     b.Connect(safety.GetOutputPort("T_command"), sender.GetInputPort("torque"))
     publisher = b.AddNamedSystem(
         "command_publisher",
@@ -294,7 +302,6 @@ def MakeControllerSide(
             lcm,
             publish_period=period,
             publish_offset=hw.command_offset,
-            use_cpp_serializer=True,
         ),
     )
     b.Connect(sender.get_output_port(), publisher.get_input_port())
@@ -321,3 +328,22 @@ def CommandZeroTorque(side: ControllerSide, utime: int = 0) -> None:
     msg.joint_position, msg.joint_velocity = [], []
     msg.joint_torque = [0.0] * side.n
     side.lcm.Publish(side.hardware.command_channel, msg.encode())
+
+
+def AdvanceSafely(simulator, side: ControllerSide, duration: float) -> tuple[str, float]:
+    """Runs ``simulator`` to ``duration``; after a stop, Ctrl-C or the end, commands zero torque once.
+
+    Returns:
+        ("", t) at the end, or (the stop's reason, its time). Ctrl-C (KeyboardInterrupt) is re-raised after
+        the zero-torque command.
+    """
+    context = simulator.get_context()
+    try:
+        status = simulator.AdvanceTo(duration)
+    except KeyboardInterrupt:
+        CommandZeroTorque(side, round(context.get_time() * 1e6))
+        raise
+    CommandZeroTorque(side, round(context.get_time() * 1e6))
+    if status.reason() != status.ReturnReason.kReachedBoundaryTime:
+        return status.message(), context.get_time()
+    return "", context.get_time()

@@ -19,13 +19,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.lcm import DrakeLcm
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem
 
 from rrc_drake.diagrams.closed_loop import RunResult, ScenarioKinematics
-from rrc_drake.diagrams.scenario import Scenario
-from rrc_drake.hardware.controller_side import CommandZeroTorque, ControllerSide, MakeControllerSide
+from rrc_drake.diagrams.scenario import FAST_SIMULATOR, Scenario, SimulatorSettings
+from rrc_drake.hardware.controller_side import AdvanceSafely, ControllerSide, MakeControllerSide
 from rrc_drake.hardware.robot_side import (
     MakeRobotSide,
     PublishRestingStatus,
@@ -49,13 +49,20 @@ class HilRun:
     logs: dict[str, np.ndarray] = field(default_factory=dict)
 
 
+def ConfigureIntegrator(simulator: Simulator, settings: SimulatorSettings) -> None:
+    """The integrator of ``settings`` (scheme, max step, and accuracy for the error-controlled schemes)."""
+    ResetIntegratorFromFlags(simulator, settings.integrator, settings.max_step)
+    if settings.integrator not in ("explicit_euler", "runge_kutta2", "semi_explicit_euler"):
+        simulator.get_mutable_integrator().set_target_accuracy(settings.accuracy)
+
+
 def MakeHil(scenario: Scenario, controller_name: str, theta0: np.ndarray, lcm_url: str = "memq://"):
     """The parent diagram of both sides on one LCM bus; returns (diagram, robot, controller, lcm)."""
     lcm = DrakeLcm(lcm_url)
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm_bus", LcmInterfaceSystem(lcm))
     robot = MakeRobotSide(scenario, lcm)
-    controller = MakeControllerSide(scenario, controller_name, theta0, lcm)
+    controller = MakeControllerSide(scenario, controller_name, theta0, lcm, clock="diagram_time")
     builder.AddSystem(robot.diagram)
     builder.AddSystem(controller.diagram)
     diagram = builder.Build()
@@ -64,23 +71,31 @@ def MakeHil(scenario: Scenario, controller_name: str, theta0: np.ndarray, lcm_ur
 
 
 def RunHil(
-    scenario: Scenario, controller_name: str, theta0: np.ndarray, duration: float | None = None
+    scenario: Scenario,
+    controller_name: str,
+    theta0: np.ndarray,
+    duration: float | None = None,
+    monitor=None,
 ) -> HilRun:
-    """Runs both sides over memq for ``duration`` (default: the scenario's) as fast as the machine can."""
+    """Runs both sides over memq for ``duration`` (default: the scenario's) as fast as the machine can.
+
+    Args:
+        monitor: a Simulator monitor (``simulator.set_monitor``), e.g. to interrupt a run in a test.
+    """
     diagram, robot, controller, lcm = MakeHil(scenario, controller_name, theta0)
     simulator = Simulator(diagram)
+    ConfigureIntegrator(simulator, FAST_SIMULATOR)  # the fast configuration's integrator, as simulate's
+    if monitor is not None:
+        simulator.set_monitor(monitor)
     context = simulator.get_mutable_context()
     SetRobotInitialState(robot, context, scenario, theta0)
     duration = scenario.duration if duration is None else duration
-    reason, stopped = "", None
     start = time.perf_counter()
     PublishRestingStatus(robot, lcm, theta0)
     lcm.HandleSubscriptions(0)
     simulator.Initialize()
-    status = simulator.AdvanceTo(duration)
-    if status.reason() != status.ReturnReason.kReachedBoundaryTime:
-        reason, stopped = status.message(), context.get_time()
-        CommandZeroTorque(controller, int(context.get_time() * 1e6))
+    reason, t_end = AdvanceSafely(simulator, controller, duration)
+    stopped = t_end if reason else None
     wall = time.perf_counter() - start
     logs = {}
     for side, loggers in (("robot", robot.loggers), ("controller", controller.loggers)):

@@ -4,7 +4,8 @@
 The scenario's plant and wall (the same MultibodyPlant that ``simulate`` runs), wired to LCM as
 ``drake-franka-driver`` wires the real robot::
 
-    LcmSubscriberSystem(PANDA_COMMAND) ─► PandaCommandReceiver(kTorque) ─► τ_cmd ─► (+ g(q)) ─► plant
+    LcmSubscriberSystem(PANDA_COMMAND) ─► PandaCommandReceiver(kTorque) ─► τ_cmd ─► libfranka's low-pass
+        and rate limit (rrc_drake.hardware.messages) ─► (+ g(q)) ─► plant
     plant ─► PandaStatusSender (θ, θ̇, τ_cmd, τ_ext = the generalized contact forces) ─► LcmPublisherSystem
         (PANDA_STATUS), every status period
     plant ─► FtSensorPublisher ─► LcmPublisherSystem(FT_SENSOR)
@@ -33,6 +34,7 @@ from rrc_drake.diagrams.plant import AddArmAndWall, ArmAndWall, MakeControllerPl
 from rrc_drake.diagrams.scenario import Scenario
 from rrc_drake.hardware.config import HardwareConfig
 from rrc_drake.hardware.force import FtSensorPublisher
+from rrc_drake.hardware.messages import LibfrankaTorqueFilter
 from rrc_drake.systems.sensors import ContactForceSensor
 
 
@@ -81,21 +83,27 @@ def MakeRobotSide(scenario: Scenario, lcm: DrakeLcmInterface) -> RobotSide:
     b.Connect(state, split.get_input_port())
     b.Connect(split.get_output_port(0), receiver.GetInputPort("position_measured"))
     actuation = plant.get_actuation_input_port(arm.model_instance)
+    libfranka = b.AddNamedSystem(
+        "libfranka_filter",
+        LibfrankaTorqueFilter(n, period, hw.driver_low_pass_hz, hw.driver_max_torque_rate),
+    )
+    b.Connect(receiver.GetOutputPort("torque"), libfranka.get_input_port())
+    applied = libfranka.get_output_port()
     if hw.robot_compensates_gravity:
         gravity = b.AddNamedSystem(
             "firmware_gravity", GravityCompensation(MakeControllerPlant(ControllerModelConfig(scenario)))
         )
         b.Connect(state, gravity.get_input_port())
         total = b.AddNamedSystem("command_plus_gravity", Adder(2, n))
-        b.Connect(receiver.GetOutputPort("torque"), total.get_input_port(0))
+        b.Connect(applied, total.get_input_port(0))
         b.Connect(gravity.get_output_port(), total.get_input_port(1))
         b.Connect(total.get_output_port(), actuation)
     else:
-        b.Connect(receiver.GetOutputPort("torque"), actuation)
+        b.Connect(applied, actuation)
     sender = b.AddNamedSystem("status_sender", PandaStatusSender(n))
     b.Connect(split.get_output_port(0), sender.GetInputPort("position_measured"))
     b.Connect(split.get_output_port(1), sender.GetInputPort("velocity_measured"))
-    b.Connect(receiver.GetOutputPort("torque"), sender.GetInputPort("torque_commanded"))
+    b.Connect(applied, sender.GetInputPort("torque_commanded"))
     b.Connect(
         plant.get_generalized_contact_forces_output_port(arm.model_instance),
         sender.GetInputPort("torque_external"),
