@@ -100,7 +100,7 @@ def _sim_robot(args) -> int:
 
     scenario, _name, theta0 = _load(args)
     lcm = DrakeLcm(scenario.hardware.lcm_url)
-    robot = MakeRobotSide(scenario, lcm)
+    robot = MakeRobotSide(scenario, lcm, theta0)
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm_bus", LcmInterfaceSystem(lcm))
     builder.AddSystem(robot.diagram)

@@ -61,7 +61,7 @@ def MakeHil(scenario: Scenario, controller_name: str, theta0: np.ndarray, lcm_ur
     lcm = DrakeLcm(lcm_url)
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm_bus", LcmInterfaceSystem(lcm))
-    robot = MakeRobotSide(scenario, lcm)
+    robot = MakeRobotSide(scenario, lcm, theta0)
     controller = MakeControllerSide(scenario, controller_name, theta0, lcm, clock="diagram_time")
     builder.AddSystem(robot.diagram)
     builder.AddSystem(controller.diagram)

@@ -24,7 +24,7 @@ from drake import lcmt_force_torque, lcmt_panda_command, lcmt_panda_status
 from pydrake.lcm import DrakeLcmInterface
 from pydrake.manipulation import PandaCommandReceiver, PandaControlMode, PandaStatusSender
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, DiscreteValues, LeafSystem
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import Adder, Demultiplexer, LogVectorOutput, VectorLogSink
 
@@ -39,20 +39,29 @@ from rrc_drake.systems.sensors import ContactForceSensor
 
 
 class GravityCompensation(LeafSystem):
-    """[θ; θ̇] → −τ_g(θ) [N·m] of a model plant: the torque that holds the arm against gravity (Drake's
-    CalcGravityGeneralizedForces is τ_g on the right-hand side, M v̇ + C v = τ_g + τ; the firmware adds −τ_g).
-    Model-based: the robot's own nominal model, as the firmware's."""
+    """[θ; θ̇] → −τ_g(θ_k) [N·m] of a model plant, sampled once per cycle as the firmware computes it: the
+    torque that holds the arm against gravity (Drake's CalcGravityGeneralizedForces is τ_g on the right-hand
+    side, M v̇ + C v = τ_g + τ). Model-based: the robot's own nominal model, as the firmware's.
 
-    def __init__(self, model: MultibodyPlant) -> None:
+    Ports: input ``state`` (2n); output ``g`` (n), held between samples.
+    """
+
+    def __init__(self, model: MultibodyPlant, period: float, theta0: np.ndarray) -> None:
         super().__init__()
         self._model, self._context = model, model.CreateDefaultContext()
         n = model.num_velocities()
         self._state = self.DeclareVectorInputPort("state", 2 * n)
-        self.DeclareVectorOutputPort("g", n, self._Calc)
+        self._g = self.DeclareDiscreteState(self._gravity(theta0))
+        self.DeclareStateOutputPort("g", self._g)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_sec=period, offset_sec=0.0, update=self._Update)
 
-    def _Calc(self, context: Context, output: BasicVector) -> None:
-        self._model.SetPositions(self._context, self._state.Eval(context)[: self._model.num_positions()])
-        output.SetFromVector(-self._model.CalcGravityGeneralizedForces(self._context))
+    def _gravity(self, q: np.ndarray) -> np.ndarray:
+        self._model.SetPositions(self._context, q)
+        return -self._model.CalcGravityGeneralizedForces(self._context)
+
+    def _Update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        q = self._state.Eval(context)[: self._model.num_positions()]
+        discrete_state.get_mutable_vector(0).SetFromVector(self._gravity(q))
 
 
 @dataclass
@@ -65,8 +74,9 @@ class RobotSide:
     hardware: HardwareConfig
 
 
-def MakeRobotSide(scenario: Scenario, lcm: DrakeLcmInterface) -> RobotSide:
-    """Builds the simulated robot of ``scenario`` (module docstring) on ``lcm`` (pumped by the caller)."""
+def MakeRobotSide(scenario: Scenario, lcm: DrakeLcmInterface, theta0: np.ndarray) -> RobotSide:
+    """Builds the simulated robot of ``scenario`` (module docstring) on ``lcm`` (pumped by the caller),
+    starting at rest at ``theta0``."""
     hw: HardwareConfig = scenario.hardware
     b = DiagramBuilder()
     arm = AddArmAndWall(b, scenario.plant)
@@ -91,7 +101,8 @@ def MakeRobotSide(scenario: Scenario, lcm: DrakeLcmInterface) -> RobotSide:
     applied = libfranka.get_output_port()
     if hw.robot_compensates_gravity:
         gravity = b.AddNamedSystem(
-            "firmware_gravity", GravityCompensation(MakeControllerPlant(ControllerModelConfig(scenario)))
+            "firmware_gravity",
+            GravityCompensation(MakeControllerPlant(ControllerModelConfig(scenario)), period, theta0),
         )
         b.Connect(state, gravity.get_input_port())
         total = b.AddNamedSystem("command_plus_gravity", Adder(2, n))
