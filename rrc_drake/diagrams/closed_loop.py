@@ -45,6 +45,7 @@ from rrc_drake.diagrams.plant import AddArmAndWall, MakeControllerPlant
 from rrc_drake.diagrams.scenario import (
     Scenario,
     ScenarioError,
+    SimulatorSettings,
     ToolPose,
     ValidateScenario,
     WallSurfaceCoordinates,
@@ -205,6 +206,21 @@ def MakeClosedLoop(
     return MakeModularClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat)
 
 
+def ConfigureIntegrator(simulator: Simulator, settings: SimulatorSettings) -> None:
+    """The integrator of ``settings``: the scheme, its max step and, for the error-controlled schemes, the
+    target accuracy.
+
+    Raises:
+        ScenarioError: an integrator Drake does not know.
+    """
+    try:
+        ResetIntegratorFromFlags(simulator, settings.integrator, settings.max_step)
+    except Exception as e:
+        raise ScenarioError(f"simulator.integrator: {settings.integrator!r}: {e}") from e
+    if settings.integrator not in ("explicit_euler", "runge_kutta2", "semi_explicit_euler"):
+        simulator.get_mutable_integrator().set_target_accuracy(settings.accuracy)
+
+
 def SimulateClosedLoop(
     loop: ClosedLoop,
     scenario: Scenario,
@@ -227,13 +243,7 @@ def SimulateClosedLoop(
     """
     simulator = Simulator(loop.diagram)
     settings = scenario.simulator
-    try:
-        ResetIntegratorFromFlags(simulator, settings.integrator, settings.max_step)
-    except Exception as e:
-        raise ScenarioError(f"simulator.integrator: {settings.integrator!r}: {e}") from e
-    integrator = simulator.get_mutable_integrator()
-    if settings.integrator not in ("explicit_euler", "runge_kutta2", "semi_explicit_euler"):
-        integrator.set_target_accuracy(settings.accuracy)  # error-controlled schemes
+    ConfigureIntegrator(simulator, settings)
     context = simulator.get_mutable_context()
     if loop.measurements is not None:  # first: seeding the noise randomizes the whole context
         InitializeMeasurements(loop.diagram, context, loop.measurements, scenario.sensors)
