@@ -78,3 +78,7 @@ controllers:
     position: *xy
     orientation: *rot
     force: *normal
+  osc:                    # Isaac Lab's hybrid operational-space controller (model-based: M, g of the nominal model)
+    kind: osc
+  impedance:              # franka_ros's Cartesian impedance controller + a force PI (model-based: C·v, g)
+    kind: impedance

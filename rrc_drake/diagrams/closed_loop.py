@@ -231,6 +231,10 @@ def MakeClosedLoop(
     builder = DiagramBuilder()
     arm = AddArmAndWall(builder, scenario.plant)
     theta0 = InitialConfiguration(scenario) if theta0 is None else np.asarray(theta0, dtype=float)
+    if config.kind != "paper":  # Isaac Lab's OSC, franka_ros's impedance (docs/baselines.md)
+        from rrc_drake.diagrams.baseline_loop import MakeBaselineClosedLoop  # it imports this module
+
+        return MakeBaselineClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat, fused)
     if fused:
         return _MakeFusedClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat)
     frame = scenario.task_frame
@@ -474,7 +478,7 @@ def SimulateClosedLoop(loop: ClosedLoop, scenario: Scenario) -> RunResult:
     if loop.measurements is not None:
         FillDelays(loop.measurements, context, np.concatenate([loop.theta0, np.zeros(len(loop.theta0))]))
     # The joint-state hold starts at the initial state (its default, θ = 0, is a singular pose).
-    if loop.fused is None:
+    if loop.fused is None and loop.diagram.HasSubsystemNamed("sample_and_hold"):  # (baselines: none)
         hold = loop.diagram.GetSubsystemByName("sample_and_hold")
         hold.SetVectorState(
             hold.GetMyMutableContextFromRoot(context),

@@ -33,12 +33,21 @@ from rrc_drake.systems.adaptive import (
     OrientationLawParams,
     PositionLawParams,
 )
+from rrc_drake.systems.impedance import ImpedanceParams
 from rrc_drake.systems.maps import MAP_SYSTEMS
 from rrc_drake.systems.monitor import RuntimeLimits
+from rrc_drake.systems.osc import OscParams
 from rrc_drake.systems.trajectory import DesiredTrajectoryParams
 
 #: F→T maps by name: the first line of each map system's docstring (its equation, model-free or not).
 MAP_NAMES: dict[str, str] = {name: cls.__doc__.strip().splitlines()[0] for name, cls in MAP_SYSTEMS.items()}
+
+#: Controller kinds: the paper's two-step controller (the default) and the two baselines (docs/baselines.md).
+CONTROLLER_KINDS: dict[str, str] = {
+    "paper": "the paper's adaptive Cartesian controller (4)-(6) and an F→T map (model-free unless the map)",
+    "osc": "Isaac Lab's hybrid operational-space controller (model-based: M, g)",
+    "impedance": "franka_ros's Cartesian impedance controller with a force PI (model-based: C·v, g)",
+}
 
 
 @dataclass
@@ -74,6 +83,12 @@ class ControllerConfig:
             status differs makes ``rrc-drake simulate``/``reproduce`` exit 3.
         position, orientation, force, constraint: the adaptive laws' parameters (SPEC §4 defaults;
             orientation: :class:`~rrc_drake.systems.adaptive.OrientationLawParams`).
+        kind: one of :data:`CONTROLLER_KINDS`: "paper" (the default: the adaptive laws and ``map``), "osc"
+            (Isaac Lab's operational-space controller, its gains in ``osc``) or "impedance" (franka_ros's
+            Cartesian impedance controller, its gains in ``impedance``). The baselines use the controller
+            model (``controller_model``) and ignore map, rho, objective, the laws and gravity_compensation.
+        osc: :class:`~rrc_drake.systems.osc.OscParams` (kind "osc").
+        impedance: :class:`~rrc_drake.systems.impedance.ImpedanceParams` (kind "impedance").
     """
 
     map: str = "jacobian_transpose"
@@ -88,6 +103,9 @@ class ControllerConfig:
     orientation: OrientationLawParams = field(default_factory=OrientationLawParams)
     force: ForceLawParams = field(default_factory=ForceLawParams)
     constraint: ConstraintLawParams = field(default_factory=ConstraintLawParams)
+    kind: str = "paper"
+    osc: OscParams = field(default_factory=OscParams)
+    impedance: ImpedanceParams = field(default_factory=ImpedanceParams)
 
 
 @dataclass
@@ -140,6 +158,9 @@ class Scenario:
         controller_model: the plant that the model-based maps (8), (15), (27) and gravity compensation
             believe in; by default the nominal model of ``plant`` (no payload, unit mass and damping
             scales), so perturbing the simulated plant does not perturb their model.
+        unknown_wall_tilt_deg: the largest angle [deg] between the task frame's force axis and
+            −plant.wall.normal that the scenario accepts: a wall tilted in a way the controllers are not told
+            (their task frame keeps the nominal wall). 0 (the default): the force axis must be −normal.
     """
 
     name: str = "scenario"
@@ -159,6 +180,7 @@ class Scenario:
     limits: RuntimeLimits = field(default_factory=RuntimeLimits)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     controller_model: PlantConfig | None = None
+    unknown_wall_tilt_deg: float = 0.0
 
 
 #: The longest run a scenario may ask for [s]: at a 1 ms log period its logs take about 1 GB.
@@ -274,6 +296,18 @@ def _check_posture(where: str, posture: PostureParams, n: int) -> None:
         raise ScenarioError(f"{where}.posture.weights must be > 0, got {posture.weights!r}")
 
 
+def _check_kind(where: str, c: ControllerConfig, frame: TaskFrameConfig, n: int | None) -> None:
+    """The controller's kind and, for a baseline, its parameter section (the sizes need the task frame)."""
+    if c.kind not in CONTROLLER_KINDS:
+        raise ScenarioError(f"{where}.kind: unknown kind {c.kind!r}; one of {', '.join(CONTROLLER_KINDS)}")
+    if c.kind == "paper":
+        return
+    try:
+        getattr(c, c.kind).validate(frame.l_p, frame.l_o, frame.j, n)
+    except (ValueError, TypeError) as e:
+        raise ScenarioError(f"{where}.{c.kind}.{_first_line(e)}") from e
+
+
 def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
     """Checks the fields that the dataclasses alone cannot; raises :class:`ScenarioError` naming the field.
 
@@ -342,6 +376,7 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
             if sizes[law] is not None and (law != "constraint" or c.map == "constrained"):
                 _check_initial_values(where, law, getattr(c, law), sizes[law])
         _finite(f"{where}.period", c.period, positive=True)
+        _check_kind(where, c, s.task_frame, num_joints)
         if c.map == "constrained":
             if c.objective == "posture" and num_joints is not None:
                 _check_posture(where, c.posture, num_joints)
@@ -376,7 +411,16 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
                 f"({c.period!r} s): the held signals are aligned to their samples"
             )
     frame, wall = s.task_frame, s.plant.wall
-    if frame.j == 1 and not np.allclose(frame.R_force[0], -wall.unit_normal, atol=1e-9):
+    _finite("unknown_wall_tilt_deg", s.unknown_wall_tilt_deg, nonnegative=True)
+    if s.unknown_wall_tilt_deg > 0 and frame.j == 1:
+        cos = float(np.clip(frame.R_force[0] @ -wall.unit_normal, -1.0, 1.0))
+        tilt = math.degrees(math.acos(cos))
+        if tilt > s.unknown_wall_tilt_deg + 1e-9:
+            raise ScenarioError(
+                f"plant.wall.normal is tilted {tilt:.6g}° from the task frame's force axis, more than "
+                f"unknown_wall_tilt_deg = {s.unknown_wall_tilt_deg!r}"
+            )
+    elif frame.j == 1 and not np.allclose(frame.R_force[0], -wall.unit_normal, atol=1e-9):
         raise ScenarioError(
             f"task_frame.axes: the force axis {frame.axes[frame.l_p]!r} must point into the wall, "
             f"i.e. equal −plant.wall.normal = {(-wall.unit_normal).tolist()!r}"
