@@ -32,7 +32,7 @@ endurance: $(VENV)/.installed
 	$(BIN)/python -m rrc_drake.endurance --duration 600 --out $(OUT)
 
 # Parameter studies on dask.distributed (rrc_drake/sweep, examples/sweeps/): resumable, rerun to continue.
-STUDIES := robustness robustness_after_0.5s maps rho
+STUDIES := robustness robustness_after_0.5s maps rho baselines
 studies: $(VENV)/.installed
 	@for s in $(STUDIES); do \
 		$(BIN)/python -m rrc_drake.sweep examples/sweeps/$$s.yaml --out $(OUT)/studies/$$s || exit $$?; \

@@ -22,9 +22,9 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop  # noqa: E402
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario  # noqa: E402
-from rrc_drake.metrics import compute_metrics  # noqa: E402
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
+from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
+from rrc_drake.metrics import compute_metrics
 
 BOUNDS = {"Ep": 1e-3, "Eo": 0.01, "Ef": 1.0, "excursion": 0.5}
 
@@ -75,7 +75,8 @@ def main() -> None:
     for gains in args.gains:
         r = run(args.controller, gains, args.duration, args.scenario)
         print(
-            f"{args.controller} [{gains}] Ep {r['Ep'] * 1e3:.3f} mm, Eo {r['Eo'] * 1e3:.2f} mrad, Ef {r['Ef']:.3f} N,"
+            f"{args.controller} [{gains}] Ep {r['Ep'] * 1e3:.3f} mm, Eo {r['Eo'] * 1e3:.2f} mrad,"
+            f" Ef {r['Ef']:.3f} N,"
             f" exc {r['excursion']:.3f}, sat {r['saturated']:.3f}, minP {r['min_P']:.2f}, |T| {r['T']:.1f},"
             f" chatter {r['chatter']:.2f}, {r['status']}, admissible {r['admissible']}",
             flush=True,

@@ -43,7 +43,9 @@ def _frames() -> dict[str, tuple[TaskFrameConfig, np.ndarray]]:
     a = math.radians(30.0)  # a wall tilted 30° about y: its inward normal is the force axis
     R_tilt = np.array([[math.cos(a), 0.0, math.sin(a)], [0.0, 1.0, 0.0], [-math.sin(a), 0.0, math.cos(a)]])
     rows = R_tilt.T.tolist()
-    tilted = TaskFrameConfig(axes=rows, num_position=2, orientation_axes=rows, orientation_rpy=[0.3, -0.2, 0.5])
+    tilted = TaskFrameConfig(
+        axes=rows, num_position=2, orientation_axes=rows, orientation_rpy=[0.3, -0.2, 0.5]
+    )
     return {"table": (table, R_table), "tilted": (tilted, R_tilt)}
 
 
@@ -100,7 +102,9 @@ def _isaac_axis_angle(q_d: Quaternion, q: Quaternion) -> np.ndarray:
     return e[1:] / ratio
 
 
-def isaac_osc(J, p, R, M, g, q, v, p_d, R_d, W_d_task, force, R_task, kp, zeta, kf, decoupling, q_n, k_n, z_n):
+def isaac_osc(
+    J, p, R, M, g, q, v, p_d, R_d, W_d_task, force, R_task, kp, zeta, kf, decoupling, q_n, k_n, z_n
+):
     """Isaac Lab ``OperationalSpaceController.set_command`` + ``compute`` (commit 2860b38), in numpy."""
     sel_m, sel_f = np.array([1, 1, 0, 1, 1, 1.0]), np.array([0, 0, 1, 0, 0, 0.0])
     Kp_task = np.diag(sel_m) @ np.diag(kp)
@@ -160,7 +164,9 @@ def franka_impedance(J, p, R, Cv, g, q, v, p_d, R_d, R_task, kt, kr, k_n, q_n, W
     e_f = S_f @ (W_d - np.concatenate((force, W_d[3:])))
     integral = integral + h * e_f
     tau_task += J.T @ (S_f @ W_d + kpf * e_f + kif * integral)
-    tau_nullspace = (np.eye(len(q)) - J.T @ jacobian_transpose_pinv) @ (k_n * (q_n - q) - 2.0 * math.sqrt(k_n) * v)
+    tau_nullspace = (np.eye(len(q)) - J.T @ jacobian_transpose_pinv) @ (
+        k_n * (q_n - q) - 2.0 * math.sqrt(k_n) * v
+    )
     tau_d = tau_task + tau_nullspace + Cv
     tau_d = tau_J_d + np.clip(tau_d - tau_J_d, -dtau_max, dtau_max)  # saturateTorqueRate
     return tau_d + g, tau_d, integral
@@ -179,7 +185,7 @@ def _targets(kin, q, rng, R_task, frame):
 @pytest.mark.parametrize("frame_name", ["table", "tilted"])
 @pytest.mark.parametrize("decoupling", ["full", "partial", "none"])
 def test_osc_equals_isaac_lab_as_written(panda, frame_name, decoupling):
-    scenario, plant, theta0 = panda
+    _scenario, plant, theta0 = panda
     frame, R_task = _frames()[frame_name]
     rng = np.random.default_rng(18)
     kp = np.array([300.0, 500.0, 700.0, 40.0, 60.0, 90.0])  # the force axis's 700 is zeroed by the selection
@@ -201,18 +207,18 @@ def test_osc_equals_isaac_lab_as_written(panda, frame_name, decoupling):
             J, p, R, M, g, q, v, p_d, kin.R_d, W_task, R_task[:, 2] * P[0], R_task, kp, zeta, kf, decoupling,
             theta0 + 0.1, 7.0, 0.8,
         )  # fmt: skip
-        T, F, _ = osc.command(q, v, P, x_d, P_d)
+        T, _F, _ = osc.command(q, v, P, x_d, P_d)
         assert np.allclose(T, expected, rtol=0.0, atol=TOL * max(1.0, np.abs(expected).max())), (T, expected)
 
 
 @pytest.mark.parametrize("frame_name", ["table", "tilted"])
 def test_impedance_equals_franka_ros_as_written(panda, frame_name):
-    scenario, plant, theta0 = panda
+    _scenario, plant, theta0 = panda
     frame, R_task = _frames()[frame_name]
     rng = np.random.default_rng(1800)
     params = ImpedanceParams(
-        translational_stiffness=[600.0, 900.0], rotational_stiffness=[15.0, 25.0, 40.0], nullspace_stiffness=3.0,
-        force_kp=1.5, force_ki=4.0, delta_tau_max=0.5,
+        translational_stiffness=[600.0, 900.0], rotational_stiffness=[15.0, 25.0, 40.0],
+        nullspace_stiffness=3.0, force_kp=1.5, force_ki=4.0, delta_tau_max=0.5,
     )  # fmt: skip
     kin = TaskKinematics(plant, TIP_FRAME_NAME, frame, theta0)
     imp = CartesianImpedanceController(kin, ControllerModel(plant), theta0, 1e-3, params)
@@ -227,7 +233,7 @@ def test_impedance_equals_franka_ros_as_written(panda, frame_name):
             J, p, R, Cv, g, q, v, p_d, kin.R_d, R_task, [600.0, 900.0], [15.0, 25.0, 40.0], 3.0, theta0, W_d,
             R_task[:, 2] * P[0], integral, 1.5, 4.0, 1e-3, tau_J_d, 0.5,
         )  # fmt: skip
-        T, F, state = imp.command(q, v, P, x_d, P_d, np.concatenate((integral, tau_J_d)))
+        T, _F, state = imp.command(q, v, P, x_d, P_d, np.concatenate((integral, tau_J_d)))
         scale = max(1.0, np.abs(expected).max())
         assert np.allclose(T, expected, rtol=0.0, atol=TOL * scale), (T, expected)
         assert np.allclose(state[6:], tau_d, rtol=0.0, atol=TOL * scale)
@@ -272,7 +278,9 @@ def test_modular_and_fused_agree():
     """The two configurations run the same system and the same law: identical logs at equal settings."""
     scenario = _short(LoadScenario(filename=PANDA_YAML), 0.1)
     scenario.sensors.force_noise_std = 0.5  # the noise enters both the same way
-    runs = [SimulateClosedLoop(MakeClosedLoop(scenario, "impedance", fused=f), scenario) for f in (False, True)]
+    runs = [
+        SimulateClosedLoop(MakeClosedLoop(scenario, "impedance", fused=f), scenario) for f in (False, True)
+    ]
     for key in ("T", "F", "y", "P", "theta"):
         assert np.array_equal(runs[0].signals[key], runs[1].signals[key]), key
 
