@@ -78,7 +78,33 @@ controllers:
     position: *xy
     orientation: *rot
     force: *normal
-  osc:                    # Isaac Lab's hybrid operational-space controller (model-based: M, g of the nominal model)
+  # The baselines (issue 18, docs/baselines.md), model-based (the nominal model's M, C·v, g; the firmware's
+  # g(q) added). Tuning, on this nominal plant, examples/tune_baselines.py (4 s runs; bounds after 0.5 s):
+  # the anchors' defaults first, then a small staged grid, to the smallest max|E_p| that keeps the bounds
+  # (1 mm, 0.01 rad, 1 N, 0.5 rad, no saturation, never off the table) and no chatter (the torque's
+  # increment changing sign at < 50 % of the samples). No gain set kept every bound; the rule then was: the
+  # fewest bounds broken, then the smallest max|E_p|.
+  #  osc, defaults (K_p 100, K_f 0.1): E_p 15.4 mm, E_o 0.83 mrad, E_f 1.69 N. Grid K_p {1e3, 3e3, 1e4, 3e4}
+  #   × K_o {1e2, 1e3, 3e3, 1e4, 3e4} × K_f {0.1, 1, 3} (17 of its points): E_p is the lag of a
+  #   stationary-target law, 2|ẋ_d|/√K_p (2.87 mm at 3e3, 1.60 at 1e4); from K_p 1e4 the motion part
+  #   pushes the force axis through Λ (S_m acts after Λ): E_f 4.2–155 N, off the table at K_f < 3.
+  #   Chosen K_p 3e3, K_o 1e4, K_f 3: E_p 2.87 mm (the one bound missed), E_o 0.01 mrad, E_f 0.15 N.
+  #  impedance, defaults (K 200 N/m, 10 N·m/rad, PI 1/2): E_p 18.7 mm, E_o 27.3 mrad, E_f 7.3 N. Grid
+  #   K {2e3, 2e4, 5e4, 1e5} × K_rot {10, 30, 50, 70, 100} × PI {(1, 2), (2, 2), (0.5, 5), (1, 10),
+  #   (3, 30)} (14 of its points): K_rot ≥ 50 chatters (D = 2√K on the wrist's small inertia is unstable at
+  #   1 ms, the rate limit bounds it to ±1 N·m per sample); k_i ≥ 10 or k_p 3 loses the table (the force
+  #   axis has no damping: franka's D is 2√K, zero where K is). Chosen K 5e4, K_rot 30, PI (2, 2): E_p
+  #   0.75 mm, E_o 12.3 mrad and E_f 5.6 N missed.
+  osc:                    # Isaac Lab's hybrid operational-space controller
     kind: osc
-  impedance:              # franka_ros's Cartesian impedance controller + a force PI (model-based: C·v, g)
+    osc:
+      stiffness_position: [3000.0]
+      stiffness_orientation: [10000.0]
+      force_stiffness: [3.0]
+  impedance:              # franka_ros's Cartesian impedance controller + a force PI on the table's normal
     kind: impedance
+    impedance:
+      translational_stiffness: [50000.0]
+      rotational_stiffness: [30.0]
+      force_kp: 2.0
+      force_ki: 2.0

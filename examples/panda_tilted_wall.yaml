@@ -88,3 +88,16 @@ controllers:
       nullspace_damping_ratio: 1.0
       nullspace_target: [0.0, 0.0, 0.0, -1.5708, 0.0, 1.8675, 0.0]   # the joint centres
       gravity_compensation: false
+  osc:                         # the gains tuned on panda_table.yaml
+    kind: osc
+    osc:
+      stiffness_position: [3000.0]
+      stiffness_orientation: [10000.0]
+      force_stiffness: [3.0]
+  impedance:                   # the gains tuned on panda_table.yaml
+    kind: impedance
+    impedance:
+      translational_stiffness: [50000.0]
+      rotational_stiffness: [30.0]
+      force_kp: 2.0
+      force_ki: 2.0

@@ -10,15 +10,15 @@
 #   the table tilted 5° / 10° about x (plant.wall.normal) while every task frame keeps the flat table: an
 #     unknown tilt, declared with unknown_wall_tilt_deg (the scenario check would otherwise refuse a force
 #     axis that is not −normal)
-# 13 cases × 4 controllers = 52 runs of 3 s each (the ramp and 70 % of a turn; the bounds after 0.5 s), to
-# keep the study short on the shared machine. Run: make studies, or
+# 13 cases × 4 controllers = 52 runs of 1.5 s each (the ramp and the first 35 % of a turn; the bounds after
+# 0.5 s), to keep the study short on the shared, loaded machine. Run: make studies, or
 #   python -m rrc_drake.sweep examples/sweeps/baselines.yaml --out out/studies/baselines --workers 1
 # then the table and the figures per variation: python -m rrc_drake.baseline_study out/studies/baselines
 name: baselines
 scenario: ../panda_table.yaml
 controllers: [proposed, wp, osc, impedance]
 cases:
-  - &nominal {duration: 3.0}
+  - &nominal {duration: 1.5}
   - {<<: *nominal, plant.payload.mass: 1.0}
   - {<<: *nominal, plant.payload.mass: 2.0}
   - {<<: *nominal, plant.payload.mass: 3.0}
