@@ -261,7 +261,7 @@ def _short(scenario, duration: float):
     return scenario
 
 
-#: The tuned gains' bounds on the Panda table task (examples/panda_table.yaml's comments: their 4 s tuning runs,
+#: The tuned gains' bounds on the Panda table task (panda_table.yaml's comments: their 4 s tuning runs,
 #: of which these 1.5 s runs are the prefix): max|E_p|, max|E_o|, max|E_f| after 0.5 s [m, rad, N].
 TUNED = {"osc": (2.9e-3, 0.01, 0.2), "impedance": (0.8e-3, 0.0125, 5.7)}
 
