@@ -43,8 +43,10 @@ STYLE = {
     "proposed": dict(color="tab:blue", ls="-", lw=1.2),
     "wp": dict(color="tab:red", ls="--", lw=2.2),
     "jt": dict(color="tab:green", ls=":", lw=1.8),
+    "osc": dict(color="tab:purple", ls="-.", lw=1.4),
+    "impedance": dict(color="tab:orange", ls="-.", lw=1.4),
 }
-LABEL = {"proposed": "proposed", "wp": "WP", "jt": "JᵀF alone"}
+LABEL = {"proposed": "proposed", "wp": "WP", "jt": "JᵀF alone", "osc": "OSC", "impedance": "impedance"}
 #: The F→T maps by the paper's equation numbers.
 MAP_EQUATION = {
     "jacobian_transpose": "(16)",
@@ -67,7 +69,7 @@ DPI = 130
 
 
 def _style(name: str) -> dict:
-    return dict(STYLE.get(name, dict(ls="-.", lw=1.4)))
+    return dict(STYLE.get(name, dict(color="0.35", ls="-.", lw=1.4)))  # any other name: grey
 
 
 def controller_label(scenario: Scenario | None, name: str) -> str:
@@ -76,6 +78,9 @@ def controller_label(scenario: Scenario | None, name: str) -> str:
     config = scenario.controllers.get(name) if scenario is not None else None
     if config is None:
         return base
+    if getattr(config, "kind", "paper") != "paper":  # the baselines (docs/baselines.md)
+        anchor = {"osc": "Isaac Lab OSC", "impedance": "franka_ros impedance"}[config.kind]
+        return f"{base}, {anchor}, model-based"
     eq = MAP_EQUATION.get(config.map, config.map)
     if config.map == "constrained":
         eq = f"{eq} ρ = {config.rho:g}"
