@@ -6,10 +6,10 @@
 # damping ratio 1, K_f 0.1 on the force axis, inertial decoupling, null space to the joint centres, no gravity
 # compensation) and the other controllers (the paper's proposed and WP with panda_table.yaml's gains, the
 # tuned OSC and impedance). The tutorial steps between three fixed goals; here the tip draws a 5 cm circle in
-# the wall's plane (one turn, 4 s), the project's moving target. Run:
+# the wall's plane (half a turn in 2 s here), the project's moving target. Run:
 #   python -m rrc_drake.cli simulate examples/panda_tilted_wall.yaml --out out/panda_tilted_wall
 name: panda_tilted_wall
-duration: 4.0        # [s]: one turn of the circle
+duration: 2.0        # [s]: half a turn of the circle (kept short: the shared machine)
 settle_time: 0.5     # [s]
 theta0: [0.0, -0.18483, 0.0, -2.49674, 0.0, 2.31191, 0.7854]   # the tool point at (0.45, 0, 0.25) m
 theta0_start: [0.0, -0.18483, 0.0, -2.49674, 0.0, 2.31191, 0.7854]

@@ -18,17 +18,18 @@ name: baselines
 scenario: ../panda_table.yaml
 controllers: [proposed, wp, osc, impedance]
 cases:
+  # the largest variations first (the sweep runs its cases in this order)
   - &nominal {duration: 1.5}
-  - {<<: *nominal, plant.payload.mass: 1.0}
-  - {<<: *nominal, plant.payload.mass: 2.0}
   - {<<: *nominal, plant.payload.mass: 3.0}
   - {<<: *nominal, plant.mass_scale: [0.8]}
   - {<<: *nominal, plant.mass_scale: [1.2]}
   - {<<: *nominal, plant.wall.stiffness: 3.0e3}
-  - {<<: *nominal, plant.wall.stiffness: 3.0e4}
   - {<<: *nominal, plant.wall.stiffness: 1.0e5}
-  - {<<: *nominal, sensors.force_noise_std: 0.5}
   - {<<: *nominal, sensors.force_noise_std: 2.0}
-  - {<<: *nominal, unknown_wall_tilt_deg: 12.0, plant.wall.normal: [0.0, -0.08715574, 0.99619470]}
   - {<<: *nominal, unknown_wall_tilt_deg: 12.0, plant.wall.normal: [0.0, -0.17364818, 0.98480775]}
+  - {<<: *nominal, plant.payload.mass: 1.0}
+  - {<<: *nominal, plant.payload.mass: 2.0}
+  - {<<: *nominal, plant.wall.stiffness: 3.0e4}
+  - {<<: *nominal, sensors.force_noise_std: 0.5}
+  - {<<: *nominal, unknown_wall_tilt_deg: 12.0, plant.wall.normal: [0.0, -0.08715574, 0.99619470]}
 seeds: [1]
