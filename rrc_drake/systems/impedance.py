@@ -1,6 +1,5 @@
 """franka_ros's Cartesian impedance controller with a force set-point (``kind: impedance``)."""
 
-
 from dataclasses import dataclass, field
 
 import numpy as np

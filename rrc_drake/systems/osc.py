@@ -1,6 +1,5 @@
 """Isaac Lab's hybrid operational-space controller as a scenario controller (``kind: osc``)."""
 
-
 import math
 from dataclasses import dataclass, field
 
