@@ -32,7 +32,7 @@ endurance: $(VENV)/.installed
 	$(BIN)/python -m rrc_drake.endurance --duration 600 3600 --out $(OUT)
 
 # Parameter studies on dask.distributed (rrc_drake/sweep, examples/sweeps/): resumable, rerun to continue.
-STUDIES := robustness robustness_after_0.5s maps rho
+STUDIES := robustness robustness_after_0.5s maps rho baselines
 studies: $(VENV)/.installed
 	@# Exit 3 (a run diverged) is a finding of a study (e.g. WP on a plant with less damping), not a failure.
 	@for s in $(STUDIES); do \

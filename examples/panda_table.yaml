@@ -38,6 +38,20 @@ trajectory:
   P_d: [10.0]             # [N] into the table
 controllers:
   proposed:               # model-free: map (18), the posture objective takes up null-space gravity
+    # The task's bounds (issue 9): metrics.md shows each bound, the value and pass/fail, and a bound that
+    # fails makes `rrc-drake simulate`/`reproduce` exit 4. Keys: metrics.json's ("after" = t >= settle_time).
+    # They judge proposed and wp (the same block, *task_bounds). jt documents its divergence; osc and
+    # impedance miss them at every gain tried (docs/baselines.md) and are reported beside, without a verdict.
+    acceptance: &task_bounds
+      max:
+        max_abs_Ep_after_0.5s: 1.0e-3      # [m]
+        max_abs_Eo_after_0.5s: 0.01        # [rad]
+        max_abs_Ef_after_0.5s: 1.0         # [N]
+        max_joint_excursion_rad: 0.5       # [rad] from theta(0), over the whole run
+        saturated_fraction: 0.0            # no sample with a joint at its effort limit
+        contact_lost_s_after_0.5s: 0.0     # [s] never off the table
+      min:
+        min_P_after_0.5s: 5.0              # [N] pressing at least half the 10 N set-point at every sample
     map: constrained
     rho: 1.0
     objective: posture    # theta_nom = theta(0)
@@ -69,27 +83,44 @@ controllers:
       K_vp: {initial: 10.0, k1: 0.0}
   jt:                     # map (16) alone, no objective: the self-motion drifts under gravity
     map: jacobian_transpose
-    # The runtime monitor stops it (a wrist torque held at its 12 N*m limit for limits.chatter_window), so
-    # the acceptance bounds below, for runs that complete, do not judge it.
+    # The runtime monitor stops it (a wrist torque held at its 12 N*m limit for limits.chatter_window).
     expected_status: diverged
     position: *xy
     orientation: *rot
     force: *normal
   wp:                     # (27), model-based comparison controller (its model includes gravity)
     map: weighted_pseudoinverse
+    acceptance: *task_bounds
     position: *xy
     orientation: *rot
     force: *normal
-# The task's bounds (issue 9), checked for every controller that is expected to complete (proposed and wp;
-# jt documents its divergence): metrics.md shows each bound, the value and pass/fail, and a bound that
-# fails makes `rrc-drake simulate`/`reproduce` exit 4. Keys: metrics.json's ("after" = t >= settle_time).
-acceptance:
-  max:
-    max_abs_Ep_after_0.5s: 1.0e-3      # [m]
-    max_abs_Eo_after_0.5s: 0.01        # [rad]
-    max_abs_Ef_after_0.5s: 1.0         # [N]
-    max_joint_excursion_rad: 0.5       # [rad] from theta(0), over the whole run
-    saturated_fraction: 0.0            # no sample with a joint at its effort limit
-    contact_lost_s_after_0.5s: 0.0     # [s] never off the table
-  min:
-    min_P_after_0.5s: 5.0              # [N] pressing at least half the 10 N set-point at every sample
+  # The baselines (issue 18, docs/baselines.md), model-based (the nominal model's M, C·v, g; the firmware's
+  # g(q) added). Tuning, on this nominal plant, examples/tune_baselines.py (4 s runs; bounds after 0.5 s):
+  # the anchors' defaults first, then a small staged grid, to the smallest max|E_p| that keeps the bounds
+  # (1 mm, 0.01 rad, 1 N, 0.5 rad, no saturation, never off the table) and no chatter (the torque's
+  # increment changing sign at < 50 % of the samples). No gain set kept every bound; the rule then was: the
+  # fewest bounds broken, then the smallest max|E_p|.
+  #  osc, defaults (K_p 100, K_f 0.1): E_p 15.4 mm, E_o 0.83 mrad, E_f 1.69 N. Grid K_p {1e3, 3e3, 1e4, 3e4}
+  #   × K_o {1e2, 1e3, 3e3, 1e4, 3e4} × K_f {0.1, 1, 3} (17 of its points): E_p is the lag of a
+  #   stationary-target law, 2|ẋ_d|/√K_p (2.87 mm at 3e3, 1.60 at 1e4); from K_p 1e4 the motion part
+  #   pushes the force axis through Λ (S_m acts after Λ): E_f 4.2–155 N, off the table at K_f < 3.
+  #   Chosen K_p 3e3, K_o 1e4, K_f 3: E_p 2.87 mm (the one bound missed), E_o 0.01 mrad, E_f 0.15 N.
+  #  impedance, defaults (K 200 N/m, 10 N·m/rad, PI 1/2): E_p 18.7 mm, E_o 27.3 mrad, E_f 7.3 N. Grid
+  #   K {2e3, 2e4, 5e4, 1e5} × K_rot {10, 30, 50, 70, 100} × PI {(1, 2), (2, 2), (0.5, 5), (1, 10),
+  #   (3, 30)} (14 of its points): K_rot ≥ 50 chatters (D = 2√K on the wrist's small inertia is unstable at
+  #   1 ms, the rate limit bounds it to ±1 N·m per sample); k_i ≥ 10 or k_p 3 loses the table (the force
+  #   axis has no damping: franka's D is 2√K, zero where K is). Chosen K 5e4, K_rot 30, PI (2, 2): E_p
+  #   0.75 mm, E_o 12.3 mrad and E_f 5.6 N missed.
+  osc:                    # Isaac Lab's hybrid operational-space controller
+    kind: osc
+    osc:
+      stiffness_position: [3000.0]
+      stiffness_orientation: [10000.0]
+      force_stiffness: [3.0]
+  impedance:              # franka_ros's Cartesian impedance controller + a force PI on the table's normal
+    kind: impedance
+    impedance:
+      translational_stiffness: [50000.0]
+      rotational_stiffness: [30.0]
+      force_kp: 2.0
+      force_ki: 2.0

@@ -36,12 +36,21 @@ from rrc_drake.systems.adaptive import (
     OrientationLawParams,
     PositionLawParams,
 )
+from rrc_drake.systems.impedance import ImpedanceParams
 from rrc_drake.systems.maps import MAP_SYSTEMS
 from rrc_drake.systems.monitor import RuntimeLimits
+from rrc_drake.systems.osc import OscParams
 from rrc_drake.systems.trajectory import DesiredTrajectoryParams
 
 #: F→T maps by name: the first line of each map system's docstring (its equation, model-free or not).
 MAP_NAMES: dict[str, str] = {name: cls.__doc__.strip().splitlines()[0] for name, cls in MAP_SYSTEMS.items()}
+
+#: Controller kinds: the paper's two-step controller (the default) and the two baselines (docs/baselines.md).
+CONTROLLER_KINDS: dict[str, str] = {
+    "paper": "the paper's adaptive Cartesian controller (4)-(6) and an F→T map (model-free unless the map)",
+    "osc": "Isaac Lab's hybrid operational-space controller (model-based: M, g)",
+    "impedance": "franka_ros's Cartesian impedance controller with a force PI (model-based: C·v, g)",
+}
 
 
 @dataclass
@@ -97,6 +106,12 @@ class ControllerConfig:
         acceptance: this controller's bounds, added to the scenario's ``acceptance`` (a metric in both
             takes this one's bound). A controller with ``expected_status: diverged`` is judged by these
             only: the scenario's bounds are for runs that complete.
+        kind: one of :data:`CONTROLLER_KINDS`: "paper" (the default: the adaptive laws and ``map``), "osc"
+            (Isaac Lab's operational-space controller, its gains in ``osc``) or "impedance" (franka_ros's
+            Cartesian impedance controller, its gains in ``impedance``). The baselines use the controller
+            model (``controller_model``) and ignore map, rho, objective, the laws and gravity_compensation.
+        osc: :class:`~rrc_drake.systems.osc.OscParams` (kind "osc").
+        impedance: :class:`~rrc_drake.systems.impedance.ImpedanceParams` (kind "impedance").
     """
 
     map: str = "jacobian_transpose"
@@ -112,6 +127,9 @@ class ControllerConfig:
     force: ForceLawParams = field(default_factory=ForceLawParams)
     constraint: ConstraintLawParams = field(default_factory=ConstraintLawParams)
     acceptance: AcceptanceConfig = field(default_factory=AcceptanceConfig)
+    kind: str = "paper"
+    osc: OscParams = field(default_factory=OscParams)
+    impedance: ImpedanceParams = field(default_factory=ImpedanceParams)
 
 
 @dataclass
@@ -199,6 +217,9 @@ class Scenario:
             assumed to close the gap to the wall; a tip farther from the wall at θ(0) than
             ``max_approach_speed × settle_time`` is refused (it would not be in contact when the "after"
             metrics begin).
+        unknown_wall_tilt_deg: the largest angle [deg] between the task frame's force axis and
+            −plant.wall.normal that the scenario accepts: a wall tilted in a way the controllers are not told
+            (their task frame keeps the nominal wall). 0 (the default): the force axis must be −normal.
     """
 
     name: str = "scenario"
@@ -222,6 +243,7 @@ class Scenario:
     start_tolerance: float = 5e-3
     max_approach_speed: float = 0.1
     hardware: HardwareConfig = field(default_factory=HardwareConfig)
+    unknown_wall_tilt_deg: float = 0.0
 
 
 #: The longest run a scenario may ask for [s]: at a 1 ms log period its logs take about 1 GB.
@@ -384,6 +406,18 @@ def _check_posture(where: str, posture: PostureParams, n: int) -> None:
         raise ScenarioError(f"{where}.posture.weights must be > 0, got {posture.weights!r}")
 
 
+def _check_kind(where: str, c: ControllerConfig, frame: TaskFrameConfig, n: int | None) -> None:
+    """The controller's kind and, for a baseline, its parameter section (the sizes need the task frame)."""
+    if c.kind not in CONTROLLER_KINDS:
+        raise ScenarioError(f"{where}.kind: unknown kind {c.kind!r}; one of {', '.join(CONTROLLER_KINDS)}")
+    if c.kind == "paper":
+        return
+    try:
+        getattr(c, c.kind).validate(frame.l_p, frame.l_o, frame.j, n)
+    except (ValueError, TypeError) as e:
+        raise ScenarioError(f"{where}.{c.kind}.{_first_line(e)}") from e
+
+
 def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
     """Checks the fields that the dataclasses alone cannot; raises :class:`ScenarioError` naming the field.
 
@@ -445,7 +479,7 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
             )
     sizes = _law_sizes(s.task_frame, num_joints) if frame_ok else None
     for name, c in s.controllers.items():
-        _check_controller(errors, name, c, sizes, num_joints)
+        _check_controller(errors, name, c, s.task_frame, sizes, num_joints)
     with errors.check():
         maps = [c.map for c in s.controllers.values()]
         if s.theta0 == "optimal" and all(m in MAP_NAMES for m in maps) and "constrained" not in maps:
@@ -453,15 +487,33 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
             raise ScenarioError("theta0: 'optimal' needs a controller with map 'constrained' (its objective)")
     _check_simulator(errors, s)
     with errors.check():
-        frame, wall = s.task_frame, s.plant.wall
-        if frame_ok and frame.j == 1 and not np.allclose(frame.R_force[0], -wall.unit_normal, atol=1e-9):
-            raise ScenarioError(
-                f"task_frame.axes: the force axis {frame.axes[frame.l_p]!r} must point into the wall, "
-                f"i.e. equal −plant.wall.normal = {(-wall.unit_normal).tolist()!r}"
-            )
+        _finite("unknown_wall_tilt_deg", s.unknown_wall_tilt_deg, nonnegative=True)
+        if frame_ok:
+            _check_wall_axis(s)
     with errors.check():
         _check_acceptance(s)
     errors.raise_if_any()
+
+
+def _check_wall_axis(s: Scenario) -> None:
+    """The force axis points into the wall: equal to −normal, or within ``unknown_wall_tilt_deg`` of it (a
+    wall tilted in a way the controllers are not told)."""
+    frame, wall = s.task_frame, s.plant.wall
+    if frame.j != 1:
+        return
+    if s.unknown_wall_tilt_deg > 0:
+        cos = float(np.clip(frame.R_force[0] @ -wall.unit_normal, -1.0, 1.0))
+        tilt = math.degrees(math.acos(cos))
+        if tilt > s.unknown_wall_tilt_deg + 1e-9:
+            raise ScenarioError(
+                f"plant.wall.normal is tilted {tilt:.6g}° from the task frame's force axis, more than "
+                f"unknown_wall_tilt_deg = {s.unknown_wall_tilt_deg!r}"
+            )
+    elif not np.allclose(frame.R_force[0], -wall.unit_normal, atol=1e-9):
+        raise ScenarioError(
+            f"task_frame.axes: the force axis {frame.axes[frame.l_p]!r} must point into the wall, "
+            f"i.e. equal −plant.wall.normal = {(-wall.unit_normal).tolist()!r}"
+        )
 
 
 def _check_theta0(s: Scenario, num_joints: int | None) -> None:
@@ -497,7 +549,12 @@ def _check_theta0(s: Scenario, num_joints: int | None) -> None:
 
 
 def _check_controller(
-    errors: ErrorCollector, name: str, c: ControllerConfig, sizes: dict | None, num_joints: int | None
+    errors: ErrorCollector,
+    name: str,
+    c: ControllerConfig,
+    frame: TaskFrameConfig,
+    sizes: dict | None,
+    num_joints: int | None,
 ) -> None:
     """One controller's fields (each law's problems are its own)."""
     where = f"controllers.{name}"
@@ -531,6 +588,8 @@ def _check_controller(
                 _check_initial_values(where, law, getattr(c, law), sizes[law])
     with errors.check():
         _finite(f"{where}.period", c.period, positive=True)
+    with errors.check():
+        _check_kind(where, c, frame, num_joints)
     if c.map == "constrained":
         with errors.check():
             if c.objective == "posture" and num_joints is not None:
