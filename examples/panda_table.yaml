@@ -81,6 +81,26 @@ controllers:
       d_p: {initial: 0.0, k1: 500.0}
       K_pp: {initial: 50.0, k1: 0.0}
       K_vp: {initial: 10.0, k1: 0.0}
+  proposed_hw:            # proposed, for the robot (docs/hardware.md): rrc-drake hil / control
+    # The Panda's 1 N*m-per-ms torque-rate limit (libfranka, and hardware.max_torque_rate) destabilizes the
+    # force loop of `proposed` on the table (the hil run stops at 0.39 s); K_vf 500 -> 1000 (more damping of
+    # the approach rate) holds every bound over 8 s with both rate limits on. Simulated here as well.
+    map: constrained
+    rho: 1.0
+    objective: posture
+    null_space: auto
+    position: *xy
+    orientation: *rot
+    force:
+      K_I: {initial: 120.0, k1: 3.53}
+      K_pf: {initial: 3.0, k1: 0.331}
+      K_vf: {initial: 1000.0, k1: 0.0}
+    constraint:
+      W_p: 1.0
+      W_v: 0.1
+      d_p: {initial: 0.0, k1: 500.0}
+      K_pp: {initial: 50.0, k1: 0.0}
+      K_vp: {initial: 10.0, k1: 0.0}
   jt:                     # map (16) alone, no objective: the self-motion drifts under gravity
     map: jacobian_transpose
     # The runtime monitor stops it (a wrist torque held at its 12 N*m limit for limits.chatter_window).
@@ -124,3 +144,9 @@ controllers:
       rotational_stiffness: [30.0]
       force_kp: 2.0
       force_ki: 2.0
+# The robot side of `rrc-drake control | sim-robot | hil` (docs/hardware.md); unused by simulate.
+hardware:
+  # drake-franka-driver passes --low_pass_freq (30 Hz by default) to libfranka, which filters every torque
+  # command; with it no gain set tried here was stable on the table (6 variants, all stopped within 0.5 s).
+  # Run the driver with --low_pass_freq=1000 (libfranka: filter off), as the simulated driver does here.
+  driver_low_pass_hz: 1000.0

@@ -61,7 +61,7 @@ from rrc_drake.report import PAPER_SCENARIOS, write_outputs
 EXAMPLES = EXAMPLES_DIR
 
 #: The example scenarios beyond the paper that ``reproduce`` runs (each judged by its own ``acceptance``).
-OTHER_EXAMPLES = ("panda_table", "xarm7_table")
+OTHER_EXAMPLES = ("panda_table", "xarm7_table", "panda_tilted_wall")
 
 
 def _objective(scenario: Scenario) -> tuple[TaskKinematics, KinematicObjective] | None:

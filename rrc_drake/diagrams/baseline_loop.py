@@ -23,7 +23,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink
 
 from rrc_drake.diagrams.arm_model import SetArmParameters
-from rrc_drake.diagrams.closed_loop import ClosedLoop, ControllerModelConfig
+from rrc_drake.diagrams.loop_parts import ClosedLoop, ControllerModelConfig
 from rrc_drake.diagrams.measurement import AddMeasurements
 from rrc_drake.diagrams.plant import AddSensors, ArmAndWall, MakeControllerPlant
 from rrc_drake.diagrams.scenario import Scenario
@@ -119,7 +119,7 @@ def MakeBaselineClosedLoop(
                 P_measured = noisy.get_output_port()
             builder.Connect(P_measured, control.GetInputPort("P"))
         truth = sensors if meas.trivial else AddSensors(builder, arm, frame, theta0, prefix="true_")
-        monitor = RuntimeMonitor(n, j, config.period, scenario.limits)
+        monitor = RuntimeMonitor(n, j, config.period, scenario.limits, arm.effort_limits)
         builder.AddNamedSystem("runtime_monitor", monitor)
         builder.Connect(state_port, monitor.GetInputPort("joint_state"))
         builder.Connect(control.GetOutputPort("T"), monitor.GetInputPort("T"))

@@ -29,6 +29,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, SetArmParameters
+from rrc_drake.diagrams.baseline_loop import MakeBaselineClosedLoop
 from rrc_drake.diagrams.fused_loop import MakeFusedClosedLoop
 from rrc_drake.diagrams.initial_pose import SolveToolPose
 from rrc_drake.diagrams.logs import CHUNK_SAMPLES, IN_MEMORY_ROWS, LogCollector, LogStore, StoredRows
@@ -201,9 +202,7 @@ def MakeClosedLoop(
     builder = DiagramBuilder()
     arm = AddArmAndWall(builder, scenario.plant)
     theta0 = InitialConfiguration(scenario) if theta0 is None else np.asarray(theta0, dtype=float)
-    if config.kind != "paper":  # Isaac Lab's OSC, franka_ros's impedance (docs/baselines.md)
-        from rrc_drake.diagrams.baseline_loop import MakeBaselineClosedLoop  # it imports this module
-
+    if scenario.controllers[controller_name].kind != "paper":  # OSC, impedance (docs/baselines.md)
         return MakeBaselineClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat, fused)
     if fused:
         return MakeFusedClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat)

@@ -486,6 +486,7 @@ def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
             # Without an objective "optimal" has no meaning; the scenario must say which objective.
             raise ScenarioError("theta0: 'optimal' needs a controller with map 'constrained' (its objective)")
     _check_simulator(errors, s)
+    errors.add(*s.hardware.validate())  # unused by simulate, but a bad value is bad input everywhere
     with errors.check():
         _finite("unknown_wall_tilt_deg", s.unknown_wall_tilt_deg, nonnegative=True)
         if frame_ok:

@@ -138,6 +138,8 @@ def StabilityOf(scenario: Scenario, theta0: np.ndarray) -> dict[str, ControllerS
     contact_theta = None
     linearizers: dict[float, PlantLinearizer] = {}
     for name, config in scenario.controllers.items():
+        if config.kind != "paper":  # the baselines' laws are not linearized (CheckStability: not checked)
+            continue
         if config.period not in linearizers:
             linearizers[config.period] = PlantLinearizer(scenario, config.period)
         linearizer = linearizers[config.period]
@@ -203,6 +205,11 @@ def CheckStability(scenario: Scenario, theta0: np.ndarray, refuse: bool = True) 
                 f"stability check of {scenario.name!r} failed: {text} (--no-stability-check skips it)"
             ) from e
         return {name: {"stability_spectral_radius": None} for name in scenario.controllers}
+    unchecked = {  # the baseline kinds (docs/baselines.md): the linear model covers the paper's laws only
+        name: {"stability_spectral_radius": None, "stability_not_checked": f"kind {c.kind}"}
+        for name, c in scenario.controllers.items()
+        if c.kind != "paper"
+    }
     refused = [
         r.message()
         for name, r in results.items()
@@ -210,4 +217,4 @@ def CheckStability(scenario: Scenario, theta0: np.ndarray, refuse: bool = True) 
     ]
     if refuse and refused:
         raise ScenarioError(f"stability check of {scenario.name!r}: " + "; ".join(refused))
-    return {name: r.metrics() for name, r in results.items()}
+    return {**{name: r.metrics() for name, r in results.items()}, **unchecked}

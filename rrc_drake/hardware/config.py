@@ -4,8 +4,7 @@ The defaults are Drake's: the channels of ``drake-franka-driver`` (``PANDA_STATU
 1 kHz status, torque mode, and the Panda's firmware adding gravity to the commanded torque.
 """
 
-from __future__ import annotations
-
+# No `from __future__ import annotations`: Drake's yaml_load_typed reads the fields' real types.
 import math
 from dataclasses import dataclass
 

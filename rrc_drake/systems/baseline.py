@@ -36,7 +36,7 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Even
 
 from rrc_drake.kinematics import KinematicsSample, TaskFrameConfig, TaskKinematics
 from rrc_drake.systems.maps import ControllerModel, all_finite, saturate
-from rrc_drake.systems.monitor import RuntimeLimits, limit_violation
+from rrc_drake.systems.monitor import ChatterCheck, RuntimeLimits, limit_violation
 from rrc_drake.systems.sensors import ContactForceSensor
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
@@ -142,7 +142,12 @@ class BaselineController(LeafSystem):
         self.n, self.m, self.j, self.l_p = n, m, j, l_p
         self.slices: dict[str, slice] = {}
         c = 0
-        sizes = (("T", n), ("y", m), ("ydot", m), ("P", j), ("F", m), ("law", self.law_state_size()))
+        self._chatter = ChatterCheck(self.limits, self.period, n, self.effort_limits)
+        monitor = self._chatter.size if fused else 0  # the runtime monitor's chatter counters (fused only)
+        sizes = (
+            ("T", n), ("y", m), ("ydot", m), ("P", j), ("F", m), ("law", self.law_state_size()),
+            ("monitor", monitor),
+        )  # fmt: skip
         for name, size in sizes:
             self.slices[name] = slice(c, c + size)
             c += size
@@ -248,6 +253,8 @@ class BaselineController(LeafSystem):
         x_new[sl["law"]] = law_new
         if self._fused:
             reason = limit_violation(self.limits, s_true[n:], T, P_true)
+            if not reason:  # T_{k−1} is the state's T (0 before the first sample)
+                reason = self._chatter(T, x[sl["T"]], x[sl["monitor"]], x_new[sl["monitor"]])
             if reason:
                 return EventStatus.ReachedTermination(self, reason)
         return EventStatus.Succeeded()
