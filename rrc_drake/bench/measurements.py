@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from rrc_drake import EXAMPLES_DIR
 from rrc_drake.bench.context import Bench, TimedRun, get, put
 from rrc_drake.bench.jit import cold_compile_time
 from rrc_drake.bench.runs import compare_runs, plant_only_wall_time, timed_run, with_simulator
@@ -29,7 +30,8 @@ from rrc_drake.bench.settings import (
     describe_settings,
 )
 from rrc_drake.bench.timers import update_stats, update_timers
-from rrc_drake.diagrams.scenario import Scenario
+from rrc_drake.diagrams.closed_loop import InitialConfiguration
+from rrc_drake.diagrams.scenario import LoadScenario, Scenario
 
 
 @dataclass(frozen=True)
@@ -235,6 +237,22 @@ def measure_jit_compile(bench: Bench) -> dict[str, Any]:
     return {"jit_compile_s": times["compile_s"], "profile.jit_compile": detail}
 
 
+def measure_hil(bench: Bench) -> dict[str, Any]:
+    """hil_memq: the Panda task (``proposed_hw``) over an in-process memq LCM bus, paced at real time (10 s;
+    --quick 0.3 s): the controller update's wall time (p50, p99, max), late cycles and the age of the status
+    at each update (rrc_drake.hardware)."""
+    from rrc_drake.hardware.hil import RunHil
+
+    scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
+    duration = 0.3 if bench.config.run_duration is not None else 10.0
+    run = RunHil(scenario, "proposed_hw", InitialConfiguration(scenario), duration, realtime_rate=1.0)
+    stats = run.controller.stats.summary(run.controller.control.period)
+    bench.log(
+        f"  hil_memq: {run.status}, {stats['cycles']} cycles, update p50 {stats['update_us_p50']:.0f} µs"
+    )
+    return {"hil_memq": {**stats, "status": run.status, "sim_time_s": run.sim_time_s}}
+
+
 #: The benchmark, in the order it runs (later measurements reuse the runs of "realtime_factor").
 MEASUREMENTS: tuple[Measurement, ...] = (
     Measurement(
@@ -275,6 +293,7 @@ MEASUREMENTS: tuple[Measurement, ...] = (
     Measurement("integrators", measure_integrators, ("integrators",), requires=("fast_vs_reference",)),
     Measurement("scaling", measure_scaling, _paths(("scaling", "diagram.scaling"), SCALING_KEYS)),
     Measurement("jit_compile_s", measure_jit_compile, ("jit_compile_s", "profile.jit_compile")),
+    Measurement("hil_memq", measure_hil, ("hil_memq",)),
 )
 
 

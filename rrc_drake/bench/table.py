@@ -311,6 +311,20 @@ def _integrator_lines(result: dict) -> list[str]:
     return lines
 
 
+def _hil_lines(result: dict) -> list[str]:
+    """The loop timing of the real-time HIL run over memq (rrc_drake.hardware)."""
+    h = result.get("hil_memq")
+    if not h:
+        return []
+    return [
+        "",
+        f"hil over memq, real time ({h['sim_time_s']:g} s, {h['status']}): controller update p50 / p99 / max "
+        f"{h['update_us_p50']:.0f} / {h['update_us_p99']:.0f} / {h['update_us_max']:.0f} µs; "
+        f"{h['late_cycles']} of {h['cycles']} cycles late (> 1.5 periods apart); status age p50 / p99 / max "
+        f"{h['status_age_ms_p50']:.2f} / {h['status_age_ms_p99']:.2f} / {h['status_age_ms_max']:.2f} ms",
+    ]
+
+
 def _target_lines(result: dict) -> list[str]:
     rows = targets(result)
     met = sum(t.met(v) is True for t, v in rows)
@@ -328,6 +342,7 @@ SECTIONS = (
     _scaling_lines,
     _jit_lines,
     _fast_vs_reference_lines,
+    _hil_lines,
     _integrator_lines,
     _stage_lines,
     _missed_update_lines,

@@ -32,8 +32,12 @@ def _parser(command: str) -> argparse.ArgumentParser:
     if command in ("control", "sim-robot"):
         parser.add_argument("--lcm", default=None, help="LCM URL (default: hardware.lcm_url)")
     parser.add_argument("--duration", type=float, default=None, help="[s] (default: the scenario's)")
-    if command == "control":
+    if command in ("control", "hil"):
         parser.add_argument("--stats", action="store_true", help="print the loop timing at the end")
+    if command == "hil":
+        parser.add_argument(
+            "--realtime", action="store_true", help="pace the run at real time (for meaningful --stats)"
+        )
     if command == "sim-robot":
         parser.add_argument("--out", default=None, help="write the robot's truth logs to this .npz file")
     return parser
@@ -129,7 +133,7 @@ def _hil(args) -> int:
 
     scenario, name, theta0 = _load(args)
     start = time.perf_counter()
-    run = RunHil(scenario, name, theta0)
+    run = RunHil(scenario, name, theta0, realtime_rate=1.0 if args.realtime else 0.0)
     hil = compute_metrics(HilRunResult(run, scenario, name), settle_time=scenario.settle_time)
     equivalent = SimulateEquivalent(scenario, name)
     sim = compute_metrics(
@@ -141,6 +145,8 @@ def _hil(args) -> int:
     for k in keys:
         print(f"{k:40s} {hil[k]:12.5g} {sim.get(k) or float('nan'):12.5g}")
     print(f"wall time {time.perf_counter() - start:.1f} s; status {run.status}")
+    if args.stats:
+        print(json.dumps(run.controller.stats.summary(run.controller.control.period), indent=1))
     if run.reason:
         return _stopped(run.reason, run.stopped_at_s or 0.0)
     return 0

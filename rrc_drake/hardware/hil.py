@@ -69,17 +69,21 @@ def RunHil(
     theta0: np.ndarray,
     duration: float | None = None,
     monitor=None,
+    realtime_rate: float = 0.0,
 ) -> HilRun:
     """Runs both sides over memq for ``duration`` (default: the scenario's) as fast as the machine can.
 
     Args:
         monitor: a Simulator monitor (``simulator.set_monitor``), e.g. to interrupt a run in a test.
+        realtime_rate: > 0 paces the run at that multiple of real time (``--realtime``, the bench's loop
+            timing: the status age and late cycles mean something only then); 0 runs as fast as it can.
     """
     diagram, robot, controller, lcm = MakeHil(scenario, controller_name, theta0)
     simulator = Simulator(diagram)
     ConfigureIntegrator(simulator, FAST_SIMULATOR)  # the fast configuration's integrator, as simulate's
     if monitor is not None:
         simulator.set_monitor(monitor)
+    simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
     SetRobotInitialState(robot, context, scenario, theta0)
     duration = scenario.duration if duration is None else duration
