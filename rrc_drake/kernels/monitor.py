@@ -12,6 +12,8 @@ and the run is stopped when some s_i,k or f_i,k reaches the window W (in samples
 function of its Context alone. A torque of exactly 0 never counts as a flip (the first sample's T_{−1} = 0).
 """
 
+import math
+
 from numba import njit
 
 #: What :func:`chatter_step` found: nothing, a joint held at its effort limit, a joint flipping sign.
@@ -46,3 +48,23 @@ def chatter_step(
             elif check_flips and f >= window:
                 kind, joint = CHATTER_FLIPPING, i
     return kind, joint
+
+
+@njit(cache=True)
+def _largest_abs(x):  # pragma: no cover (compiled)
+    """max |x_i| (0 for an empty x), NaN if any entry is NaN."""
+    out = 0.0
+    for value in x:
+        if value != value:
+            return value
+        out = max(out, abs(value))
+    return out
+
+
+@njit(cache=True)
+def worst_sample(v, T, P):  # pragma: no cover (compiled)
+    """(max |θ̇_i|, ‖T‖, max |P_i|), NaN where an entry is NaN."""
+    torque = 0.0
+    for x in T:
+        torque += x * x
+    return _largest_abs(v), math.sqrt(torque), _largest_abs(P)

@@ -31,9 +31,8 @@ from rrc_drake.kernels import maps
 from rrc_drake.kernels.chain import chain_kinematics, task_coordinates
 from rrc_drake.kernels.laws import force_law, tracking_law
 from rrc_drake.kernels.linalg import cholesky_solve, matvec
-from rrc_drake.kernels.monitor import chatter_step
+from rrc_drake.kernels.monitor import chatter_step, worst_sample
 from rrc_drake.kernels.trajectory import circle_profile, cosine_profile
-from rrc_drake.systems.monitor import _worst
 
 # Header of ``ci``: sizes and choices.
 I_N, I_M, I_LP, I_LO, I_J, I_R, I_K = 0, 1, 2, 3, 4, 5, 6
@@ -295,7 +294,7 @@ def _monitor(cf, ci, v, T, P, x, x_new):  # pragma: no cover
     chatter (STATUS_CHATTER · kind + joint); the chatter counters are x[ci[I_MON]:][:2n], written to x_new.
     """
     limits = _block(cf, ci, B_LIMITS)
-    speed, torque, force = _worst(v, T, P)
+    speed, torque, force = worst_sample(v, T, P)
     if not speed <= limits[0]:  # also true for NaN
         return 1
     if not torque <= limits[1]:

@@ -17,10 +17,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, EventStatus, LeafSystem
 
-from rrc_drake.kernels.monitor import CHATTER_FLIPPING, CHATTER_SATURATED, chatter_step
+from rrc_drake.kernels.monitor import CHATTER_FLIPPING, CHATTER_SATURATED, chatter_step, worst_sample
 
 
 @dataclass
@@ -58,33 +57,13 @@ class RuntimeLimits:
                 raise ValueError(f"limits.{name} must be true or false, got {getattr(self, name)!r}")
 
 
-@njit(cache=True)
-def _largest_abs(x):  # pragma: no cover (compiled)
-    """max |x_i| (0 for an empty x), NaN if any entry is NaN."""
-    out = 0.0
-    for value in x:
-        if value != value:
-            return value
-        out = max(out, abs(value))
-    return out
-
-
-@njit(cache=True)
-def _worst(v, T, P):  # pragma: no cover (compiled)
-    """(max |θ̇_i|, ‖T‖, max |P_i|), NaN where an entry is NaN."""
-    torque = 0.0
-    for x in T:
-        torque += x * x
-    return _largest_abs(v), math.sqrt(torque), _largest_abs(P)
-
-
 def limit_violation(limits: RuntimeLimits, v: np.ndarray, T: np.ndarray, P: np.ndarray) -> str:
     """ "" if the sample is within ``limits``, else the reason (the first violated limit, with its value).
 
     Args:
         v: θ̇ (n,) [rad/s]; T: the applied torque (n,) [N·m]; P: the contact force (j,) [N].
     """
-    speed, torque, force = _worst(v, T, P)
+    speed, torque, force = worst_sample(v, T, P)
     if not speed <= limits.max_joint_speed:  # also true for NaN
         return f"joint speed {speed:.4g} rad/s beyond limits.max_joint_speed = {limits.max_joint_speed:g}"
     if not torque <= limits.max_torque_norm:
