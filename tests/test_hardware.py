@@ -16,7 +16,7 @@ from pydrake.systems.lcm import LcmInterfaceSystem
 
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.scenario import LoadScenario, ScenarioError
+from rrc_drake.diagrams.scenario import AcceptanceConfig, LoadScenario, ScenarioError
 from rrc_drake.hardware.controller_side import CommandZeroTorque, MakeControllerSide
 from rrc_drake.hardware.hil import HilRunResult, RunHil, SimulateEquivalent
 from rrc_drake.hardware.safety import joint_limit_violation, rate_limited
@@ -148,6 +148,8 @@ def test_hil_matches_simulate_and_its_commands_respect_the_rate_and_effort_limit
     scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
     scenario.duration = 0.3
     scenario.settle_time = 0.1
+    scenario.controllers = {"proposed": scenario.controllers["proposed"]}
+    scenario.controllers["proposed"].acceptance = AcceptanceConfig()  # its bounds are for 8 s, after 0.5 s
     # Only the message path differs from simulate: no torque-rate limits, no driver low-pass (the Panda's
     # table gains are not stable with them: docs/hardware.md).
     scenario.hardware.max_torque_rate = 1.0e3

@@ -537,8 +537,12 @@ def test_pure_force_task_regulates(split_runs, fused):
 def test_splits_fused_equals_modular(split_runs, name):
     _, modular = split_runs[name, False]
     _, fused = split_runs[name, True]
+    # The compiled step composes the same kernels with loops instead of BLAS: equal to round-off.
     for key in ("t", "theta", "T", "F", "y", "E_p", "E_f", "adaptive_state"):
-        np.testing.assert_array_equal(fused.signals[key], modular.signals[key], err_msg=key)
+        scale = max(1.0, float(np.abs(modular.signals[key]).max(initial=0.0)))
+        np.testing.assert_allclose(
+            fused.signals[key], modular.signals[key], rtol=0, atol=1e-12 * scale, err_msg=key
+        )
 
 
 # ----------------------------------------------------------------------------------------------------------
