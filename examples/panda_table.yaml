@@ -40,7 +40,7 @@ controllers:
   proposed:               # model-free: map (18), the posture objective takes up null-space gravity
     # The task's bounds (issue 9): metrics.md shows each bound, the value and pass/fail, and a bound that
     # fails makes `rrc-drake simulate`/`reproduce` exit 4. Keys: metrics.json's ("after" = t >= settle_time).
-    # They judge proposed and wp (the same block, *task_bounds). jt documents its divergence; osc and
+    # They judge proposed, proposed_hw and wp (the same block, *task_bounds). jt documents its divergence; osc and
     # impedance miss them at every gain tried (docs/baselines.md) and are reported beside, without a verdict.
     acceptance: &task_bounds
       max:
@@ -89,6 +89,7 @@ controllers:
     rho: 1.0
     objective: posture
     null_space: auto
+    acceptance: *task_bounds
     position: *xy
     orientation: *rot
     force:
