@@ -214,3 +214,54 @@ def test_ctrl_c_commands_zero_torque_and_is_reraised(panda):
         cs.CommandZeroTorque = original
     assert len(seen) == 1 and 19_000 <= seen[0] <= 21_000
     assert list(lcm_commands[-1].joint_torque) == [0.0] * 7
+
+
+def test_the_force_estimate_under_joint_torque_noise_has_the_predicted_covariance(panda):
+    """τ_ext + ε, ε ~ N(0, σ² I): the estimate P̂ = R_f(−f̂) with f̂ = (J_v J_vᵀ)⁻¹ J_v (τ_ext + ε) (the compiled
+    step's force_from_generalized) errs by R_f (J_v J_vᵀ)⁻¹ J_v ε, of variance σ² R_f (J_v J_vᵀ)⁻¹ R_fᵀ."""
+    from rrc_drake.diagrams.closed_loop import ScenarioKinematics
+    from rrc_drake.kernels.step import force_from_generalized
+    from rrc_drake.systems.fused import motion_rows
+
+    theta0 = np.asarray(panda.theta0)
+    kin = ScenarioKinematics(panda, theta0)
+    R_c, R_f = motion_rows(kin), kin.task_frame.R_force
+    Jv = kin.evaluate(theta0).Jv_WE
+    f_true = np.array([0.0, 0.0, 10.0])  # the table pushing the tool up with 10 N
+    tau = Jv.T @ f_true
+    sigma, rng = 0.5, np.random.default_rng(7)
+    P = np.empty(1)
+    estimates = []
+    for _ in range(4000):
+        assert force_from_generalized(Jv, R_c, R_f, tau + sigma * rng.standard_normal(7), P)
+        estimates.append(P[0])
+    estimates = np.array(estimates)
+    predicted_std = sigma * np.sqrt(R_f @ np.linalg.inv(Jv @ Jv.T) @ R_f.T)[0, 0]
+    assert abs(estimates.mean() - 10.0) < 4 * predicted_std / np.sqrt(len(estimates))  # unbiased
+    assert abs(estimates.std() / predicted_std - 1.0) < 0.05  # 4000 samples: the std's own error is ~1 %
+    assert predicted_std > sigma  # at this pose J_v's small singular values amplify the torque noise
+
+
+def test_the_torque_rate_is_limited_to_the_pandas_1_nm_per_sample(panda):
+    """The first samples ask for tens of N·m (the 10 N force error, the held weight); the command ramps."""
+    robot = HandDrivenRobot(panda)
+    assert robot.run(30) is None
+    robot.lcm.HandleSubscriptions(0)
+    T = np.array([c.joint_torque for c in robot.commands])
+    assert np.max(np.abs(T[-1])) > 5.0  # it asked for more than one step
+    steps = np.abs(np.diff(np.vstack([np.zeros(7), T]), axis=0))
+    assert np.max(steps) <= 1.0 + 1e-12
+    assert np.isclose(np.max(steps), 1.0)  # the limit is what bounds it
+
+
+def test_the_runtime_monitor_stops_the_hardware_loop_as_in_simulation(panda):
+    scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
+    scenario.limits.max_joint_speed = 0.5  # [rad/s]
+    robot = HandDrivenRobot(scenario)
+    assert robot.run(3) is None
+    v = np.zeros(7)
+    v[2] = 0.8
+    robot.lcm.Publish("PANDA_STATUS", _status(robot.theta0, v, utime=1000 * (robot.k + 1)).encode())
+    robot.lcm.HandleSubscriptions(0)
+    status = robot.run(3, publish=False)
+    assert status is not None and "joint speed" in status.message()
