@@ -10,8 +10,8 @@
 #   the table tilted 5° / 10° about x (plant.wall.normal) while every task frame keeps the flat table: an
 #     unknown tilt, declared with unknown_wall_tilt_deg (the scenario check would otherwise refuse a force
 #     axis that is not −normal)
-# 13 cases × 4 controllers = 52 runs of 1.5 s each (the ramp and the first 35 % of a turn; the bounds after
-# 0.5 s), to keep the study short on the shared, loaded machine. Run: make studies, or
+# 13 cases × 4 controllers = 52 runs of the task's 8 s (two turns; the bounds after 0.5 s). Run: make studies,
+# or
 #   python -m rrc_drake.sweep examples/sweeps/baselines.yaml --out out/studies/baselines --workers 1
 # then the table and the figures per variation: python -m rrc_drake.baseline_study out/studies/baselines
 name: baselines
@@ -19,7 +19,7 @@ scenario: ../panda_table.yaml
 controllers: [proposed, wp, osc, impedance]
 cases:
   # the largest variations first (the sweep runs its cases in this order)
-  - &nominal {duration: 1.5}
+  - &nominal {duration: 8.0}
   - {<<: *nominal, plant.payload.mass: 3.0}
   - {<<: *nominal, plant.mass_scale: [0.8]}
   - {<<: *nominal, plant.mass_scale: [1.2]}
