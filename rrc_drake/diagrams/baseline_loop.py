@@ -20,10 +20,10 @@ from __future__ import annotations
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from rrc_drake.diagrams.arm_model import SetArmParameters
-from rrc_drake.diagrams.loop_parts import ClosedLoop, ControllerModelConfig
+from rrc_drake.diagrams.loop_parts import ClosedLoop, ControllerModelConfig, MeasuredForce
 from rrc_drake.diagrams.measurement import AddMeasurements
 from rrc_drake.diagrams.plant import AddSensors, ArmAndWall, MakeControllerPlant
 from rrc_drake.diagrams.scenario import Scenario
@@ -111,13 +111,7 @@ def MakeBaselineClosedLoop(
                 builder.Connect(traj.GetOutputPort(name), control.GetInputPort(name))
         builder.Connect(meas.joint_state, control.GetInputPort("joint_state"))
         if j:
-            P_measured = sensors.force.GetOutputPort("P")
-            if meas.force_noise is not None:
-                noisy = builder.AddNamedSystem("force_noise_adder", Adder(2, j))
-                builder.Connect(P_measured, noisy.get_input_port(0))
-                builder.Connect(meas.force_noise, noisy.get_input_port(1))
-                P_measured = noisy.get_output_port()
-            builder.Connect(P_measured, control.GetInputPort("P"))
+            builder.Connect(MeasuredForce(builder, sensors, meas), control.GetInputPort("P"))
         truth = sensors if meas.trivial else AddSensors(builder, arm, frame, theta0, prefix="true_")
         monitor = RuntimeMonitor(n, j, config.period, scenario.limits, arm.effort_limits)
         builder.AddNamedSystem("runtime_monitor", monitor)

@@ -11,7 +11,7 @@ import numpy as np
 from pydrake.geometry import MeshcatVisualizer
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import VectorLogSink
+from pydrake.systems.primitives import Adder, VectorLogSink
 
 from rrc_drake.diagrams.arm_model import PayloadConfig, SetArmParameters
 from rrc_drake.diagrams.measurement import Measurements
@@ -100,3 +100,15 @@ def StatePrefix(builder: DiagramBuilder, controller, size: int, name: str):
     )
     builder.Connect(state, split.get_input_port())
     return split.GetOutputPort(name)
+
+
+def MeasuredForce(builder: DiagramBuilder, sensors: Sensors, meas: Measurements):
+    """The force sensor's P (j) as the controller reads it: the sensor's output, plus the force noise of
+    :mod:`rrc_drake.diagrams.measurement` where the scenario has it (never in the logged P)."""
+    P_measured = sensors.force.GetOutputPort("P")
+    if meas.force_noise is None:
+        return P_measured
+    noisy = builder.AddNamedSystem("force_noise_adder", Adder(2, P_measured.size()))
+    builder.Connect(P_measured, noisy.get_input_port(0))
+    builder.Connect(meas.force_noise, noisy.get_input_port(1))
+    return noisy.get_output_port()

@@ -22,7 +22,6 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
-    Adder,
     ConstantVectorSource,
     LogVectorOutput,
     VectorLogSink,
@@ -34,6 +33,7 @@ from rrc_drake.diagrams.loop_parts import (
     ClosedLoop,
     MakeMap,
     MakeObjective,
+    MeasuredForce,
     NullSpace,
     StatePrefix,
 )
@@ -79,13 +79,7 @@ def MakeModularClosedLoop(
         for name in ("o_d", "odot_d", "oddot_d"):
             builder.Connect(zero_o.get_output_port(), controller.GetInputPort(name))
     if j:
-        P_measured = sensors.force.GetOutputPort("P")
-        if meas.force_noise is not None:
-            noisy = builder.AddNamedSystem("force_noise_adder", Adder(2, j))
-            builder.Connect(P_measured, noisy.get_input_port(0))
-            builder.Connect(meas.force_noise, noisy.get_input_port(1))
-            P_measured = noisy.get_output_port()
-        builder.Connect(P_measured, controller.GetInputPort("P"))
+        builder.Connect(MeasuredForce(builder, sensors, meas), controller.GetInputPort("P"))
 
     hold = builder.AddNamedSystem("sample_and_hold", ZeroOrderHold(period, 2 * n))
     builder.Connect(meas.joint_state, hold.get_input_port())
