@@ -140,7 +140,7 @@ def _hil(args) -> int:
         SimulateClosedLoop(MakeClosedLoop(equivalent, name, theta0, fused=True), equivalent),
         settle_time=scenario.settle_time,
     )
-    keys = [k for k in hil if k.startswith(("max_abs", "rms", "max_T", "min_P")) and hil[k] is not None]
+    keys = [k for k in hil if k.startswith(("max_abs", "rms", "max_torque", "min_P")) and hil[k] is not None]
     print(f"{'metric':40s} {'hil (memq)':>12s} {'simulate':>12s}")
     for k in keys:
         print(f"{k:40s} {hil[k]:12.5g} {sim.get(k) or float('nan'):12.5g}")
