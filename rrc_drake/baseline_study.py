@@ -78,10 +78,15 @@ def load(out: Path) -> list[dict]:
     return [r for r in rows if r.get("metrics")] + [r for r in rows if not r.get("metrics")]
 
 
-def _fmt(x: float | None) -> str:
+def _value(x: float | None) -> float:
+    return math.nan if x is None else float(x)
+
+
+def _fmt(x: float | None, scale: float = 1.0) -> str:
+    """``x × scale`` to 3 digits; "—" for a metric a run did not reach (None) or not finite."""
     if x is None or not math.isfinite(x):
         return "—"
-    return f"{x:.3g}"
+    return f"{x * scale:.3g}"
 
 
 def summary(rows: list[dict]) -> str:
@@ -126,7 +131,7 @@ def summary(rows: list[dict]) -> str:
                 continue
             m = r["metrics"]
             cell = (
-                f"{_fmt(m['max_abs_Ep_after_0.5s'] * 1e3)} / {_fmt(m['max_abs_Eo_after_0.5s'] * 1e3)} / "
+                f"{_fmt(m['max_abs_Ep_after_0.5s'], 1e3)} / {_fmt(m['max_abs_Eo_after_0.5s'], 1e3)} / "
                 f"{_fmt(m['max_abs_Ef_after_0.5s'])}, {_fmt(m['max_torque_norm_after_0.5s'])}"
             )
             cells.append(
@@ -164,7 +169,7 @@ def figures(rows: list[dict], folder: Path) -> list[Path]:
             points.sort(key=lambda p: p[0])
             for ax, (key, _, scale) in zip(axes, panels, strict=True):
                 xs = [p[0] for p in points]
-                ys = [p[1]["metrics"][key] * scale for p in points]
+                ys = [_value(p[1]["metrics"].get(key)) * scale for p in points]  # NaN: not reached
                 ax.plot(xs, ys, marker="o", label=c)
                 bad = [(x, y) for (x, r), y in zip(points, ys, strict=True) if r["status"] != "complete"]
                 if bad:
