@@ -39,6 +39,7 @@ studies: $(VENV)/.installed
 		$(BIN)/python -m rrc_drake.sweep examples/sweeps/$$s.yaml --out $(OUT)/studies/$$s; \
 		rc=$$?; [ $$rc -eq 0 -o $$rc -eq 3 ] || exit $$rc; \
 	done
+	$(BIN)/python -m rrc_drake.baseline_study $(OUT)/studies/baselines
 
 # Not part of `make test`: renders every animation of $(OUT)/animations (written first by
 # `rrc-drake reproduce --animate --force` if there are none) in headless Chromium and saves a screenshot
