@@ -18,15 +18,20 @@ from pathlib import Path
 
 import numpy as np
 
-#: The Panda task's bounds (panda_table.yaml's acceptance; README "Beyond the paper"): metric key → bound.
-BOUNDS = {
-    "max_abs_Ep_after_0.5s": 1e-3,
-    "max_abs_Eo_after_0.5s": 0.01,
-    "max_abs_Ef_after_0.5s": 1.0,
-    "max_joint_excursion_rad": 0.5,
-    "saturated_fraction": 0.0,
-    "contact_lost_s_after_0.5s": 0.0,
-}
+
+def _task_bounds() -> tuple[dict[str, float], dict[str, float]]:
+    """The Panda task's (upper, lower) bounds, read from panda_table.yaml's acceptance (its ``proposed``
+    controller's): metric key → bound."""
+    from rrc_drake import EXAMPLES_DIR
+    from rrc_drake.diagrams.scenario import ControllerAcceptance, LoadScenario
+
+    upper, lower, _ = ControllerAcceptance(
+        LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml"), "proposed"
+    )
+    return upper, lower
+
+
+BOUNDS, LOWER_BOUNDS = _task_bounds()
 #: (metric key, label, scale to the table's unit).
 COLUMNS = [
     ("max_abs_Ep_after_0.5s", "max|E_p| after 0.5 s [mm]", 1e3),
@@ -70,7 +75,9 @@ def within(row: dict) -> bool:
     m = row.get("metrics") or {}
     if row.get("status") != "complete":
         return False
-    return all(m.get(k) is not None and m[k] <= b + 1e-15 for k, b in BOUNDS.items())
+    return all(m.get(k) is not None and m[k] <= b + 1e-15 for k, b in BOUNDS.items()) and all(
+        m.get(k) is not None and m[k] >= b for k, b in LOWER_BOUNDS.items()
+    )
 
 
 def load(out: Path) -> list[dict]:

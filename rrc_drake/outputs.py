@@ -55,6 +55,17 @@ def _error(text: str, why: str) -> OutputError:
     return OutputError(f"--out {text!r}: {why}")
 
 
+def FirstExistingFolder(path: Path, text: str, error) -> Path:
+    """The nearest of ``path`` and its parents that exists; ``error(text, why)`` is raised where ``path`` or a
+    parent is a file (shared by ``--out`` here and a sweep's ``--out``, :mod:`rrc_drake.sweep.folder`)."""
+    for ancestor in [path, *path.parents]:
+        if ancestor.exists() and not ancestor.is_dir():
+            if ancestor == path:
+                raise error(text, "is a file, not a folder")
+            raise error(text, f"is below {str(ancestor)!r}, which is a file, not a folder")
+    return next(p for p in [path, *path.parents] if p.exists())
+
+
 class OutputFolder:
     """``--out``, checked on construction (nothing is written); ``with`` it for the staging folder.
 
@@ -91,12 +102,7 @@ class OutputFolder:
             raise _error(
                 text, "is the current folder or holds it; write the outputs into a folder of their own"
             )
-        for ancestor in [path, *path.parents]:
-            if ancestor.exists() and not ancestor.is_dir():
-                if ancestor == path:
-                    raise _error(text, "is a file, not a folder")
-                raise _error(text, f"is below {str(ancestor)!r}, which is a file, not a folder")
-        existing = next(p for p in [path, *path.parents] if p.exists())
+        existing = FirstExistingFolder(path, text, _error)
         if existing != path and not os.access(existing, os.W_OK | os.X_OK):
             raise _error(text, f"cannot create folders in {str(existing)!r} (permission denied)")
         if path.exists():

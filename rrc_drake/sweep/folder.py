@@ -34,6 +34,7 @@ import os
 from pathlib import Path
 from types import TracebackType
 
+from rrc_drake.outputs import FirstExistingFolder
 from rrc_drake.sweep.spec import Run, Sweep, SweepError
 
 __all__ = ["LOCK", "MANIFEST", "RESULTS", "SweepFolder", "spec_sha256"]
@@ -93,12 +94,7 @@ class SweepFolder:
 
     def _check_path(self) -> None:
         path, text = self.path, self.text
-        for ancestor in [path, *path.parents]:
-            if ancestor.exists() and not ancestor.is_dir():
-                if ancestor == path:
-                    raise _error(text, "is a file, not a folder")
-                raise _error(text, f"is below {str(ancestor)!r}, which is a file, not a folder")
-        existing = next(p for p in [path, *path.parents] if p.exists())
+        existing = FirstExistingFolder(path, text, _error)
         if not os.access(existing, os.W_OK | os.X_OK):
             what = "it" if existing == path else f"{str(existing)!r}"
             raise _error(text, f"cannot write into {what} (permission denied)")
