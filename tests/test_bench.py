@@ -58,6 +58,10 @@ def test_folded_pose_puts_the_tip_on_the_wall() -> None:
 
 RUN_KEYS = {"sim1b_proposed", "sim1b_wp", "sim2_proposed", "sim2_wp", "panda_proposed"}
 NEW_KEYS = {"closed_loop_vs_plant_sim1b", "jit_compile_s"}  # issue 10, item 5
+HIL_KEYS = {  # issue 19, item 7: the loop timing of the real-time HIL run over memq
+    "cycles", "update_us_p50", "update_us_p99", "update_us_max", "late_cycles", "status_age_ms_p50",
+    "status_age_ms_p99", "status_age_ms_max", "status", "sim_time_s",
+}  # fmt: skip
 
 
 def _check_issue_keys(block: dict, scaling_n: list[int], runs: set[str] = RUN_KEYS) -> None:
@@ -88,7 +92,9 @@ def test_run_benchmark_smoke(quick_bench: tuple[dict, dict, str]) -> None:
     result, saved, text = quick_bench
     scaling_n = list(QUICK.scaling_n)
     sections = {"profile", "configuration", "diagram", "fast_vs_reference", "integrators"}
-    assert set(saved) == ISSUE_KEYS | NEW_KEYS | sections
+    assert set(saved) == ISSUE_KEYS | NEW_KEYS | sections | {"hil_memq"}
+    hil = saved["hil_memq"]
+    assert set(hil) == HIL_KEYS and hil["status"] == "complete" and hil["cycles"] >= 250  # 0.3 s at 1 kHz
     # The issue's keys: the fast configuration; the modular diagram's under "diagram", same structure.
     _check_issue_keys(saved, scaling_n, RUN_KEYS | {"plant_only_sim1b"})
     assert set(saved["diagram"]) == ISSUE_KEYS  # no reference runs: no realtime_factor_reference
