@@ -356,8 +356,8 @@ def _NamedSignals(
             signals[key] = signals[key].copy()
             signals[key][-1] = value
         traj = loop.fused.trajectory
-        signals["x_d"] = _sampled(traj.x_d, t, frame.l_p)
-        signals["P_d"] = _sampled(traj.P_d, t, frame.j)
+        signals["x_d"] = SampledAt(traj.x_d, t, frame.l_p)
+        signals["P_d"] = SampledAt(traj.P_d, t, frame.j)
     for name in ("P", "P_d", "x_d"):  # a subspace of size 0 has no sensor, no set-point and no logger
         signals.setdefault(name, np.zeros((len(t), 0)))
     # Tracking errors E_p = x_d − x, E_f = P_d − P from the logged signals (the same numbers as Adder/Gain
@@ -372,7 +372,7 @@ def _NamedSignals(
     return signals
 
 
-def _sampled(fn, t: np.ndarray, size: int) -> np.ndarray:
+def SampledAt(fn, t: np.ndarray, size: int) -> np.ndarray:
     """fn(t_i) for every log time, into one (len(t), size) array (no list of small arrays)."""
     out = np.empty((len(t), size))
     for i, ti in enumerate(t):

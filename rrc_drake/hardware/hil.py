@@ -23,7 +23,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem
 
-from rrc_drake.diagrams.closed_loop import ConfigureIntegrator, RunResult, ScenarioKinematics
+from rrc_drake.diagrams.closed_loop import ConfigureIntegrator, RunResult, SampledAt, ScenarioKinematics
 from rrc_drake.diagrams.scenario import FAST_SIMULATOR, Scenario
 from rrc_drake.hardware.controller_side import AdvanceSafely, ControllerSide, MakeControllerSide
 from rrc_drake.hardware.robot_side import (
@@ -123,8 +123,7 @@ def HilRunResult(run: HilRun, scenario: Scenario, controller_name: str) -> RunRe
     kin = ScenarioKinematics(scenario, run.controller.theta0)
     y = np.array([kin.evaluate(x[:n]).y for x in state])
     trajectory = DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory)
-    x_d = np.array([trajectory.x_d(ti) for ti in t]).reshape(len(t), frame.l_p)
-    P_d = np.array([trajectory.P_d(ti) for ti in t]).reshape(len(t), frame.j)
+    x_d, P_d = SampledAt(trajectory.x_d, t, frame.l_p), SampledAt(trajectory.P_d, t, frame.j)
     P = run.logs["robot.P"] if frame.j else np.zeros((len(t), 0))
     T = np.zeros((len(t), n))
     sent = run.logs["controller.T_command"]  # logged at t_k: the command published at t_{k−1} + offset
