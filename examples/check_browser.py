@@ -133,8 +133,9 @@ def main(argv: list[str] | None = None) -> int:
         png = html.with_suffix(".png")
         png.unlink(missing_ok=True)
         problem = ""
-        start = time.perf_counter()
+        times = []  # every attempt's wall time: a retry is reported, not hidden
         for attempt in range(1, ATTEMPTS + 1):  # a loaded machine can stall headless Chromium: retry
+            start = time.perf_counter()
             try:
                 result = screenshot(chromium, html, png)
                 problem = check(png)
@@ -143,14 +144,14 @@ def main(argv: list[str] | None = None) -> int:
                     problem += f" (chromium exit {result.returncode}: {last})"
             except subprocess.TimeoutExpired:
                 problem = f"chromium timed out ({attempt} of {ATTEMPTS} attempts)"
+            times.append(f"{time.perf_counter() - start:.1f} s" + (" (failed)" if problem else ""))
             if not problem:
                 break
-            start = time.perf_counter()  # the time of the last attempt
         failures += bool(problem)
         size = html.stat().st_size / 1e6
-        took = time.perf_counter() - start
         status = "FAIL" if problem else "ok  "
-        print(f"{status} {html.name} ({size:.1f} MB, {took:.1f} s) -> {png.name} {problem}", flush=True)
+        took = ", then ".join(times)
+        print(f"{status} {html.name} ({size:.1f} MB, {took}) -> {png.name} {problem}", flush=True)
     print(f"{len(pages) - failures} of {len(pages)} animations rendered; screenshots in {folder}/")
     return failures
 

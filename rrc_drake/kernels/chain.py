@@ -69,7 +69,9 @@ def chain_kinematics(q, X_pre, axes, kinds, X_post, X_tip, X_WE, Jv, Jw, a, o): 
         _joint_motion(kinds[i], axes[i], q[i], motion)
         _mul4(tmp, motion, T)
         _mul4(T, X_post[i], tmp)
-        T[:, :] = tmp
+        for r in range(4):  # loops, not T[:, :] = tmp: its shape check compiles numba's string formatting
+            for c in range(4):
+                T[r, c] = tmp[r, c]
     _mul4(T, X_tip, X_WE)
     p0, p1, p2 = X_WE[0, 3], X_WE[1, 3], X_WE[2, 3]
     for i in range(n):

@@ -44,6 +44,14 @@ def matmul_bt(A, B, out):  # pragma: no cover
 
 
 @njit(cache=True)
+def put(dst, at, src):  # pragma: no cover (compiled)
+    """dst[at : at + len(src)] = src, as a loop: a slice assignment's shape check compiles numba's string
+    formatting (seconds of a cold compile) into every kernel that has one."""
+    for i in range(src.shape[0]):
+        dst[at + i] = src[i]
+
+
+@njit(cache=True)
 def matvec(A, x, out):  # pragma: no cover (compiled)
     """out = A x."""
     for r in range(A.shape[0]):

@@ -30,7 +30,7 @@ from numba import njit
 from rrc_drake.kernels import maps
 from rrc_drake.kernels.chain import chain_kinematics, task_coordinates
 from rrc_drake.kernels.laws import force_law, tracking_law
-from rrc_drake.kernels.linalg import cholesky_solve, matvec
+from rrc_drake.kernels.linalg import cholesky_solve, matvec, put
 from rrc_drake.kernels.monitor import chatter_step, worst_sample
 from rrc_drake.kernels.trajectory import circle_profile, cosine_profile
 
@@ -73,7 +73,9 @@ STATUS_CHATTER = 1000
 MAP_JT, MAP_CONSTRAINED, MAP_MIN_TORQUE, MAP_MIN_KE, MAP_WP = 0, 1, 2, 3, 4
 
 
-@njit(cache=True)
+# inline="always" (numba IR): called with a constant b, a compiled callee would be specialized (compiled
+# again) for each literal value; inlined, it is typed in place.
+@njit(cache=True, inline="always")
 def _block(cf, ci, b):  # pragma: no cover (compiled)
     o = ci[HEADER + 2 * b]
     return cf[o : o + ci[HEADER + 2 * b + 1]]
@@ -114,7 +116,7 @@ def force_from_generalized(Jv, R_c, R_f, tau, P):  # pragma: no cover
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _kinematics(q, cf, ci, y, J, Jv):  # pragma: no cover
     """y, J (task rows) and the world translational Jacobian Jv at θ = q (the serial-chain kernel)."""
     n = ci[I_N]
@@ -151,30 +153,35 @@ def _kinematics(q, cf, ci, y, J, Jv):  # pragma: no cover
     )
 
 
-@njit(cache=True)
-def _measure(s, tau, cf, ci, kin_in, y, ydot, J, P, force):  # pragma: no cover
-    """y, ẏ, J at the joint state s and (if ``force``) P from ``tau`` (τ_c, or P itself in force mode 1)."""
-    n, m, j = ci[I_N], ci[I_M], ci[I_J]
-    Jv = np.empty((3, n))
+@njit(cache=True, inline="always")
+def _motion(s, cf, ci, kin_in, y, ydot, J, Jv):  # pragma: no cover
+    """y, ẏ, J and the world translational Jacobian Jv at the joint state s."""
+    n, m = ci[I_N], ci[I_M]
     if ci[I_CHAIN]:
         _kinematics(s[:n], cf, ci, y, J, Jv)
     else:  # Drake's kinematics, evaluated by the caller: [y | J | Jv]
-        y[:] = kin_in[:m]
-        J[:, :] = kin_in[m : m + m * n].reshape((m, n))
-        Jv[:, :] = kin_in[m + m * n : m + m * n + 3 * n].reshape((3, n))
+        put(y, 0, kin_in[:m])
+        put(J.reshape(m * n), 0, kin_in[m : m + m * n])
+        put(Jv.reshape(3 * n), 0, kin_in[m + m * n : m + m * n + 3 * n])
     matvec(J, s[n:], ydot)
-    if j == 0 or not force:
+
+
+@njit(cache=True, inline="always")
+def _force(cf, ci, Jv, tau, P):  # pragma: no cover
+    """P from ``tau``: τ_c (force mode 0, :func:`force_from_generalized`), or P itself (mode 1)."""
+    j = ci[I_J]
+    if j == 0:
         return True
     if ci[I_FORCE] == 0:
         k = ci[I_K]
         return force_from_generalized(
             Jv, _block(cf, ci, B_RC).reshape((k, 3)), _block(cf, ci, B_RF).reshape((j, 3)), tau, P
         )
-    P[:] = tau[:j]
+    put(P, 0, tau[:j])
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _trajectory(t, cf, ci, x_d, xdot_d, xddot_d, P_d):  # pragma: no cover
     """x_d, ẋ_d, ẍ_d (cosine or circle profile; 2: given in x_d… by the caller) and P_d = P_d0 + Ṗ_d t."""
     l_p = ci[I_LP]
@@ -203,20 +210,20 @@ def _trajectory(t, cf, ci, x_d, xdot_d, xddot_d, P_d):  # pragma: no cover
         P_d[i] = P_d0[i] + P_dot[i] * t
 
 
-@njit(cache=True)
-def _law_args(cf, ci, b, size, p):  # pragma: no cover
-    """(W_1, W_2, G0 (size×p), k1, k2, decay, h) of block b: [W_1, W_2, decay, h | G0 | k1 | k2]."""
-    d = _block(cf, ci, b)
+@njit(cache=True, inline="always")
+def _law_args(d, size, p):  # pragma: no cover
+    """(W_1, W_2, G0 (size×p), k1, k2, decay, h) of a law's block d: [W_1, W_2, decay, h | G0 | k1 | k2]."""
     e = 4 + size * p
     return d[0], d[1], d[4:e].reshape((size, p)), d[e : e + p], d[e + p : e + 2 * p], d[2], d[3]
 
 
-@njit(cache=True)
-def _tracking(cf, ci, b, x, x_new, u_at, z_at, y_d, ydot_d, yddot_d, y, ydot):  # pragma: no cover
-    """Law (4)/(19) of block b: u into x_new[u_at:], its state block at z_at; returns the block's size."""
+@njit(cache=True, inline="always")
+def _tracking(d, x, x_new, u_at, z_at, y_d, ydot_d, yddot_d, y, ydot):  # pragma: no cover
+    """Law (4)/(19) with the law's block d: u into x_new[u_at:], its state block at z_at; returns the block's
+    size. (d, not the block's index: a constant index would compile this once per law.)"""
     size = y.shape[0]
     p = 1 + 5 * size
-    W_p, W_v, G0, k1, k2, decay, h = _law_args(cf, ci, b, size, p)
+    W_p, W_v, G0, k1, k2, decay, h = _law_args(d, size, p)
     zs = 2 * size * p
     u = np.empty(size)
     tracking_law(
@@ -236,11 +243,11 @@ def _tracking(cf, ci, b, x, x_new, u_at, z_at, y_d, ydot_d, yddot_d, y, ydot):  
         h,
         u,
     )
-    x_new[u_at : u_at + size] = u
+    put(x_new, u_at, u)
     return zs
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cartesian_laws(cf, ci, x, x_new, x_d, xdot_d, xddot_d, P_d, y, ydot, P):  # pragma: no cover
     """The Cartesian controller (6): laws (4) on x_p and x_o (held at 0), (5) on P; F at x_new[ctrl:]."""
     l_p, l_o, j = ci[I_LP], ci[I_LO], ci[I_J]
@@ -248,20 +255,21 @@ def _cartesian_laws(cf, ci, x, x_new, x_d, xdot_d, xddot_d, P_d, y, ydot, P):  #
     c = ci[I_CTRL]
     z = c + l + j
     if l_p:
-        z += _tracking(cf, ci, B_LAW_P, x, x_new, c, z, x_d, xdot_d, xddot_d, y[:l_p], ydot[:l_p])
+        z += _tracking(_block(cf, ci, B_LAW_P), x, x_new, c, z, x_d, xdot_d, xddot_d, y[:l_p], ydot[:l_p])
     if l_o:
         zero = np.zeros(l_o)
-        z += _tracking(cf, ci, B_LAW_O, x, x_new, c + l_p, z, zero, zero, zero, y[l_p:l], ydot[l_p:l])
+        d = _block(cf, ci, B_LAW_O)
+        z += _tracking(d, x, x_new, c + l_p, z, zero, zero, zero, y[l_p:l], ydot[l_p:l])
     if j:
         p = 1 + 3 * j
-        W_pf, W_If, G0, k1, k2, decay, h = _law_args(cf, ci, B_LAW_F, j, p)
+        W_pf, W_If, G0, k1, k2, decay, h = _law_args(_block(cf, ci, B_LAW_F), j, p)
         zs = j + 2 * j * p
         u = np.empty(j)
         force_law(x[z : z + zs], x_new[z : z + zs], P_d, P, ydot[l:], W_pf, W_If, G0, k1, k2, decay, h, u)
-        x_new[c + l : c + l + j] = u
+        put(x_new, c + l, u)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _map(cf, ci, J, F, v, model, dg, F_c, T):  # pragma: no cover
     """The F→T map [+ G(θ)], clipped to the effort limits; returns a map kernel's status."""
     n = ci[I_N]
@@ -288,7 +296,7 @@ def _map(cf, ci, J, F, v, model, dg, F_c, T):  # pragma: no cover
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _monitor(cf, ci, v, T, P, x, x_new):  # pragma: no cover
     """The runtime monitor's checks (rrc_drake.systems.monitor) of θ̇, T, P: 0, the passed limit (1-3), or a
     chatter (STATUS_CHATTER · kind + joint); the chatter counters are x[ci[I_MON]:][:2n], written to x_new.
@@ -329,17 +337,21 @@ def control_step(t, s, sm, tau, tau_m, noise, model, gdg, kin_in, x, x_new, cf, 
     for i in range(2 * n):  # NaN or inf: stop before anything is computed from it
         if not np.isfinite(s[i]):
             return 4
-    y, ydot, J, P = np.empty(m), np.empty(m), np.empty((m, n)), np.empty(j)
+    y, ydot, J, Jv, P = np.empty(m), np.empty(m), np.empty((m, n)), np.empty((3, n)), np.empty(j)
     kin_size = m + m * n + 3 * n
-    if not _measure(s, tau, cf, ci, kin_in[:kin_size], y, ydot, J, P, True):
-        P[:] = np.nan
-    x_new[ci[I_Y] : ci[I_Y] + m] = y  # the logs keep the plant's truth
-    x_new[ci[I_YDOT] : ci[I_YDOT] + m] = ydot
-    x_new[ci[I_P] : ci[I_P] + j] = P
+    _motion(s, cf, ci, kin_in[:kin_size], y, ydot, J, Jv)
+    if not _force(cf, ci, Jv, tau, P):
+        for i in range(j):
+            P[i] = np.nan
+    put(x_new, ci[I_Y], y)  # the logs keep the plant's truth
+    put(x_new, ci[I_YDOT], ydot)
+    put(x_new, ci[I_P], P)
     v_true = s[n:]
     P_true = P.copy()
     if ci[I_MEASURED]:  # control from the sensors' view; τ_c gives the force at the plant's own pose
-        _measure(sm, tau_m, cf, ci, kin_in[kin_size:], y, ydot, J, P, ci[I_FORCE] == 1)
+        _motion(sm, cf, ci, kin_in[kin_size:], y, ydot, J, Jv)
+        if ci[I_FORCE] == 1:
+            _force(cf, ci, Jv, tau_m, P)
     if ci[I_NOISE]:
         for i in range(j):
             P[i] += noise[i]
@@ -347,7 +359,9 @@ def control_step(t, s, sm, tau, tau_m, noise, model, gdg, kin_in, x, x_new, cf, 
     x_d, xdot_d, xddot_d, P_d = np.empty(l_p), np.empty(l_p), np.empty(l_p), np.empty(j)
     if ci[I_TRAJ] == 2:  # a waypoint spline, sampled by the caller: [x_d | ẋ_d | ẍ_d] in kin_in's tail
         w = kin_in[2 * kin_size : 2 * kin_size + 3 * l_p]
-        x_d[:], xdot_d[:], xddot_d[:] = w[:l_p], w[l_p : 2 * l_p], w[2 * l_p :]
+        put(x_d, 0, w[:l_p])
+        put(xdot_d, 0, w[l_p : 2 * l_p])
+        put(xddot_d, 0, w[2 * l_p :])
     _trajectory(t, cf, ci, x_d, xdot_d, xddot_d, P_d)
     _cartesian_laws(cf, ci, x, x_new, x_d, xdot_d, xddot_d, P_d, y, ydot, P)
     F = x_new[ci[I_CTRL] : ci[I_CTRL] + m].copy()
@@ -358,12 +372,12 @@ def control_step(t, s, sm, tau, tau_m, noise, model, gdg, kin_in, x, x_new, cf, 
         psi, psidot, zero = gdg[:r], np.empty(r), np.zeros(r)
         matvec(dg, v, psidot)
         c = ci[I_CON]
-        _tracking(cf, ci, B_LAW_C, x, x_new, c, c + r, zero, zero, zero, psi, psidot)
-        F_c[:] = x_new[c : c + r]
-        x_new[ci[I_PSI] : ci[I_PSI] + r] = psi
+        _tracking(_block(cf, ci, B_LAW_C), x, x_new, c, c + r, zero, zero, zero, psi, psidot)
+        put(F_c, 0, x_new[c : c + r])
+        put(x_new, ci[I_PSI], psi)
     T = np.empty(n)
     status = _map(cf, ci, J, F, v, model, dg, F_c, T)
     if status:
         return 10 + status
-    x_new[:n] = T
+    put(x_new, 0, T)
     return _monitor(cf, ci, v_true, T, P_true, x, x_new)
