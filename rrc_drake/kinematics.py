@@ -214,7 +214,9 @@ class ChainConstants:
         if tip.body().index() not in welded:
             return None
         X_tip = plant.CalcRelativeTransform(context, previous, tip).GetAsMatrix4()
-        return cls(np.array(X_pre), np.array(axes, dtype=float), np.array(kinds), np.array(X_post), np.ascontiguousarray(X_tip))
+        # C order, as the compiled step's slices of its packed constants: one compiled chain kernel for both.
+        X_tip = np.ascontiguousarray(X_tip)
+        return cls(np.array(X_pre), np.array(axes, dtype=float), np.array(kinds), np.array(X_post), X_tip)
 
 
 class TaskKinematics:

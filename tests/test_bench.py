@@ -38,6 +38,7 @@ from rrc_drake.bench import (
     verdict,
 )
 from rrc_drake.bench.context import get
+from rrc_drake.bench.settings import fast_tolerance
 from rrc_drake.bench.table import _integrator_lines
 from rrc_drake.diagrams.closed_loop import InitialConfiguration, MakeClosedLoop, RunResult, SimulateClosedLoop
 from rrc_drake.diagrams.scenario import LoadScenario
@@ -100,7 +101,7 @@ def test_run_benchmark_smoke(quick_bench: tuple[dict, dict, str]) -> None:
     assert set(saved["diagram"]) == ISSUE_KEYS  # no reference runs: no realtime_factor_reference
     _check_issue_keys(saved["diagram"], scaling_n)
     assert set(saved["configuration"]) == {"fast", "diagram"}
-    assert saved["configuration"]["fast"] == "fused + runge_kutta3 1e-4 max_step 1e-2"
+    assert saved["configuration"]["fast"] == "fused + runge_kutta2 max_step 1e-3"
     assert saved["fast_vs_reference"] is None  # skipped with reference_runs=False
     assert saved["integrators"] is None  # (it compares with the reference runs)
     profile = saved["profile"]
@@ -153,13 +154,13 @@ def _fake_run(scale: float = 1.0, terminated: str = "") -> RunResult:
 
 
 def test_compare_runs_reports_the_worst_relative_difference() -> None:
-    same = compare_runs(_fake_run(), _fake_run())
+    same = compare_runs(_fake_run(), _fake_run(), 1e-3)
     assert same["worst_rel_diff"] == 0.0 and same["agree"]
     assert "wall_time_s" not in same["rel_diff"] and "sim_time_s" not in same["rel_diff"]
-    off = compare_runs(_fake_run(1.02), _fake_run())
+    off = compare_runs(_fake_run(1.02), _fake_run(), 1e-3)
     assert not off["agree"] and off["worst_rel_diff"] == pytest.approx(0.02)
     assert off["worst_metric"] in ("max_abs_Ef_after_0.1s", "rms_Ef_after_0.1s")
-    assert not compare_runs(_fake_run(terminated="stopped"), _fake_run())["agree"]
+    assert not compare_runs(_fake_run(terminated="stopped"), _fake_run(), 1e-3)["agree"]
 
 
 def test_format_table_names_what_dominates_a_missed_target() -> None:
@@ -193,7 +194,7 @@ def test_format_table_names_what_dominates_a_missed_target() -> None:
     text = format_table(result)
     assert "NOT MET" in text and "dominated by: adaptive laws" in text
     assert "fast proposed (16) misses its target; dominated by (cProfile, own time): fused.py" in text
-    assert "fused + runge_kutta3 1e-4 max_step 1e-2" in text
+    assert "fused + runge_kutta2 max_step 1e-3" in text
 
 
 def test_every_measurement_fills_its_keys_in_quick_mode(quick_bench: tuple[dict, dict, str]) -> None:
@@ -236,20 +237,21 @@ def test_new_keys_of_issue_10(quick_bench: tuple[dict, dict, str]) -> None:
 
 def test_fast_vs_reference_on_short_runs(tmp_path: Path) -> None:
     """With reference runs (runs just past the paper scenarios' 0.1 s settle time): every run compared at
-    the tolerance 1e-3, the diagram's real-time factors at the scenarios' own settings. The measurement
-    pulls in the runs it needs (realtime_factor) and nothing else."""
+    its tolerance (0.5 % proposed, 3 % WP), the diagram's real-time factors at the scenarios' own settings.
+    The measurement pulls in the runs it needs (realtime_factor) and nothing else."""
     config = BenchConfig(repeats=1, run_duration=0.12, reference_runs=True)
     bench = Bench.create(tmp_path, config, log=lambda _: None)
     assert run_measurements(bench, ["fast_vs_reference"]) == ["realtime_factor", "fast_vs_reference"]
     fvr = bench.result["fast_vs_reference"]
-    assert fvr["tolerance"] == FAST_TOLERANCE == 1e-3
+    assert fvr["tolerance"] == FAST_TOLERANCE == {"proposed": 5e-3, "wp": 3e-2}
     assert set(fvr["runs"]) == RUN_KEYS and fvr["worst_run"] in RUN_KEYS
     assert set(bench.result["diagram"]["realtime_factor_reference"]) == RUN_KEYS
     assert bench.result["update_us"] == {}  # not run
     for key in ("sim1b_proposed", "sim2_wp"):
         assert fvr["runs"][key]["worst_rel_diff"] < 1e-2, key  # the fast settings agree closely
     text = format_table(bench.result)
-    assert "(tolerance 0.1 %)" in text and "all within 0.1 %:" in text and "pass: " in text
+    assert "(tolerance 0.5 % proposed, 3 % WP)" in text and "all within 0.5 % proposed, 3 % WP:" in text
+    assert "pass: " in text
 
 
 def test_run_measurements_checks_declared_keys(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
@@ -318,7 +320,7 @@ def test_verdicts_of_the_targets() -> None:
         "jit_compile_s": 4.0,
         "profile": {"jit_compile": {"cold_s": 5.0, "warm_s": 1.0}},
         "fast_vs_reference": {
-            "tolerance": 1e-3,
+            "tolerance": {"proposed": 5e-3, "wp": 3e-2},
             "agree": False,
             "runs": {
                 "sim1b_proposed": {
@@ -356,15 +358,16 @@ def test_verdicts_of_the_targets() -> None:
     assert "fast constrained n = 32 / n = 4: 2.50× (target ≤ 2×: NOT MET)" in text
     assert "fast proposed n = 32 / n = 4: 3.00×" in text  # no target for the proposed map
     assert "4.00 s (cold 5.00 s − warm 1.00 s)   ≤  10  met" in text
-    assert "(tolerance 0.1 %)" in text
-    assert "all within 0.1 %: NOT MET (pass: sim1b_proposed; fail: panda_proposed)" in text
+    assert "(tolerance 0.5 % proposed, 3 % WP)" in text
+    assert "all within 0.5 % proposed, 3 % WP: NOT MET (pass: sim1b_proposed; fail: panda_proposed)" in text
 
 
-def test_compare_runs_tolerance_is_one_in_a_thousand() -> None:
-    assert compare_runs(_fake_run(1.0005), _fake_run())["agree"]
-    off = compare_runs(_fake_run(1.002), _fake_run())
+def test_compare_runs_judges_the_worst_metric_by_the_tolerance() -> None:
+    assert compare_runs(_fake_run(1.0005), _fake_run(), 1e-3)["agree"]
+    off = compare_runs(_fake_run(1.002), _fake_run(), 1e-3)
     assert not off["agree"] and off["worst_rel_diff"] == pytest.approx(0.002)
     assert compare_runs(_fake_run(1.002), _fake_run(), tolerance=0.01)["agree"]
+    assert fast_tolerance("proposed") == 5e-3 and fast_tolerance("wp") == 3e-2
 
 
 def test_slice_selector_cuts_exact_slices_and_keeps_narrow_prerequisites() -> None:

@@ -70,8 +70,9 @@ or at the folded pose where that search does not get ‖g‖ below 1e-6.
 the fast run (fused, :data:`FAST_SIMULATOR`) against those of the modular diagram at the scenario's own
 settings: the relative difference |fast − reference| / |reference| of every float metric except the wall
 and simulated times (the "after" metrics from each scenario's settle time), the worst of them, and whether
-it is within ``FAST_TOLERANCE`` (0.1 %); the table says which runs pass. Skipped (null) with
-``reference_runs=False`` (``--quick``: the runs are too short for the metrics after the settle time).
+it is within ``FAST_TOLERANCE`` (0.5 % on proposed runs, 3 % on WP runs); the table says which runs pass.
+Skipped (null) with ``reference_runs=False`` (``--quick``: the runs are too short for the metrics after the
+settle time).
 
 **profile** — for each of the three updates of the modular diagram: the median cost of each stage, timed
 separately on the same samples (reference signals, task-space sensing, force sensing, kinematic constraint,

@@ -28,6 +28,7 @@ from rrc_drake.bench.settings import (
     UPDATE_CASES,
     conf_key,
     describe_settings,
+    fast_tolerance,
 )
 from rrc_drake.bench.timers import update_stats, update_timers
 from rrc_drake.diagrams.closed_loop import InitialConfiguration
@@ -149,7 +150,9 @@ def measure_fast_vs_reference(bench: Bench) -> dict[str, Any]:
         _, run = timed_run(s, controller, bench.theta0[scen], 1)
         out[f"diagram.realtime_factor_reference.{key}"] = _rtf(run.sim_time_s, run.wall_time_s)
         bench.references[key] = run
-        comparisons[key] = compare_runs(bench.runs["fast"][key].run, run, settle_time=s.settle_time)
+        comparisons[key] = compare_runs(
+            bench.runs["fast"][key].run, run, fast_tolerance(controller), settle_time=s.settle_time
+        )
     worst = max(comparisons, key=lambda k: comparisons[k]["worst_rel_diff"])
     out["fast_vs_reference"] = {
         "fast": bench.result["configuration"]["fast"],
@@ -176,8 +179,8 @@ def measure_integrators(bench: Bench) -> dict[str, Any]:
         for key, scen, controller in RUN_CASES:
             s = with_simulator(bench.scenarios[scen], settings, bench.config.run_duration)
             _, run = timed_run(s, controller, bench.theta0[scen], bench.config.repeats, fused=True)
-            cmp = compare_runs(run, bench.references[key], settle_time=s.settle_time)
-            tolerance = INTEGRATOR_TOLERANCE["wp" if controller == "wp" else "proposed"]
+            tolerance = fast_tolerance(controller)
+            cmp = compare_runs(run, bench.references[key], tolerance, settle_time=s.settle_time)
             rows[key] = {
                 "realtime_factor": _rtf(run.sim_time_s, run.wall_time_s),
                 "worst_rel_diff": cmp["worst_rel_diff"],

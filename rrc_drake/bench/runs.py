@@ -9,13 +9,19 @@ import time
 from dataclasses import replace
 
 import numpy as np
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource, ZeroOrderHold
 from pydrake.trajectories import PiecewisePolynomial
 
-from rrc_drake.bench.settings import FAST_TOLERANCE, UNCOMPARED_METRICS
-from rrc_drake.diagrams.closed_loop import ClosedLoop, MakeClosedLoop, RunResult, SimulateClosedLoop
+from rrc_drake.bench.settings import UNCOMPARED_METRICS
+from rrc_drake.diagrams.closed_loop import (
+    ClosedLoop,
+    ConfigureIntegrator,
+    MakeClosedLoop,
+    RunResult,
+    SimulateClosedLoop,
+)
 from rrc_drake.diagrams.plant import AddArmAndWall
 from rrc_drake.diagrams.scenario import Scenario, SimulatorSettings
 from rrc_drake.metrics import SETTLE_S, compute_metrics
@@ -49,9 +55,7 @@ def plant_only_wall_time(loop: ClosedLoop, scenario: Scenario, t: np.ndarray, T:
     diagram = builder.Build()
     simulator = Simulator(diagram)
     settings = scenario.simulator
-    ResetIntegratorFromFlags(simulator, settings.integrator, settings.max_step)
-    if settings.integrator not in ("explicit_euler", "runge_kutta2", "semi_explicit_euler"):
-        simulator.get_mutable_integrator().set_target_accuracy(settings.accuracy)
+    ConfigureIntegrator(simulator, settings)
     context = simulator.get_mutable_context()
     plant_context = arm.plant.GetMyMutableContextFromRoot(context)
     arm.plant.SetPositions(plant_context, arm.model_instance, loop.theta0)
@@ -74,7 +78,7 @@ def timed_run(scenario: Scenario, controller: str, theta0: np.ndarray, repeats: 
 
 
 def compare_runs(
-    fast: RunResult, reference: RunResult, tolerance: float = FAST_TOLERANCE, settle_time: float = SETTLE_S
+    fast: RunResult, reference: RunResult, tolerance: float, settle_time: float = SETTLE_S
 ) -> dict:
     """The metrics of ``fast`` against those of ``reference`` (:func:`rrc_drake.metrics.compute_metrics`
     with the scenario's ``settle_time``).

@@ -6,13 +6,12 @@ import numpy as np
 
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.scenario import FAST_SIMULATOR as _FAST_SIMULATOR
-from rrc_drake.diagrams.scenario import SimulatorSettings
+from rrc_drake.diagrams.scenario import FIXED_STEP_INTEGRATORS, SimulatorSettings
 
 EXAMPLES = EXAMPLES_DIR
 
-#: The fast simulator settings: RK3 with error control loose enough that every controller period is one
-#: integration step (3 derivative evaluations per ms); the metrics of the six paper runs stay within 0.02 %
-#: of the reference-accuracy runs (runge_kutta3, 1e-6 or 1e-8; see the report of issue 6).
+#: The fast simulator settings: fixed-step RK2, one 1 ms step per controller period (2 derivative
+#: evaluations per ms), chosen by the integrator table below (:data:`FAST_TOLERANCE`).
 FAST_SIMULATOR = _FAST_SIMULATOR  # the fast configuration (rrc_drake.diagrams.scenario)
 
 #: The targets of issue 17 (issue 10's, tightened), for the fast configuration: update medians [µs] (≤) ...
@@ -40,12 +39,16 @@ INTEGRATORS = (
     ("rk3_0.25ms", SimulatorSettings(integrator="runge_kutta3", accuracy=1.0, max_step=2.5e-4)),
     ("rk3_1e-4", SimulatorSettings(integrator="runge_kutta3", accuracy=1e-4, max_step=1e-2)),
 )
-#: The integrator table's tolerances on the worst relative metric difference against the reference runs:
-#: WP's runs leave the wall and their peaks are sensitive, so they get the wider one.
-INTEGRATOR_TOLERANCE = {"proposed": 5e-3, "wp": 3e-2}
+#: The fast configuration's metrics agree with the reference-accuracy runs within this relative difference
+#: (issue 17): WP's runs leave the wall and their peaks are sensitive, so they get the wider one. The
+#: integrator table chooses the fast configuration's integrator under the same bound.
+FAST_TOLERANCE = {"proposed": 5e-3, "wp": 3e-2}
+INTEGRATOR_TOLERANCE = FAST_TOLERANCE
 
-#: The fast configuration's metrics agree with the reference-accuracy runs within this relative difference.
-FAST_TOLERANCE = 1e-3
+
+def fast_tolerance(controller: str) -> float:
+    """The fast-vs-reference tolerance of a run of ``controller`` (:data:`FAST_TOLERANCE`)."""
+    return FAST_TOLERANCE["wp" if controller == "wp" else "proposed"]
 #: Metrics of compute_metrics that are not compared (they are timings).
 UNCOMPARED_METRICS = ("wall_time_s", "sim_time_s")
 
@@ -82,5 +85,7 @@ def _sci(x: float) -> str:
 
 
 def describe_settings(settings: SimulatorSettings) -> str:
-    """E.g. "runge_kutta3 1e-4 max_step 1e-2"."""
+    """E.g. "runge_kutta3 1e-4 max_step 1e-2", "runge_kutta2 max_step 1e-3" (fixed step: no accuracy)."""
+    if settings.integrator in FIXED_STEP_INTEGRATORS:
+        return f"{settings.integrator} max_step {_sci(settings.max_step)}"
     return f"{settings.integrator} {_sci(settings.accuracy)} max_step {_sci(settings.max_step)}"

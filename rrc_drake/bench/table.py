@@ -185,7 +185,8 @@ def _fast_vs_reference_lines(result: dict) -> list[str]:
     fvr = result["fast_vs_reference"]
     if fvr is None:
         return ["", "fast vs reference accuracy: skipped (no reference runs)"]
-    tolerance = _percent(fvr["tolerance"])
+    tol = fvr["tolerance"]
+    tolerance = f"{_percent(tol['proposed'])} proposed, {_percent(tol['wp'])} WP"
     lines = [
         "",
         f"fast vs reference accuracy: worst relative difference of the run metrics (tolerance {tolerance})",

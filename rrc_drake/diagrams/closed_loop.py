@@ -44,6 +44,7 @@ from rrc_drake.diagrams.measurement import FillDelays, InitializeMeasurements
 from rrc_drake.diagrams.modular_loop import MakeModularClosedLoop
 from rrc_drake.diagrams.plant import AddArmAndWall, MakeControllerPlant
 from rrc_drake.diagrams.scenario import (
+    FIXED_STEP_INTEGRATORS,
     Scenario,
     ScenarioError,
     SimulatorSettings,
@@ -220,7 +221,7 @@ def ConfigureIntegrator(simulator: Simulator, settings: SimulatorSettings) -> No
         ResetIntegratorFromFlags(simulator, settings.integrator, settings.max_step)
     except Exception as e:
         raise ScenarioError(f"simulator.integrator: {settings.integrator!r}: {e}") from e
-    if settings.integrator not in ("explicit_euler", "runge_kutta2", "semi_explicit_euler"):
+    if settings.integrator not in FIXED_STEP_INTEGRATORS:
         simulator.get_mutable_integrator().set_target_accuracy(settings.accuracy)
 
 

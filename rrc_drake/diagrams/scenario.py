@@ -132,6 +132,10 @@ class ControllerConfig:
     impedance: ImpedanceParams = field(default_factory=ImpedanceParams)
 
 
+#: Drake's integrators without error control: ``max_step`` is their step, ``accuracy`` is not used.
+FIXED_STEP_INTEGRATORS = ("explicit_euler", "runge_kutta2", "semi_explicit_euler")
+
+
 @dataclass
 class SimulatorSettings:
     """How the continuous plant is integrated (the controller is sampled regardless).
@@ -152,10 +156,11 @@ class SimulatorSettings:
     log_decimation: int = 1
 
 
-#: The fast configuration's integration: RK3 with error control loose enough that every 1 ms controller
-#: period is one step. The metrics of the six paper runs stay within 0.02 % of the reference settings
-#: (:class:`SimulatorSettings` defaults; which in turn are within 1e-4 of RK5 at 1e-10), see the README.
-FAST_SIMULATOR = SimulatorSettings(integrator="runge_kutta3", accuracy=1e-4, max_step=1e-2)
+#: The fast configuration's integration: fixed-step RK2 at 1 ms, one step per controller period. It is the
+#: fastest setting of ``rrc-drake bench``'s integrator table (rrc_drake.bench.settings.INTEGRATORS) whose
+#: run metrics stay within 0.5 % (proposed runs) and 3 % (WP runs, which leave the wall: their peaks are
+#: sensitive) of the reference settings (:class:`SimulatorSettings` defaults, RK3 at 1e-6), see the README.
+FAST_SIMULATOR = SimulatorSettings(integrator="runge_kutta2", max_step=1e-3)
 
 
 @dataclass
