@@ -49,6 +49,8 @@ INTEGRATOR_TOLERANCE = FAST_TOLERANCE
 def fast_tolerance(controller: str) -> float:
     """The fast-vs-reference tolerance of a run of ``controller`` (:data:`FAST_TOLERANCE`)."""
     return FAST_TOLERANCE["wp" if controller == "wp" else "proposed"]
+
+
 #: Metrics of compute_metrics that are not compared (they are timings).
 UNCOMPARED_METRICS = ("wall_time_s", "sim_time_s")
 
