@@ -9,7 +9,7 @@ It reads ``OUT/animations/*.html`` (``--generate``, or no HTML there: it first r
 animation has played). A screenshot fails the check if Chromium wrote no valid PNG, or the page is blank
 (almost every pixel one colour: nothing was drawn). The exit status is the number of failures (0: all
 rendered). Each line gives the page's size and the wall time Chromium took to load it, play it and write
-the screenshot (the virtual-time budget makes the 15 s of animation take less).
+the screenshot, for each attempt (the virtual-time budget makes the 15 s of animation take less).
 
 Not part of ``make test``: it needs a Chromium (``--chromium``, ``$CHROMIUM``, or chromium on the PATH; on
 Debian ``apt-get install chromium``) and a few seconds per page (the pages are at most 5 MB: decimated meshes,

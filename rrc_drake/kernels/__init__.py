@@ -14,6 +14,18 @@ which this project does not depend on, and the matrices here are tiny (m ≤ 6, 
 
 The first call of each kernel compiles it (LLVM); ``cache=True`` stores the machine code next to the
 source, so later processes load it.
+
+What keeps the cold compile short (measured on the fused step, 55 s → 22 s on an idle 2-core machine; about
+13 s of it is LLVM, 9 s numba's typing and lowering; ``NUMBA_OPT=0`` would save only 3 s):
+
+- no constant arguments to a compiled callee: numba types a constant as a literal and compiles the callee
+  once per value (``_block(cf, ci, B_RHO)`` was compiled 21 times); pass the array, or make the helper
+  ``inline="always"``;
+- no slice assignment of an array (``x[a:b] = y``): its shape check compiles numba's string formatting
+  into the kernel; use :func:`~rrc_drake.kernels.linalg.put` or a loop;
+- one memory layout per argument (a Fortran-ordered 4×4 from Drake compiled the chain kernel twice);
+- thin wrappers of the step inlined (``inline="always"``): each separately compiled function is optimized
+  and code-generated again inside every caller.
 """
 
 import os
