@@ -114,7 +114,7 @@ def test_run_benchmark_smoke(quick_bench: tuple[dict, dict, str]) -> None:
     assert any("fused.py" in row["function"] for row in profile["cprofile_top"]["fast"]["proposed"])
     assert result["update_us"]["proposed"]["median"] == saved["update_us"]["proposed"]["median"]
     assert "controller update" in text and "real-time factor" in text and "scaling" in text
-    assert "fused + runge_kutta3" in text and "diagram median" in text
+    assert "fused + runge_kutta2" in text and "diagram median" in text
     assert "fast vs reference accuracy: skipped" in text
     assert all(math.isfinite(v) for v in saved["scaling"]["proposed_us"])
 
