@@ -77,7 +77,7 @@ def _parser() -> argparse.ArgumentParser:
         "--reference-accuracy",
         action="store_true",
         help="run the reference configuration (one Drake system per signal, RK3 at 1e-6) instead of the fast "
-        "one (fused control system, fixed-step RK2 at 1 ms); the metrics agree within 0.5 %% (WP runs: 3 %%)",
+        "one (fused control system, RK3 at 1e-4); the metrics agree within 0.5 %% (WP runs: 3 %%)",
     )
     _add_stability_flag(rep)
     sim = sub.add_parser("simulate", help="one scenario YAML file: same outputs for it")

@@ -12,7 +12,7 @@ from rrc_drake.metrics import SETTLE_S, after_key
 
 #: What each configuration runs (README, "Fast and reference configurations").
 CONFIGURATIONS = {
-    "fast": "fused control system (one compiled update per sample), fixed-step runge_kutta2, step 1e-3",
+    "fast": "fused control system (one update per sample), runge_kutta3, accuracy 1e-4, max_step 1e-2",
     "reference": "one Drake system per signal, the scenario's simulator settings (default runge_kutta3, "
     "accuracy 1e-6, max_step 1e-3)",
 }

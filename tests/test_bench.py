@@ -57,7 +57,7 @@ def test_folded_pose_puts_the_tip_on_the_wall() -> None:
         folded_pose(5)
 
 
-RUN_KEYS = {"sim1b_proposed", "sim1b_wp", "sim2_proposed", "sim2_wp", "panda_proposed"}
+RUN_KEYS = {"sim1b_proposed", "sim1b_wp", "sim2_proposed", "sim2_wp", "panda_proposed", "xarm7_proposed"}
 NEW_KEYS = {"closed_loop_vs_plant_sim1b", "jit_compile_s"}  # issue 10, item 5
 HIL_KEYS = {  # issue 19, item 7: the loop timing of the real-time HIL run over memq
     "cycles", "update_us_p50", "update_us_p99", "update_us_max", "late_cycles", "status_age_ms_p50",
@@ -101,7 +101,7 @@ def test_run_benchmark_smoke(quick_bench: tuple[dict, dict, str]) -> None:
     assert set(saved["diagram"]) == ISSUE_KEYS  # no reference runs: no realtime_factor_reference
     _check_issue_keys(saved["diagram"], scaling_n)
     assert set(saved["configuration"]) == {"fast", "diagram"}
-    assert saved["configuration"]["fast"] == "fused + runge_kutta2 max_step 1e-3"
+    assert saved["configuration"]["fast"] == "fused + runge_kutta3 1e-4 max_step 1e-2"
     assert saved["fast_vs_reference"] is None  # skipped with reference_runs=False
     assert saved["integrators"] is None  # (it compares with the reference runs)
     profile = saved["profile"]
@@ -114,7 +114,7 @@ def test_run_benchmark_smoke(quick_bench: tuple[dict, dict, str]) -> None:
     assert any("fused.py" in row["function"] for row in profile["cprofile_top"]["fast"]["proposed"])
     assert result["update_us"]["proposed"]["median"] == saved["update_us"]["proposed"]["median"]
     assert "controller update" in text and "real-time factor" in text and "scaling" in text
-    assert "fused + runge_kutta2" in text and "diagram median" in text
+    assert "fused + runge_kutta3" in text and "diagram median" in text
     assert "fast vs reference accuracy: skipped" in text
     assert all(math.isfinite(v) for v in saved["scaling"]["proposed_us"])
 
@@ -194,7 +194,7 @@ def test_format_table_names_what_dominates_a_missed_target() -> None:
     text = format_table(result)
     assert "NOT MET" in text and "dominated by: adaptive laws" in text
     assert "fast proposed (16) misses its target; dominated by (cProfile, own time): fused.py" in text
-    assert "fused + runge_kutta2 max_step 1e-3" in text
+    assert "fused + runge_kutta3 1e-4 max_step 1e-2" in text
 
 
 def test_every_measurement_fills_its_keys_in_quick_mode(quick_bench: tuple[dict, dict, str]) -> None:

@@ -169,11 +169,9 @@ def test_other_model_based_maps_close_the_loop(map_name):
 
 @pytest.mark.parametrize("controller", ["proposed", "wp"])
 def test_fast_configuration_metrics_match_the_reference(controller):
-    """Full sim1b: fused system + fixed-step RK2 at 1 ms (the fast default) vs the diagram at the reference
-    accuracy, within issue 17's bound on the fast configuration (0.5 % proposed, 3 % WP: bench.settings)."""
+    """Full sim1b: fused system + loose RK3 (the fast default) vs the diagram at the reference accuracy."""
     import dataclasses
 
-    from rrc_drake.bench.settings import fast_tolerance
     from rrc_drake.diagrams.scenario import FAST_SIMULATOR
     from rrc_drake.metrics import compute_metrics
 
@@ -184,7 +182,7 @@ def test_fast_configuration_metrics_match_the_reference(controller):
     fast = compute_metrics(SimulateClosedLoop(loop, fast_scenario))
     for key, value in reference.items():
         if isinstance(value, float) and "time" not in key:
-            assert fast[key] == pytest.approx(value, rel=fast_tolerance(controller), abs=1e-9), key
+            assert fast[key] == pytest.approx(value, rel=1e-4, abs=1e-9), key
 
 
 @pytest.mark.parametrize("fused", [False, True])

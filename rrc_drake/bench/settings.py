@@ -10,8 +10,8 @@ from rrc_drake.diagrams.scenario import FIXED_STEP_INTEGRATORS, SimulatorSetting
 
 EXAMPLES = EXAMPLES_DIR
 
-#: The fast simulator settings: fixed-step RK2, one 1 ms step per controller period (2 derivative
-#: evaluations per ms), chosen by the integrator table below (:data:`FAST_TOLERANCE`).
+#: The fast simulator settings: RK3 with error control loose enough that every controller period is one
+#: integration step where the arm allows it, chosen by the integrator table below (:data:`FAST_TOLERANCE`).
 FAST_SIMULATOR = _FAST_SIMULATOR  # the fast configuration (rrc_drake.diagrams.scenario)
 
 #: The targets of issue 17 (issue 10's, tightened), for the fast configuration: update medians [µs] (≤) ...
@@ -55,7 +55,7 @@ def fast_tolerance(controller: str) -> float:
 UNCOMPARED_METRICS = ("wall_time_s", "sim_time_s")
 
 #: The scenario files (examples/NAME.yaml) that the cases use.
-SCENARIOS = ("sim1b", "sim2", "panda_table")
+SCENARIOS = ("sim1b", "sim2", "panda_table", "xarm7_table")
 #: (name in bench.json, scenario file, controller) of the timed updates.
 UPDATE_CASES = (("proposed", "sim1b", "proposed"), ("wp", "sim1b", "wp"), ("constrained", "sim2", "proposed"))
 #: (name in bench.json, scenario file, controller) of the timed runs.
@@ -65,6 +65,7 @@ RUN_CASES = (
     ("sim2_proposed", "sim2", "proposed"),
     ("sim2_wp", "sim2", "wp"),
     ("panda_proposed", "panda_table", "proposed"),
+    ("xarm7_proposed", "xarm7_table", "proposed"),  # the stiffest wrist: where a fixed step fails first
 )
 #: The run whose logged torques drive the plant alone (realtime_factor.plant_only_sim1b).
 PLANT_ONLY_RUN = "sim1b_proposed"

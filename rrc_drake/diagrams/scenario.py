@@ -156,11 +156,14 @@ class SimulatorSettings:
     log_decimation: int = 1
 
 
-#: The fast configuration's integration: fixed-step RK2 at 1 ms, one step per controller period. It is the
-#: fastest setting of ``rrc-drake bench``'s integrator table (rrc_drake.bench.settings.INTEGRATORS) whose
-#: run metrics stay within 0.5 % (proposed runs) and 3 % (WP runs, which leave the wall: their peaks are
-#: sensitive) of the reference settings (:class:`SimulatorSettings` defaults, RK3 at 1e-6), see the README.
-FAST_SIMULATOR = SimulatorSettings(integrator="runge_kutta2", max_step=1e-3)
+#: The fast configuration's integration: RK3 with error control loose enough that every 1 ms controller
+#: period is one step on the paper's arm and the Panda, which shrinks its step where an arm is stiffer.
+#: Chosen by ``rrc-drake bench``'s integrator table (rrc_drake.bench.settings.INTEGRATORS: the fastest
+#: setting whose run metrics stay within 0.5 % on proposed runs and 3 % on WP runs of the reference
+#: settings, :class:`SimulatorSettings` defaults, RK3 at 1e-6): fixed-step RK2, faster on the paper's arm,
+#: diverges on the xArm7 at 1 ms and at 0.5 ms (its wrist has 1.4e-4 kg·m² about the tool axis), see the
+#: README.
+FAST_SIMULATOR = SimulatorSettings(integrator="runge_kutta3", accuracy=1e-4, max_step=1e-2)
 
 
 @dataclass
