@@ -22,9 +22,10 @@ the joint angles. ``theta0: {tool_position: [x, y, z], tool_rpy: [r, p, y], seed
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
-from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, RevoluteJoint
 from pydrake.solvers import Solve
@@ -32,6 +33,10 @@ from pydrake.solvers import Solve
 from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
 from rrc_drake.diagrams.scenario import ScenarioError, ToolPose
 from rrc_drake.kinematics import rotation_vector
+
+if TYPE_CHECKING:  # imported where a tool pose is solved: pydrake's IK module (and pydrake.planning, which
+    # it loads) cost about 4 MB of resident memory in every process that imports this one
+    from pydrake.multibody.inverse_kinematics import InverseKinematics
 
 __all__ = ["JointRangeCentres", "PoseResidual", "PrintToolPose", "SearchBox", "SolveToolPose"]
 
@@ -93,6 +98,8 @@ def SearchBox(plant: MultibodyPlant, seed: np.ndarray) -> tuple[np.ndarray, np.n
 
 def _program(plant: MultibodyPlant, pose: ToolPose, seed: np.ndarray) -> InverseKinematics:
     tip, world = plant.GetFrameByName(TIP_FRAME_NAME), plant.world_frame()
+    from pydrake.multibody.inverse_kinematics import InverseKinematics
+
     p, R = _target(pose)
     ik = InverseKinematics(plant, with_joint_limits=True)
     points = [np.zeros(3)]
