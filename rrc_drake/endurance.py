@@ -7,7 +7,11 @@ is stored, streamed to ``.npy`` files as the run goes, rrc_drake.diagrams.logs),
 once with the σ-modification (``leakage``) on laws (4) and (5) (``--leakage 0``: the paper's law only). After
 the run the signals are packed into an ``.npz`` as ``reproduce`` does (``WriteNpz``), then deleted
 (``--keep-logs`` keeps them in ``DIR/endurance-logs/``). Each case runs in its own Python process, so its
-peak resident memory (``ru_maxrss``) is its own. Written to ``DIR/endurance.json`` and printed:
+peak resident memory (``ru_maxrss``) is its own. Before the cases a warm-up process runs the same case for
+:data:`WARM_UP_S` seconds: on a fresh clone numba compiles the kernels there (the compile's LLVM memory
+peaks far above a run's: that is a first run's peak, reported as such), so every case measures a run that
+loads them from numba's cache, as every later run does. Written to ``DIR/endurance.json`` (the warm-up, then
+the cases) and printed:
 
 - peak memory [MB] after the run and over the whole case (with the packing), wall times, the logs' size;
 - per window of ``--window`` seconds: max |E_p|, max |E_f|, max ‖T‖ (growth of error would show here);
@@ -37,10 +41,13 @@ from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop, RunResult, SimulateClosedLoop
 from rrc_drake.diagrams.logs import IterRows, ReadRows, WriteNpz
 from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
+from rrc_drake.kernels import cache_is_cold
 from rrc_drake.metrics import compute_metrics
 
 #: Rows per block when a series is read from the files (25 s at 1 ms: about 1 MB per signal).
 BLOCK_ROWS = 25_000
+#: Simulated time [s] of the warm-up case (module docstring).
+WARM_UP_S = 1.0
 
 
 def _peak_mb() -> float:
@@ -148,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     results = []
     args.out.mkdir(parents=True, exist_ok=True)
+    warm_up = _warm_up(args.out / "endurance-logs" / "warm-up", args.window)
+    print(_warm_up_summary(warm_up), flush=True)
     for duration in args.duration:
         for leakage in (0.0, args.leakage) if args.leakage else (0.0,):
             logs = args.out / "endurance-logs" / f"sim1b_{duration:g}s_leakage_{leakage:g}"
@@ -155,17 +164,49 @@ def main(argv: list[str] | None = None) -> int:
             cmd = [sys.executable, "-m", "rrc_drake.endurance", "--duration", str(duration)]
             cmd += ["--window", str(args.window), "--case", str(leakage), "--logs", str(logs)]
             try:
-                done = subprocess.run(cmd, check=True, capture_output=True, text=True)
+                result = _child(cmd)
             finally:
                 if not args.keep_logs:
                     shutil.rmtree(logs, ignore_errors=True)
-            result = json.loads(done.stdout.strip().splitlines()[-1])
             results.append(result)
             print(_summary(result), flush=True)
     if not args.keep_logs:
         shutil.rmtree(args.out / "endurance-logs", ignore_errors=True)
-    (args.out / "endurance.json").write_text(json.dumps(results, indent=2))
+    (args.out / "endurance.json").write_text(json.dumps({"warm_up": warm_up, "cases": results}, indent=2))
     return 0
+
+
+def _child(cmd: list[str]) -> dict:
+    """Runs one case's process; its result (the last line it prints)."""
+    done = subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _warm_up(logs: Path, window: float) -> dict:
+    """The warm-up case (module docstring) in its own process: whether numba's cache was cold (it compiled
+    the kernels then), its peak memory and its wall time."""
+    cold = cache_is_cold()
+    cmd = [sys.executable, "-m", "rrc_drake.endurance", "--duration", str(WARM_UP_S)]
+    cmd += ["--window", str(window), "--case", "0", "--logs", str(logs)]
+    start = time.perf_counter()
+    try:
+        result = _child(cmd)
+    finally:
+        shutil.rmtree(logs, ignore_errors=True)
+    return {
+        "duration_s": WARM_UP_S,
+        "numba_cache_was_cold": cold,
+        "peak_rss_mb": result["peak_rss_mb"],
+        "wall_time_s": time.perf_counter() - start,
+    }
+
+
+def _warm_up_summary(w: dict) -> str:
+    what = "cold: numba compiled the kernels" if w["numba_cache_was_cold"] else "warm: loaded from it"
+    return (
+        f"warm-up, {w['duration_s']:g} s: numba's cache {what}; peak {w['peak_rss_mb']:.0f} MB "
+        f"(a first run's peak if cold), {w['wall_time_s']:.0f} s wall"
+    )
 
 
 def _summary(r: dict) -> str:
