@@ -267,15 +267,16 @@ def drop_signal_files(out: Path) -> None:
         shutil.rmtree(folder)
 
 
-def _checked(scenario: Scenario) -> np.ndarray:
-    """θ(0) of a scenario that passed every check that can fail on input (nothing is written).
+def _checked(scenario: Scenario, log_folder: Path | None = None) -> np.ndarray:
+    """θ(0) of a scenario that passed every check that can fail on input (nothing is written); its logs
+    must fit in the free space of ``log_folder``'s disk (the staging folder's parent, beside ``--out``).
 
     Raises:
         ScenarioError: naming the field; also for an error of Drake or NumPy while the scenario's models are
             built here (a set-up the checks above did not foresee is still bad input, not a crash).
     """
     try:
-        theta0 = CheckInput(scenario)  # every problem at once (rrc_drake.diagrams.input_check)
+        theta0 = CheckInput(scenario, log_folder)  # every problem at once (rrc_drake.diagrams.input_check)
     except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
         if isinstance(e, ScenarioError):
             raise
@@ -323,7 +324,7 @@ def reproduce(
     start = time.perf_counter()
     names = PAPER_SCENARIOS + OTHER_EXAMPLES
     scenarios = [LoadScenario(filename=EXAMPLES / f"{name}.yaml") for name in names]
-    theta0s = [_checked(scenario) for scenario in scenarios]  # before anything is written
+    theta0s = [_checked(scenario, target.path.parent) for scenario in scenarios]  # nothing written yet
     if not reference and cache_is_cold():
         print(FIRST_RUN_MESSAGE.format(where=cache_folder()), flush=True)
     checks = [_stability(s, t, stability_check) for s, t in zip(scenarios, theta0s, strict=True)]
@@ -357,7 +358,7 @@ def simulate(
 
     target = OutputFolder(out, force=force)
     scenario = LoadScenario(filename=path)
-    theta0 = _checked(scenario)  # all bad input is reported before anything is written
+    theta0 = _checked(scenario, target.path.parent)  # all bad input, before anything is written
     check = _stability(scenario, theta0, stability_check)
     results: dict = {}
     with target as stage:

@@ -10,6 +10,7 @@ import dataclasses
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -26,7 +27,7 @@ from hypothesis import strategies as st
 import rrc_drake.reproduce
 from rrc_drake.cli import main
 from rrc_drake.diagrams import plausibility
-from rrc_drake.diagrams.scenario import LoadScenario, Scenario
+from rrc_drake.diagrams.scenario import LoadScenario, Scenario, ScenarioError
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SIM1B = (EXAMPLES / "sim1b.yaml").read_text()
@@ -541,9 +542,77 @@ def test_a_huge_theta0_is_refused_not_diverged(tmp_path, capsys):
     _simulate_bad(tmp_path, capsys, text, "theta0[0] = 1e+300 rad: every |θᵢ(0)| must be at most 100 rad")
 
 
-def test_logs_beyond_the_machines_memory_are_refused(tmp_path, capsys, monkeypatch):
+def _free_disk_of(free: int, seen: list[Path]):
+    """A stand-in for shutil.disk_usage that reports ``free`` bytes and records the folders asked about."""
+
+    def disk_usage(path):
+        seen.append(Path(path))
+        return shutil._ntuple_diskusage(10**13, 10**13 - free, free)
+
+    return disk_usage
+
+
+def test_logs_beyond_the_free_disk_are_refused(tmp_path, capsys, monkeypatch):
+    """``simulate`` streams the logs beside --out: 100 s of sim1b's two controllers take about
+    2 × 100 001 rows × 49 numbers × 8 bytes × LOG_DISK_FACTOR ≈ 157 MB there (the .npy files and the .npz)."""
+    seen: list[Path] = []
+    monkeypatch.setattr(plausibility.shutil, "disk_usage", _free_disk_of(100_000_000, seen))  # 100 MB free
+    err = _simulate_bad(tmp_path, capsys, _short(SIM1B, duration=100.0), "on disk")
+    assert "duration = 100 s" in err and "about 0.157 GB on disk" in err, err
+    assert "100001 rows of 49 numbers" in err and "more than the 0.1 GB free in" in err, err
+    assert str(tmp_path) in err and seen and all(p == tmp_path for p in seen), (err, seen)
+
+
+def test_logs_within_the_free_disk_run(tmp_path, monkeypatch):
+    """The same check passes with room for the logs (the estimate is not a blanket refusal), and a run kept
+    in memory does not ask the disk."""
+    from rrc_drake.diagrams.closed_loop import CheckScenario, InitialConfiguration
+
+    scenario = LoadScenario(data=_short(SIM1B, duration=100.0))
+    CheckScenario(scenario)
+    theta0 = InitialConfiguration(scenario)
+    seen: list[Path] = []
+    monkeypatch.setattr(plausibility.shutil, "disk_usage", _free_disk_of(200_000_000, seen))
+    plausibility.CheckPlausible(scenario, theta0, log_folder=tmp_path / "not" / "yet")  # 157 MB < 200 MB
+    assert seen == [tmp_path]  # the nearest folder that exists
+    sizes = plausibility.LogSizes(scenario, theta0)
+    assert sizes == {"proposed": (100_001, 49), "wp": (100_001, 49)}
+    short = LoadScenario(data=SHORT)  # 51 rows: in memory without a folder, as SimulateClosedLoop keeps it
+    seen.clear()
+    plausibility.CheckPlausible(short, theta0)
+    assert seen == [] and plausibility.LogPlace(51, None) is None
+    assert plausibility.LogPlace(20_001, None) == Path(tempfile.gettempdir())
+
+
+def test_a_long_run_without_a_folder_needs_the_temporary_disk(monkeypatch):
+    """Without a folder a run of more than IN_MEMORY_ROWS rows streams to the temporary folder
+    (SimulateClosedLoop), so that disk is checked; the in-memory check does not apply to it."""
+    from rrc_drake.diagrams.closed_loop import CheckScenario, InitialConfiguration
+
+    scenario = LoadScenario(data=_short(SIM1B, duration=100.0))
+    CheckScenario(scenario)
+    seen: list[Path] = []
+    monkeypatch.setattr(plausibility.shutil, "disk_usage", _free_disk_of(10_000_000, seen))
+    monkeypatch.setattr(plausibility, "_physical_memory", lambda: 10**15)
+    with pytest.raises(ScenarioError, match=r"about 0\.157 GB on disk .* more than the 0\.01 GB free"):
+        plausibility.CheckPlausible(scenario, InitialConfiguration(scenario))
+    assert seen == [Path(tempfile.gettempdir())]
+
+
+def test_logs_kept_in_memory_beyond_the_machines_memory_are_refused(monkeypatch):
+    """A short run without a folder keeps its logs in memory (at most IN_MEMORY_ROWS rows): that is checked
+    against the machine's memory, and the disk is not asked."""
+    from rrc_drake.diagrams.closed_loop import CheckScenario, InitialConfiguration
+
+    scenario = LoadScenario(data=_short(SIM1B, duration=10.0))  # 10 001 rows per controller
+    CheckScenario(scenario)
+    seen: list[Path] = []
+    monkeypatch.setattr(plausibility.shutil, "disk_usage", _free_disk_of(0, seen))
     monkeypatch.setattr(plausibility, "_physical_memory", lambda: 10_000_000)  # 10 MB
-    _simulate_bad(tmp_path, capsys, _short(SIM1B, duration=100.0), "more than half of this machine's")
+    # 2 × 10 001 rows × 49 numbers × 8 bytes × LOG_MEMORY_FACTOR 3 ≈ 23.5 MB > 5 MB
+    with pytest.raises(ScenarioError, match=r"kept in memory, would take about 0\.0235 GB .* half of"):
+        plausibility.CheckPlausible(scenario, InitialConfiguration(scenario))
+    assert seen == []
 
 
 def test_the_paper_scenarios_are_plausible():

@@ -17,6 +17,8 @@ and a stage runs only if the ones it needs passed:
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
@@ -90,8 +92,12 @@ def _shown(v: np.ndarray) -> str:
     return "[" + ", ".join(f"{float(x):.6g}" for x in v) + "]"
 
 
-def CheckInput(scenario: Scenario) -> np.ndarray:
+def CheckInput(scenario: Scenario, log_folder: Path | str | None = None) -> np.ndarray:
     """θ(0) of a scenario that passed every check before the run (module docstring), or every problem.
+
+    Args:
+        log_folder: where its runs will stream their logs (the disk whose free space must hold them), or
+            None: ``SimulateClosedLoop``'s default (``plausibility.LogPlace``).
 
     Raises:
         ScenarioError: with one message per problem found (up to 20), each naming the field.
@@ -108,5 +114,5 @@ def CheckInput(scenario: Scenario) -> np.ndarray:
     theta0 = InitialConfiguration(scenario)
     if isinstance(scenario.theta0, ToolPose):
         print(f"{scenario.name}: theta0 from the tool pose: {_shown(theta0)}", flush=True)
-    CheckPlausible(scenario, theta0)
+    CheckPlausible(scenario, theta0, log_folder)
     return theta0

@@ -10,8 +10,12 @@ whose message names the field and gives the reason (the number that fails and th
 - **Sampling and cost**: the controller period is at least :data:`MIN_PERIOD_S`; a run has at most
   :data:`MAX_SAMPLES` controller samples and at most :data:`MAX_STEPS` integration steps of the scenario's
   own settings (``max_step``, a discrete plant's ``time_step``); the accuracy is not below
-  :data:`MIN_ACCURACY`; the logs of all controllers fit in half of this machine's memory; the sensors'
-  delay is shorter than the run and their seed fits the random generator.
+  :data:`MIN_ACCURACY`; the logs of all controllers fit where they go (:func:`LogPlace`, as
+  ``SimulateClosedLoop`` places them): a run streamed to ``.npy`` files (every run of more than
+  ``logs.IN_MEMORY_ROWS`` stored rows, and every run of ``reproduce``/``simulate``) needs their size and the
+  ``.npz`` packed beside them in the free space of the folder's disk; a short run kept in memory needs at
+  most half of this machine's memory; the sensors' delay is shorter than the run and their seed fits the
+  random generator.
 - **Stiffness**: the wall's contact period 2π√(m/k), with m the arm's whole mass (an upper bound of the
   tip's effective mass, so the estimate is lenient), is at least two controller periods: a sampled force
   controller cannot act on a contact that oscillates faster than it samples, and the integrator would need
@@ -34,6 +38,9 @@ import dataclasses
 import itertools
 import math
 import os
+import shutil
+import tempfile
+from pathlib import Path
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
@@ -42,6 +49,7 @@ from pydrake.multibody.tree import RevoluteJoint
 from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop, ScenarioKinematics
 from rrc_drake.diagrams.initial_pose import LIMIT_TOLERANCE
+from rrc_drake.diagrams.logs import IN_MEMORY_ROWS, StoredRows
 from rrc_drake.diagrams.plant import MakeControllerPlant
 from rrc_drake.diagrams.scenario import (
     ErrorCollector,
@@ -52,7 +60,7 @@ from rrc_drake.diagrams.scenario import (
 )
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
-__all__ = ["ArmReach", "CheckPlausible", "LogMemoryEstimate"]
+__all__ = ["ArmReach", "CheckPlausible", "LogPlace", "LogSizes"]
 
 #: The shortest controller period [s] (100 kHz): no arm controller samples faster, and each sample costs
 #: tens of µs of wall time (the paper's period is 1 ms).
@@ -71,13 +79,19 @@ MIN_SAMPLES_PER_CYCLE = 20
 MIN_SINGULAR_RATIO = 1e-6
 #: The sampled times of x_d(t) for the reach check.
 REACH_SAMPLES = 201
-#: The logs' memory over their raw size: the log buffers, their copy into arrays, the derived signals.
+#: The logs' memory over their raw size, for a run kept in memory: the log buffers, their copy into arrays,
+#: the derived signals.
 LOG_MEMORY_FACTOR = 3.0
-#: The share of the machine's memory the logs may take.
+#: The share of the machine's memory the logs kept in memory may take.
 MEMORY_SHARE = 0.5
+#: The disk a run streamed to files takes over its loggers' raw size (8 bytes a number): the ``.npy`` rows
+#: (the loggers' numbers and the derived signals E_p, E_o, E_f, θ, θ̇: 1.09 times, 428 bytes per sample for
+#: sim1b's 49 logged numbers) and the ``.npz`` packed from them (0.84 of the files, measured over 3600 s),
+#: which sit side by side until ``reproduce`` has drawn the figures.
+LOG_DISK_FACTOR = 2.0
 
 
-def CheckPlausible(scenario: Scenario, theta0: np.ndarray) -> None:
+def CheckPlausible(scenario: Scenario, theta0: np.ndarray, log_folder: Path | str | None = None) -> None:
     """Refuses a validated scenario (``CheckScenario``) that cannot run sensibly (module docstring).
 
     Every problem is reported (:class:`~rrc_drake.diagrams.scenario.ErrorCollector`); a check that depends
@@ -86,6 +100,8 @@ def CheckPlausible(scenario: Scenario, theta0: np.ndarray) -> None:
 
     Args:
         theta0: θ(0) (``InitialConfiguration(scenario)``).
+        log_folder: where the runs' logs will be streamed (``SimulateClosedLoop``'s ``log_folder``; it need
+            not exist yet), or None: ``SimulateClosedLoop``'s default (:func:`LogPlace`).
 
     Raises:
         ScenarioError: naming the field and the reason, one message per problem.
@@ -114,7 +130,7 @@ def CheckPlausible(scenario: Scenario, theta0: np.ndarray) -> None:
             _check_approach(scenario, plant, context)
     if errors.ok:
         with errors.check():
-            _check_memory(scenario, theta0)
+            _check_memory(scenario, theta0, log_folder)
     errors.raise_if_any()
 
 
@@ -176,13 +192,14 @@ def _physical_memory() -> int | None:
         return None
 
 
-def LogMemoryEstimate(scenario: Scenario, theta0: np.ndarray) -> tuple[float, int]:
-    """(bytes, logged numbers per sample) of all controllers' logs over the whole run, roughly.
+def LogSizes(scenario: Scenario, theta0: np.ndarray) -> dict[str, tuple[int, int]]:
+    """(stored rows, logged numbers per row) of each controller's run, by controller.
 
-    The numbers per sample are those of the loggers of each controller's fast closed loop (built, not run);
-    one row per controller sample; times :data:`LOG_MEMORY_FACTOR`.
+    The numbers per row are those of the loggers of the controller's fast closed loop (built, not run) and the
+    time; the rows those a complete run stores (``logs.StoredRows``: one per controller sample, one in
+    ``simulator.log_decimation`` kept).
     """
-    total_bytes, widest = 0.0, 0
+    sizes = {}
     for name, c in scenario.controllers.items():
         try:
             loop = MakeClosedLoop(scenario, name, theta0, fused=True)
@@ -192,22 +209,62 @@ def LogMemoryEstimate(scenario: Scenario, theta0: np.ndarray) -> tuple[float, in
             text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
             raise ScenarioError(f"controllers.{name}: cannot be built at θ(0): {text}") from e
         width = sum(sink.get_input_port().size() for sink in loop.loggers.values()) + 1  # + the time
-        rows = math.floor(scenario.duration / c.period) + 1
-        total_bytes += rows * width * 8 * LOG_MEMORY_FACTOR
-        widest = max(widest, width)
-    return total_bytes, widest
+        rows = StoredRows(scenario.duration, c.period, scenario.simulator.log_decimation)
+        sizes[name] = (rows, width)
+    return sizes
 
 
-def _check_memory(s: Scenario, theta0: np.ndarray) -> None:
-    need, width = LogMemoryEstimate(s, theta0)
+def LogPlace(rows: int, log_folder: Path | str | None) -> Path | None:
+    """The folder a run of ``rows`` stored rows streams its logs into, or None: they stay in memory, as
+    ``SimulateClosedLoop`` decides without ``in_memory``: ``log_folder`` if given, else memory for at most
+    ``logs.IN_MEMORY_ROWS`` rows and the temporary folder for more."""
+    if log_folder is not None:
+        return Path(os.fspath(log_folder))
+    return None if rows <= IN_MEMORY_ROWS else Path(tempfile.gettempdir())
+
+
+def _free_disk(folder: Path) -> tuple[Path, int] | None:
+    """(the nearest existing folder of ``folder``, its disk's free bytes), or None where it cannot be told."""
+    for existing in [folder, *folder.parents]:
+        if existing.is_dir():
+            try:
+                return existing, shutil.disk_usage(existing).free
+            except OSError:
+                return None
+    return None
+
+
+def _check_memory(s: Scenario, theta0: np.ndarray, log_folder: Path | str | None = None) -> None:
+    in_memory, on_disk = [], {}  # (controller, rows, width); by folder
+    for name, (rows, width) in LogSizes(s, theta0).items():
+        folder = LogPlace(rows, log_folder)
+        if folder is None:
+            in_memory.append((name, rows, width))
+        else:
+            on_disk.setdefault(folder, []).append((name, rows, width))
+    for folder, runs in on_disk.items():
+        need = sum(rows * width * 8 * LOG_DISK_FACTOR for _, rows, width in runs)
+        free = _free_disk(folder)
+        if free is not None and need > free[1]:
+            raise ScenarioError(
+                f"duration = {s.duration:g} s: the logs of {len(runs)} controller(s) would take about "
+                f"{need / 1e9:.3g} GB on disk ({_sizes(runs)}, their .npy files and the .npz packed from "
+                f"them), more than the {free[1] / 1e9:.3g} GB free in {str(free[0])!r}; free some space "
+                "there, write the outputs to another disk, shorten the duration or thin the logs "
+                "(simulator.log_decimation)"
+            )
+    need = sum(rows * width * 8 * LOG_MEMORY_FACTOR for _, rows, width in in_memory)
     have = _physical_memory()
-    if have is not None and need > MEMORY_SHARE * have:
+    if in_memory and have is not None and need > MEMORY_SHARE * have:
         raise ScenarioError(
-            f"duration = {s.duration:g} s: the logs of {len(s.controllers)} controller(s) would take about "
-            f"{need / 1e9:.3g} GB ({width} numbers per sample), more than half of this machine's "
-            f"{have / 1e9:.3g} GB; shorten the duration (or thin the adaptive states: "
-            "simulator.log_decimation)"
+            f"duration = {s.duration:g} s: the logs of {len(in_memory)} controller(s), kept in memory, would "
+            f"take about {need / 1e9:.3g} GB ({_sizes(in_memory)}), more than half of this machine's "
+            f"{have / 1e9:.3g} GB; shorten the duration or thin the logs (simulator.log_decimation)"
         )
+
+
+def _sizes(runs: list[tuple[str, int, int]]) -> str:
+    return "; ".join(f"{name}: {rows} rows of {width} numbers" for name, rows, width in runs)
 
 
 # ----------------------------------------------------------------------------------------------------------
