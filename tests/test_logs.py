@@ -136,6 +136,20 @@ def test_the_view_of_a_long_run_on_disk_is_its_thinned_rows(tmp_path, monkeypatc
     assert _run("sim1b", "wp", True, 1, 0.05)[1].view_stride == 1
 
 
+def test_thinned_rows_are_joined_as_they_stream():
+    """A long run's view gets a few rows per chunk: Thinned joins its pieces every JOIN_PARTS chunks (an hour
+    held 45 000 small arrays), and the rows are those of thinning the whole signal at once."""
+    rng = np.random.default_rng(1)
+    chunks = [rng.standard_normal((int(rng.integers(1, 9)), 3)) for _ in range(3 * logs.JOIN_PARTS + 5)]
+    thinned = logs.Thinned(7)
+    for chunk in chunks:
+        thinned.add({"t": chunk[:, 0], "x": chunk})
+    assert all(len(parts) < logs.JOIN_PARTS for parts in thinned._parts.values())
+    whole = np.concatenate(chunks)
+    np.testing.assert_array_equal(thinned.signals()["x"], whole[::7])
+    np.testing.assert_array_equal(thinned.signals()["t"], whole[::7, 0])
+
+
 def test_npz_written_block_by_block_is_numpys_npz(tmp_path):
     """WriteNpz copies a memory-mapped signal from its file and writes in-memory arrays as numpy does; the
     archive loads with numpy.load to the same arrays (also slices of a map: not copied as files)."""

@@ -136,6 +136,12 @@ class _Decimated:
         return keep
 
 
+#: A :class:`Thinned` signal's pieces are joined into one array when they reach this many: a long run's view
+#: keeps a few rows per chunk, and 1800 chunks × 25 signals of small arrays (an hour of sim1b) held 45 000
+#: array objects, about 4 MB more than the rows themselves.
+JOIN_PARTS = 64
+
+
 class Thinned(_Decimated):
     """Keeps one aligned row in ``decimation`` of every named signal (global sample index k ≡ 0 mod d)."""
 
@@ -146,7 +152,10 @@ class Thinned(_Decimated):
     def add(self, signals: dict[str, np.ndarray]) -> None:
         keep = self._keep(len(signals["t"]))
         for name, value in signals.items():
-            self._parts.setdefault(name, []).append(value[keep])
+            parts = self._parts.setdefault(name, [])
+            parts.append(value[keep])
+            if len(parts) >= JOIN_PARTS:
+                self._parts[name] = [np.concatenate(parts)]
 
     def signals(self) -> dict[str, np.ndarray]:
         return {name: np.concatenate(parts) for name, parts in self._parts.items()}
