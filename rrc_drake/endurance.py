@@ -34,15 +34,15 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+from rrc_drake.kernels import cache_is_cold  # (numba is not imported by it)
 
-from rrc_drake import EXAMPLES_DIR
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, RunResult, SimulateClosedLoop
-from rrc_drake.diagrams.logs import IterRows, ReadRows, WriteNpz
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
-from rrc_drake.kernels import cache_is_cold
-from rrc_drake.metrics import compute_metrics
+if TYPE_CHECKING:
+    from rrc_drake.diagrams.closed_loop import RunResult
+
+# numpy, Drake, numba and the diagrams are imported by the case's process only (run_case): the process that
+# starts the cases imported them all for nothing (261 MB resident beside every case).
 
 #: Rows per block when a series is read from the files (25 s at 1 ms: about 1 MB per signal).
 BLOCK_ROWS = 25_000
@@ -56,6 +56,10 @@ def _peak_mb() -> float:
 
 def _windows(run: RunResult, window: float) -> list[dict]:
     """max |E_p|, max |E_f|, max ‖T‖ per window of ``window`` s (the last sample goes to the last window)."""
+    import numpy as np
+
+    from rrc_drake.diagrams.logs import IterRows, ReadRows
+
     s = run.signals
     t_end = float(ReadRows(s["t"], len(s["t"]) - 1, len(s["t"]))[0])
     count = max(1, math.ceil(t_end / window - 1e-9))
@@ -75,6 +79,14 @@ def _windows(run: RunResult, window: float) -> list[dict]:
 
 def run_case(duration: float, leakage: float, window: float, logs: Path) -> dict:
     """One endurance run in this process (see the module docstring), its signals streamed into ``logs``."""
+    import numpy as np
+
+    from rrc_drake import EXAMPLES_DIR
+    from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
+    from rrc_drake.diagrams.logs import ReadRows, WriteNpz
+    from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
+    from rrc_drake.metrics import compute_metrics
+
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
     scenario.duration = duration
     scenario.simulator = dataclasses.replace(FAST_SIMULATOR, log_period=1e-3)  # log_decimation: the default
