@@ -224,13 +224,15 @@ def LogPlace(rows: int, log_folder: Path | str | None) -> Path | None:
 
 
 def _free_disk(folder: Path) -> tuple[Path, int] | None:
-    """(the nearest existing folder of ``folder``, its disk's free bytes), or None where it cannot be told."""
+    """(the nearest existing folder of ``folder``, its disk's free bytes), or None where it cannot be told
+    (a file system of no size, such as /proc, does not count its space: writing there fails on its own)."""
     for existing in [folder, *folder.parents]:
         if existing.is_dir():
             try:
-                return existing, shutil.disk_usage(existing).free
+                usage = shutil.disk_usage(existing)
             except OSError:
                 return None
+            return (existing, usage.free) if usage.total > 0 else None
     return None
 
 
