@@ -7,7 +7,11 @@ is stored, streamed to ``.npy`` files as the run goes, rrc_drake.diagrams.logs),
 once with the σ-modification (``leakage``) on laws (4) and (5) (``--leakage 0``: the paper's law only). After
 the run the signals are packed into an ``.npz`` as ``reproduce`` does (``WriteNpz``), then deleted
 (``--keep-logs`` keeps them in ``DIR/endurance-logs/``). Each case runs in its own Python process, so its
-peak resident memory (``ru_maxrss``) is its own. Written to ``DIR/endurance.json`` and printed:
+peak resident memory (``ru_maxrss``) is its own. Before the cases a warm-up process runs the same case for
+:data:`WARM_UP_S` seconds: on a fresh clone numba compiles the kernels there (the compile's LLVM memory
+peaks far above a run's: that is a first run's peak, reported as such), so every case measures a run that
+loads them from numba's cache, as every later run does. Written to ``DIR/endurance.json`` (the warm-up, then
+the cases) and printed:
 
 - peak memory [MB] after the run and over the whole case (with the packing), wall times, the logs' size;
 - per window of ``--window`` seconds: max |E_p|, max |E_f|, max ‖T‖ (growth of error would show here);
@@ -30,17 +34,20 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+from rrc_drake.kernels import cache_is_cold  # (numba is not imported by it)
 
-from rrc_drake import EXAMPLES_DIR
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, RunResult, SimulateClosedLoop
-from rrc_drake.diagrams.logs import IterRows, ReadRows, WriteNpz
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
-from rrc_drake.metrics import compute_metrics
+if TYPE_CHECKING:
+    from rrc_drake.diagrams.closed_loop import RunResult
+
+# numpy, Drake, numba and the diagrams are imported by the case's process only (run_case): the process that
+# starts the cases imported them all for nothing (261 MB resident beside every case).
 
 #: Rows per block when a series is read from the files (25 s at 1 ms: about 1 MB per signal).
 BLOCK_ROWS = 25_000
+#: Simulated time [s] of the warm-up case (module docstring).
+WARM_UP_S = 1.0
 
 
 def _peak_mb() -> float:
@@ -49,6 +56,10 @@ def _peak_mb() -> float:
 
 def _windows(run: RunResult, window: float) -> list[dict]:
     """max |E_p|, max |E_f|, max ‖T‖ per window of ``window`` s (the last sample goes to the last window)."""
+    import numpy as np
+
+    from rrc_drake.diagrams.logs import IterRows, ReadRows
+
     s = run.signals
     t_end = float(ReadRows(s["t"], len(s["t"]) - 1, len(s["t"]))[0])
     count = max(1, math.ceil(t_end / window - 1e-9))
@@ -68,6 +79,14 @@ def _windows(run: RunResult, window: float) -> list[dict]:
 
 def run_case(duration: float, leakage: float, window: float, logs: Path) -> dict:
     """One endurance run in this process (see the module docstring), its signals streamed into ``logs``."""
+    import numpy as np
+
+    from rrc_drake import EXAMPLES_DIR
+    from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
+    from rrc_drake.diagrams.logs import ReadRows, WriteNpz
+    from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
+    from rrc_drake.metrics import compute_metrics
+
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
     scenario.duration = duration
     scenario.simulator = dataclasses.replace(FAST_SIMULATOR, log_period=1e-3)  # log_decimation: the default
@@ -148,6 +167,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     results = []
     args.out.mkdir(parents=True, exist_ok=True)
+    warm_up = _warm_up(args.out / "endurance-logs" / "warm-up", args.window)
+    print(_warm_up_summary(warm_up), flush=True)
     for duration in args.duration:
         for leakage in (0.0, args.leakage) if args.leakage else (0.0,):
             logs = args.out / "endurance-logs" / f"sim1b_{duration:g}s_leakage_{leakage:g}"
@@ -155,17 +176,49 @@ def main(argv: list[str] | None = None) -> int:
             cmd = [sys.executable, "-m", "rrc_drake.endurance", "--duration", str(duration)]
             cmd += ["--window", str(args.window), "--case", str(leakage), "--logs", str(logs)]
             try:
-                done = subprocess.run(cmd, check=True, capture_output=True, text=True)
+                result = _child(cmd)
             finally:
                 if not args.keep_logs:
                     shutil.rmtree(logs, ignore_errors=True)
-            result = json.loads(done.stdout.strip().splitlines()[-1])
             results.append(result)
             print(_summary(result), flush=True)
     if not args.keep_logs:
         shutil.rmtree(args.out / "endurance-logs", ignore_errors=True)
-    (args.out / "endurance.json").write_text(json.dumps(results, indent=2))
+    (args.out / "endurance.json").write_text(json.dumps({"warm_up": warm_up, "cases": results}, indent=2))
     return 0
+
+
+def _child(cmd: list[str]) -> dict:
+    """Runs one case's process; its result (the last line it prints)."""
+    done = subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _warm_up(logs: Path, window: float) -> dict:
+    """The warm-up case (module docstring) in its own process: whether numba's cache was cold (it compiled
+    the kernels then), its peak memory and its wall time."""
+    cold = cache_is_cold()
+    cmd = [sys.executable, "-m", "rrc_drake.endurance", "--duration", str(WARM_UP_S)]
+    cmd += ["--window", str(window), "--case", "0", "--logs", str(logs)]
+    start = time.perf_counter()
+    try:
+        result = _child(cmd)
+    finally:
+        shutil.rmtree(logs, ignore_errors=True)
+    return {
+        "duration_s": WARM_UP_S,
+        "numba_cache_was_cold": cold,
+        "peak_rss_mb": result["peak_rss_mb"],
+        "wall_time_s": time.perf_counter() - start,
+    }
+
+
+def _warm_up_summary(w: dict) -> str:
+    what = "cold: numba compiled the kernels" if w["numba_cache_was_cold"] else "warm: loaded from it"
+    return (
+        f"warm-up, {w['duration_s']:g} s: numba's cache {what}; peak {w['peak_rss_mb']:.0f} MB "
+        f"(a first run's peak if cold), {w['wall_time_s']:.0f} s wall"
+    )
 
 
 def _summary(r: dict) -> str:
