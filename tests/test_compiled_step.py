@@ -125,3 +125,34 @@ def test_force_from_tau_c_equals_the_contact_results(name: str) -> None:
         np.testing.assert_allclose(P, P_ref, rtol=0.0, atol=1e-9)
         checked += bool(P_ref[0] > 1.0)
     assert checked >= 5  # most poses are in contact
+
+
+@pytest.mark.parametrize("name", ["sim2", "panda_table"])
+def test_the_constraint_is_compiled_and_its_fallback_gives_the_same_run(name: str) -> None:
+    """Map (18)'s ψ, ∂g/∂θ are computed by the compiled constraint_step, no Python object per sample
+    (sim2: manipulability, basis (24); the Panda: posture with orientation rows, the projected basis). A
+    sample the kernel hands back (here every sample: its cheap bound on cond J₁ is set to 1, or a
+    manipulability floor no pose passes) is decided by the Python constraint: the same run to rounding."""
+    from rrc_drake.kernels import step as K  # noqa: N812 (the layout's indices, as in systems.fused)
+
+    scenario = _scenario(name)
+    scenario.duration = 0.05
+    theta0 = InitialConfiguration(scenario)
+    loop = MakeClosedLoop(scenario, "proposed", theta0, fused=True)
+    assert loop.fused.constraint_in_step and not loop.fused._python_per_sample
+    in_step = SimulateClosedLoop(loop, scenario)
+    handed_back = MakeClosedLoop(scenario, "proposed", theta0, fused=True)
+    fused = handed_back.fused
+    calls = []
+    python_constraint = fused._given_constraint
+    fused._given_constraint = lambda q: (calls.append(1), python_constraint(q))
+    ci, cf = fused._ci, fused._cf
+    if ci[K.I_CON_NULL] == 0:  # partitioned: the bound ‖J₁‖_F‖J₁⁻¹‖_F ≥ cond J₁ > 1 always fails
+        cf[ci[K.HEADER + 2 * K.B_CON_MAXCOND]] = 1.0
+    else:  # projected: a manipulability floor no pose passes makes the kernel hand every sample back
+        terms = cf[ci[K.HEADER + 2 * K.B_CON_TERMS] :]
+        terms[0], terms[2] = 0.0, np.inf  # TERM_MANIPULABILITY with w > inf never true
+    again = SimulateClosedLoop(handed_back, scenario)
+    assert in_step.status == again.status == "complete"
+    assert len(calls) >= len(in_step.t) - 1  # every sample was handed back
+    assert _worst(again.signals, in_step.signals) <= 1e-11

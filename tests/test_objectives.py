@@ -13,6 +13,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
 from rrc_drake import FOUR_LINK_URDF
+from rrc_drake.kernels import constraint as constraint_kernel
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 from rrc_drake.models import planar_arm_urdf
 from rrc_drake.objectives import (
@@ -32,6 +33,8 @@ from rrc_drake.objectives import (
     optimal_configuration,
     tip_derivative_tensors,
 )
+from rrc_drake.objectives.constraint import pack_constraint
+from rrc_drake.objectives.measures import PostureObjective
 from rrc_drake.systems.constraint import KinematicConstraint
 
 SQRT3 = np.sqrt(3.0)
@@ -456,3 +459,50 @@ def test_kinematic_constraint_projected_basis(kin4: TaskKinematics) -> None:
     context = system.CreateDefaultContext()
     system.GetInputPort("joint_state").FixValue(context, np.concatenate([THETA_SPEC_ABSOLUTE, np.zeros(4)]))
     assert np.linalg.norm(system.GetOutputPort("psi").Eval(context)) < 1e-5
+
+
+def _compiled_constraint(con: OptimalityConstraint, q: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """(status, g, ∂g/∂θ) of the fast step's kernel (rrc_drake.kernels.constraint) at θ = q."""
+    packed = pack_constraint(con)
+    assert packed is not None
+    s = con.chain.evaluate(q)
+    g, dg = np.empty(con.r), np.empty((con.r, con.n))
+    c = np.ascontiguousarray
+    status = constraint_kernel.optimality_constraint(
+        c(q), c(s.J), c(s.J_W), c(s.a), packed.S_v, packed.S_w, packed.orientation, packed.terms,
+        packed.count, packed.null_kind, packed.B, packed.max_condition, g, dg,
+    )  # fmt: skip
+    return status, g, dg
+
+
+@pytest.mark.parametrize("arm", ALL_ARMS)
+def test_the_compiled_constraint_equals_the_python_one(request: pytest.FixtureRequest, arm: str) -> None:
+    """The fast step's (23) g = A ∂G/∂θ and ∂g/∂θ against OptimalityConstraint.evaluate (the modular
+    diagram's): every objective kind, a weighted sum, both bases, three poses, to 1e-12 of their size."""
+    (kin,) = _kins(request, (arm,))
+    poses = _random_poses(kin.n, 3, seed=11)
+    objectives = [*_objectives(kin.n), PostureObjective(poses[0], np.linspace(0.5, 2.0, kin.n))]
+    for basis in _bases(kin, poses[0]):
+        for objective in objectives:
+            con = OptimalityConstraint(kin, objective, basis)
+            for q in poses:
+                q = poses[0] + 0.1 * (q - poses[0])  # near the projected basis' reference
+                status, g, dg = _compiled_constraint(con, q)
+                ref = con.evaluate(q)
+                assert status == 0, (objective, basis)
+                for value, expected in ((g, ref.g), (dg, ref.dg_dtheta)):
+                    scale = max(1.0, float(np.abs(expected).max()))
+                    np.testing.assert_allclose(value, expected, rtol=0.0, atol=1e-12 * scale)
+
+
+def test_the_compiled_constraint_hands_singular_cases_back(kin4: TaskKinematics) -> None:
+    """Where (24) needs the exact condition number of J₁ (singular here) or w is at its floor, the kernel
+    returns its fallback status and computes nothing: the Python path then decides, with its message."""
+    q = np.array([0.0, 0.0, 0.5, -1.0])  # J₁ singular (test_partitioned_basis_reports_singular_J1)
+    con = OptimalityConstraint(kin4, Manipulability("joint"), PartitionedNullspace())
+    assert _compiled_constraint(con, q)[0] == constraint_kernel.FALLBACK_CONDITION
+    with pytest.raises(ValueError, match="J₁"):
+        con.evaluate(q)
+    stretched = np.zeros(4)  # a straight arm: w = 0
+    con = OptimalityConstraint(kin4, Manipulability("joint"), ProjectedNullspace.at_pose(kin4, THETA_SIM1))
+    assert _compiled_constraint(con, stretched)[0] == constraint_kernel.FALLBACK_SINGULAR

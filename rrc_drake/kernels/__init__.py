@@ -11,12 +11,14 @@ which this project does not depend on, and the matrices here are tiny (m ≤ 6, 
   prismatic joints from constants read off a MultibodyPlant.
 - :mod:`~rrc_drake.kernels.trajectory`: the cosine and circle profiles.
 - :mod:`~rrc_drake.kernels.linalg`: small dense products and solves.
+- :mod:`~rrc_drake.kernels.constraint`: the optimality constraint (23) g = A ∂G/∂θ and ∂g/∂θ in one call.
 
 The first call of each kernel compiles it (LLVM); ``cache=True`` stores the machine code next to the
 source, so later processes load it.
 
-What keeps the cold compile short (measured on the fused step, 55 s → 22 s on an idle 2-core machine; about
-13 s of it is LLVM, 9 s numba's typing and lowering; ``NUMBA_OPT=0`` would save only 3 s):
+What keeps the cold compile short (measured on the fused step back to back on this 2-core machine, 53 s →
+29 s, 22 s at its quickest; about 13 s of it is LLVM, 9 s numba's typing and lowering; ``NUMBA_OPT=0`` would
+save only 3 s):
 
 - no constant arguments to a compiled callee: numba types a constant as a literal and compiles the callee
   once per value (``_block(cf, ci, B_RHO)`` was compiled 21 times); pass the array, or make the helper
@@ -25,7 +27,9 @@ What keeps the cold compile short (measured on the fused step, 55 s → 22 s on 
   into the kernel; use :func:`~rrc_drake.kernels.linalg.put` or a loop;
 - one memory layout per argument (a Fortran-ordered 4×4 from Drake compiled the chain kernel twice);
 - thin wrappers of the step inlined (``inline="always"``): each separately compiled function is optimized
-  and code-generated again inside every caller.
+  and code-generated again inside every caller;
+- what only some runs need gets its own compiled call: map (18)'s constraint
+  (:func:`~rrc_drake.kernels.step.constraint_step`) inside the step took every first run to 55 s.
 """
 
 import os

@@ -7,6 +7,9 @@ flow (no equation is written here a second time):
     →  laws (4) [position, orientation], (5)  →  [(19) on ψ, ψ̇ = ∂g/∂θ θ̇]  →  map (16)/(18)/(8)/(15)/(27)
     [+ G]  →  clip  →  monitor check
 
+with ψ = g and ∂g/∂θ (23) of map (18) computed just before by :func:`constraint_step`, a second compiled call
+that only runs of map (18) compile.
+
 Everything constant is packed at build time (:class:`rrc_drake.systems.fused.StepConstants`) into one float
 array ``cf`` and one int array ``ci``: ``ci[:HEADER]`` holds the sizes and choices (the ``I_*`` indices
 below), then one (offset, size) pair per named float block of ``cf`` (the ``B_*`` indices). The per-sample
@@ -29,6 +32,7 @@ from numba import njit
 
 from rrc_drake.kernels import maps
 from rrc_drake.kernels.chain import chain_kinematics, task_coordinates
+from rrc_drake.kernels.constraint import optimality_constraint
 from rrc_drake.kernels.laws import force_law, tracking_law
 from rrc_drake.kernels.linalg import cholesky_solve, matvec, put
 from rrc_drake.kernels.monitor import chatter_step, worst_sample
@@ -41,7 +45,10 @@ I_CIRCLE_A, I_CIRCLE_B = 15, 16
 # Offsets in the discrete state (T is at 0).
 I_Y, I_YDOT, I_P, I_PSI, I_CTRL, I_CON, I_MON = 17, 18, 19, 20, 21, 22, 23
 I_KINDS = 24  # offset in ci of the joints' kinds (n ints, after the block table)
-HEADER = 25
+# Map (18)'s constraint (constraint_step): its objective's term count, its null-space basis, whether the task
+# has orientation rows.
+I_CON_TERMS, I_CON_NULL, I_CON_ORIENT = 25, 26, 27
+HEADER = 28
 # Float blocks of ``cf`` (their (offset, size) at ci[HEADER + 2b], ci[HEADER + 2b + 1]).
 (
     B_XPRE,
@@ -65,8 +72,13 @@ HEADER = 25
     B_EFFORT,
     B_RHO,
     B_CHATTER,
-) = range(21)
-NUM_BLOCKS = 21
+    B_CON_SV,
+    B_CON_SW,
+    B_CON_TERMS,
+    B_CON_B,
+    B_CON_MAXCOND,
+) = range(26)
+NUM_BLOCKS = 26
 #: A chatter stop's status: STATUS_CHATTER · kind + joint (kind of rrc_drake.kernels.monitor, joint 0-based).
 STATUS_CHATTER = 1000
 # Map choices (I_MAP).
@@ -117,11 +129,11 @@ def force_from_generalized(Jv, R_c, R_f, tau, P):  # pragma: no cover
 
 
 @njit(cache=True, inline="always")
-def _kinematics(q, cf, ci, y, J, Jv):  # pragma: no cover
-    """y, J (task rows) and the world translational Jacobian Jv at θ = q (the serial-chain kernel)."""
+def _kinematics(q, cf, ci, y, J, Jv, Jw):  # pragma: no cover
+    """y, J (task rows) and the world translational and angular Jacobians Jv, Jw (whose columns are the
+    world joint axes) at θ = q (the serial-chain kernel)."""
     n = ci[I_N]
     X_WE = np.empty((4, 4))
-    Jw = np.empty((3, n))
     a = np.empty((n, 3))
     o = np.empty((n, 3))
     kinds = ci[ci[I_KINDS] : ci[I_KINDS] + n]
@@ -158,7 +170,7 @@ def _motion(s, cf, ci, kin_in, y, ydot, J, Jv):  # pragma: no cover
     """y, ẏ, J and the world translational Jacobian Jv at the joint state s."""
     n, m = ci[I_N], ci[I_M]
     if ci[I_CHAIN]:
-        _kinematics(s[:n], cf, ci, y, J, Jv)
+        _kinematics(s[:n], cf, ci, y, J, Jv, np.empty((3, n)))
     else:  # Drake's kinematics, evaluated by the caller: [y | J | Jv]
         put(y, 0, kin_in[:m])
         put(J.reshape(m * n), 0, kin_in[m : m + m * n])
@@ -330,7 +342,8 @@ def control_step(t, s, sm, tau, tau_m, noise, model, gdg, kin_in, x, x_new, cf, 
             the measurement is trivial). tau, tau_m: τ_c (n) of the plant (force mode 0) or P (j, mode 1),
             and the measured one. noise: the force sensor's noise (j, added to the measured P where
             ``ci[I_NOISE]``). model: [H | V_cc | V_f | G] at sm (model-based maps, gravity compensation).
-            gdg: [ψ = g (r) | ∂g/∂θ (r·n)] at sm (map (18)). kin_in: [y | J | Jv] of s, then of sm (only
+            gdg: [ψ = g (r) | ∂g/∂θ (r·n)] at sm (map (18): :func:`constraint_step`, or the Python
+            constraint). kin_in: [y | J | Jv] of s, then of sm (only
             without the chain kernel). x, x_new: the discrete state now and the one to write.
     """
     n, m, j, r = ci[I_N], ci[I_M], ci[I_J], ci[I_R]
@@ -381,3 +394,32 @@ def control_step(t, s, sm, tau, tau_m, noise, model, gdg, kin_in, x, x_new, cf, 
         return 10 + status
     put(x_new, 0, T)
     return _monitor(cf, ci, v_true, T, P_true, x, x_new)
+
+
+@njit(cache=True)
+def constraint_step(q, cf, ci, gdg):  # pragma: no cover
+    """Map (18)'s constraint for the next :func:`control_step`: [ψ = g | ∂g/∂θ] (23) at θ = q into ``gdg``,
+    by the chain kernel and rrc_drake.kernels.constraint; returns its status (0, or a FALLBACK_* for the
+    caller's Python constraint to decide).
+
+    A call of its own, compiled only for a run of map (18): inside control_step its kernels (the
+    manipulability Hessian, both null-space bases) would more than double every run's first compile
+    (measured on this 2-core machine: 29 s → 55 s)."""
+    n, m = ci[I_N], ci[I_M]
+    r = n - m
+    y, J, Jv, Jw = np.empty(m), np.empty((m, n)), np.empty((3, n)), np.empty((3, n))
+    _kinematics(q, cf, ci, y, J, Jv, Jw)
+    a = np.ascontiguousarray(Jw.T)  # the world joint axes (revolute joints)
+    dg = np.empty((r, n))
+    psi = np.empty(r)
+    status = optimality_constraint(
+        q, J, Jv, a,
+        _block(cf, ci, B_CON_SV).reshape((m, 3)), _block(cf, ci, B_CON_SW).reshape((m, 3)), ci[I_CON_ORIENT],
+        _block(cf, ci, B_CON_TERMS), ci[I_CON_TERMS], ci[I_CON_NULL],
+        _block(cf, ci, B_CON_B).reshape((r if ci[I_CON_NULL] else 0, n)), _block(cf, ci, B_CON_MAXCOND)[0],
+        psi, dg,
+    )  # fmt: skip
+    if status == 0:
+        put(gdg, 0, psi)
+        put(gdg, r, dg.reshape(r * n))
+    return status

@@ -11,9 +11,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rrc_drake.kernels import constraint as kernel
 from rrc_drake.kinematics import TaskKinematics
-from rrc_drake.objectives.measures import KinematicObjective, ObjectiveValue
-from rrc_drake.objectives.null_space import NullspaceBasis, PartitionedNullspace, make_null_space
+from rrc_drake.objectives.measures import (
+    JointRangeObjective,
+    KinematicObjective,
+    Manipulability,
+    ObjectiveValue,
+    PostureObjective,
+    WeightedSum,
+    _column_matrix,
+)
+from rrc_drake.objectives.null_space import (
+    NullspaceBasis,
+    PartitionedNullspace,
+    ProjectedNullspace,
+    make_null_space,
+)
 from rrc_drake.objectives.tensors import ChainState, SerialChainKinematics
 
 
@@ -90,3 +104,54 @@ def constraint_and_jacobian(
     """(g, ∂g/∂θ) of (23) at θ = q: g = A ∂G/∂θ (r,), ∂g/∂θ (r×n). Builds the helpers on each call; in a loop
     keep an :class:`OptimalityConstraint` instead."""
     return OptimalityConstraint(kinematics, objective, null_space)(q)
+
+
+@dataclass
+class PackedConstraint:
+    """An :class:`OptimalityConstraint`'s constants for the compiled kernel
+    :func:`rrc_drake.kernels.constraint.optimality_constraint` (its module docstring has the layout)."""
+
+    S_v: np.ndarray  # (m×3): J = S_v J_W + S_w aᵀ
+    S_w: np.ndarray  # (m×3), zeros without orientation rows
+    orientation: bool
+    terms: np.ndarray  # count × term_size(n)
+    count: int
+    null_kind: int
+    B: np.ndarray  # (r×n) of the projected basis, else empty
+    max_condition: float
+
+
+def pack_constraint(constraint: OptimalityConstraint) -> PackedConstraint | None:
+    """The kernel's constants of ``constraint``, or None where the kernel does not cover it (another
+    objective or basis class, manipulability with orientation rows): that constraint stays in Python."""
+    chain, n = constraint.chain, constraint.n
+    objective = constraint.objective
+    parts = objective.terms if isinstance(objective, WeightedSum) else [(1.0, objective)]
+    rows = []
+    for coef, term in parts:
+        row = np.zeros(kernel.term_size(n))
+        row[1] = coef
+        if isinstance(term, Manipulability) and chain.S_w is None:
+            row[0], row[2] = kernel.TERM_MANIPULABILITY, term.min_value
+            row[3 : 3 + n * n] = _column_matrix(term.measure, n).ravel()
+        elif isinstance(term, (PostureObjective, JointRangeObjective)):
+            posture = isinstance(term, PostureObjective)
+            centre, weights = (term.nominal, term.weights) if posture else (term.mid, term.inv_range2)
+            row[0] = kernel.TERM_QUADRATIC
+            row[3 + n * n : 3 + n * n + n], row[3 + n * n + n :] = centre, weights
+        else:
+            return None
+        rows.append(row)
+    basis = constraint.null_space
+    if isinstance(basis, PartitionedNullspace):
+        null_kind, B, max_condition = kernel.NULL_PARTITIONED, np.zeros((0, n)), basis.max_condition
+    elif isinstance(basis, ProjectedNullspace):
+        null_kind, B, max_condition = kernel.NULL_PROJECTED, basis.B, 0.0
+    else:
+        return None
+    orientation = chain.S_w is not None
+    S_w = chain.S_w if orientation else np.zeros_like(chain.R_CW)
+    return PackedConstraint(
+        np.ascontiguousarray(chain.R_CW), np.ascontiguousarray(S_w), orientation, np.concatenate(rows),
+        len(rows), null_kind, np.ascontiguousarray(B), max_condition,
+    )  # fmt: skip

@@ -39,6 +39,7 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Even
 from rrc_drake.kernels import step as K  # noqa: N812 (the layout's indices: K.I_*, K.B_*)
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
+from rrc_drake.objectives.constraint import pack_constraint
 from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
 from rrc_drake.systems.maps import (
     _KERNEL_FAILURES,
@@ -290,7 +291,26 @@ class FusedControlSystem(LeafSystem):
         flags = [float(chatter.window), float(lim.check_saturation), float(lim.check_sign_flips)]
         c.block(K.B_CHATTER, flags, chatter.effort)
         self._pack_map(c, ftot_map)
+        self._pack_constraint(c, chain is not None)
         return c.pack()
+
+    def _pack_constraint(self, c: StepConstants, chain_kernel: bool) -> None:
+        """Map (18)'s constraint in the step where its kernel covers it (rrc_drake.kernels.constraint) and
+        the chain kernel gives the joint axes; else ψ, ∂g/∂θ are computed in Python per sample."""
+        packed = pack_constraint(self._constraint) if self._constraint is not None and chain_kernel else None
+        self.constraint_in_step = packed is not None
+        if packed is None:
+            for b in (K.B_CON_SV, K.B_CON_SW, K.B_CON_TERMS, K.B_CON_B, K.B_CON_MAXCOND):
+                c.block(b)
+            return
+        c.header(K.I_CON_TERMS, packed.count)
+        c.header(K.I_CON_NULL, packed.null_kind)
+        c.header(K.I_CON_ORIENT, packed.orientation)
+        c.block(K.B_CON_SV, packed.S_v)
+        c.block(K.B_CON_SW, packed.S_w)
+        c.block(K.B_CON_TERMS, packed.terms)
+        c.block(K.B_CON_B, packed.B)
+        c.block(K.B_CON_MAXCOND, [packed.max_condition])
 
     def _pack_trajectory(self, c: StepConstants, traj: DesiredTrajectory) -> None:
         profile = traj._profile  # the profile's kernel arguments
@@ -331,6 +351,8 @@ class FusedControlSystem(LeafSystem):
         python_kin = not self._ci[K.I_CHAIN]
         waypoints = self._ci[K.I_TRAJ] == 2
         self._kin_in = np.zeros(2 * self._kin_size + 3 * l_p if (python_kin or waypoints) else 0)
+        python_constraint = self._constraint is not None and not self.constraint_in_step
+        self._python_per_sample = bool(self._model_buf.size or python_constraint or self._kin_in.size)
         self._empty_j = np.zeros(j)
         self._empty = np.zeros(0)
 
@@ -368,10 +390,8 @@ class FusedControlSystem(LeafSystem):
             np.concatenate((H.ravel(), V_cc, V_f, G), out=self._model_buf)
         elif self._gravity is not None:
             self._model_buf[n * n + 2 * n :] = self._gravity.gravity(q)
-        if self._constraint is not None:
-            g, dg = self._constraint(q)
-            self._gdg[: self.r] = g
-            self._gdg[self.r :] = dg.ravel()
+        if self._constraint is not None and not self.constraint_in_step:
+            self._given_constraint(q)
         if self._kin_in.size:
             size = self._kin_size
             if not self._ci[K.I_CHAIN]:
@@ -381,17 +401,33 @@ class FusedControlSystem(LeafSystem):
             if self._ci[K.I_TRAJ] == 2:
                 self._kin_in[2 * size :] = np.concatenate(self._traj.sample(context.get_time())[:3])
 
+    def _given_constraint(self, q: np.ndarray) -> None:
+        """ψ, ∂g/∂θ at θ = q from the Python constraint (its exact tests raise), into the step's input."""
+        g, dg = self._constraint(q)
+        self._gdg[: self.r] = g
+        self._gdg[self.r :] = dg.ravel()
+
+    def _compiled_constraint(self, q: np.ndarray) -> None:
+        """ψ, ∂g/∂θ at θ = q by the compiled constraint (K.constraint_step); a sample its kernel hands back
+        (rrc_drake.kernels.constraint's FALLBACK_*) is decided by the Python constraint."""
+        if K.constraint_step(q, self._cf, self._ci, self._gdg):
+            self._given_constraint(q)
+
     def _Update(self, context: Context, discrete_state: DiscreteValues) -> EventStatus:
         s = self._joint_state.Eval(context)
         sm = s if self._measured_state is None else self._measured_state.Eval(context)
         tau, tau_m = self._read_force(context)
-        if self._model_buf.size or self._gdg.size or self._kin_in.size:
+        if self._python_per_sample:
             if not all_finite(s):  # before the model or the constraint sees it
                 return EventStatus.ReachedTermination(self, "the joint state is not finite (NaN or inf)")
             self._python_inputs(context, s, sm)
         noise = self._force_noise.Eval(context) if self._force_noise is not None else self._empty_j
         x = context.get_discrete_state(0).get_value()
         x_new = discrete_state.get_mutable_vector(0).get_mutable_value()
+        if self.constraint_in_step:
+            if not all_finite(sm):
+                return EventStatus.ReachedTermination(self, "the joint state is not finite (NaN or inf)")
+            self._compiled_constraint(sm[: self.n])
         status = K.control_step(
             context.get_time(), s, sm, tau, tau_m, noise, self._model_buf, self._gdg, self._kin_in,
             x, x_new, self._cf, self._ci,
