@@ -38,6 +38,7 @@ from rrc_drake.bench import (
     verdict,
 )
 from rrc_drake.bench.context import get
+from rrc_drake.bench.measurements import choose_integrator
 from rrc_drake.bench.settings import fast_tolerance
 from rrc_drake.bench.table import _integrator_lines
 from rrc_drake.diagrams.closed_loop import InitialConfiguration, MakeClosedLoop, RunResult, SimulateClosedLoop
@@ -417,5 +418,21 @@ def test_the_integrator_table_picks_the_fastest_setting_within_the_tolerances() 
         },
     }
     text = "\n".join(_integrator_lines({"integrators": table}))
-    assert "fastest within the tolerances: b" in text
+    assert "fastest within the tolerances: b; chosen: b" in text
     assert "15.00 / 1.00e-04*" in text and "30.00 / 2.00e-02 " in text
+
+
+def test_the_integrator_choice_prefers_error_control_unless_a_fixed_step_is_much_faster() -> None:
+    def setting(wall: float, fixed: bool, within: bool = True) -> dict:
+        return {"wall_s": wall, "fixed_step": fixed, "runs": {"x": {"within": within}}}
+
+    close = {
+        "rk3_1ms": setting(7.5, True),
+        "rk3_1e-4": setting(7.9, False),
+        "rk2_1ms": setting(1.0, True, False),
+    }
+    assert choose_integrator(close) == ("rk3_1ms", "rk3_1e-4")  # 5 % apart: error control kept
+    far = {"rk2_1ms": setting(5.0, True), "rk3_1e-4": setting(7.9, False)}
+    assert choose_integrator(far) == ("rk2_1ms", "rk2_1ms")
+    assert choose_integrator({"a": setting(1.0, True, False)}) == (None, None)
+    assert choose_integrator({"a": setting(2.0, True)}) == ("a", "a")

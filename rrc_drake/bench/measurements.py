@@ -20,6 +20,7 @@ from rrc_drake.bench.settings import (
     CONFIGURATIONS,
     FAST_SIMULATOR,
     FAST_TOLERANCE,
+    FIXED_STEP_MARGIN,
     INTEGRATOR_TOLERANCE,
     INTEGRATORS,
     PLANT_ONLY_RUN,
@@ -32,7 +33,7 @@ from rrc_drake.bench.settings import (
 )
 from rrc_drake.bench.timers import update_stats, update_timers
 from rrc_drake.diagrams.closed_loop import InitialConfiguration
-from rrc_drake.diagrams.scenario import LoadScenario, Scenario
+from rrc_drake.diagrams.scenario import FIXED_STEP_INTEGRATORS, LoadScenario, Scenario
 
 
 @dataclass(frozen=True)
@@ -188,10 +189,38 @@ def measure_integrators(bench: Bench) -> dict[str, Any]:
                 "within": bool(cmp["worst_rel_diff"] <= tolerance and not run.terminated_early),
             }
             wall += run.wall_time_s
-        table[name] = {"settings": describe_settings(settings), "wall_s": wall, "runs": rows}
+        fixed = settings.integrator in FIXED_STEP_INTEGRATORS or settings.accuracy >= 1.0  # no error control
+        table[name] = {
+            "settings": describe_settings(settings),
+            "wall_s": wall,
+            "fixed_step": fixed,
+            "runs": rows,
+        }
+    fastest, chosen = choose_integrator(table)
+    return {
+        "integrators": {
+            "tolerance": INTEGRATOR_TOLERANCE,
+            "fastest": fastest,
+            "chosen": chosen,
+            "settings": table,
+        }
+    }
+
+
+def choose_integrator(table: dict[str, dict]) -> tuple[str | None, str | None]:
+    """(the fastest setting within the tolerances on every run, the one to use): an error-controlled
+    setting unless a fixed step is more than :data:`FIXED_STEP_MARGIN` faster in total wall time, since a
+    fixed step holds only for the arms it was measured on (RK2 diverges on the xArm7)."""
     passing = [n for n, e in table.items() if all(r["within"] for r in e["runs"].values())]
-    chosen = min(passing, key=lambda n: table[n]["wall_s"]) if passing else None
-    return {"integrators": {"tolerance": INTEGRATOR_TOLERANCE, "chosen": chosen, "settings": table}}
+    if not passing:
+        return None, None
+    fastest = min(passing, key=lambda n: table[n]["wall_s"])
+    adaptive = [n for n in passing if not table[n]["fixed_step"]]
+    if not adaptive:
+        return fastest, fastest
+    best = min(adaptive, key=lambda n: table[n]["wall_s"])
+    keep = table[best]["wall_s"] <= (1.0 + FIXED_STEP_MARGIN) * table[fastest]["wall_s"]
+    return fastest, best if keep else fastest
 
 
 def _scaling_medians(bench: Bench, scenario: Scenario, controller: str) -> dict[str, float]:

@@ -44,6 +44,9 @@ INTEGRATORS = (
 #: integrator table chooses the fast configuration's integrator under the same bound.
 FAST_TOLERANCE = {"proposed": 5e-3, "wp": 3e-2}
 INTEGRATOR_TOLERANCE = FAST_TOLERANCE
+#: The integrator table keeps an error-controlled setting unless a fixed step is faster by more than this
+#: (the table's timings vary by about 5 % from run to run on this machine).
+FIXED_STEP_MARGIN = 0.10
 
 
 def fast_tolerance(controller: str) -> float:

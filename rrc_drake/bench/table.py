@@ -308,7 +308,11 @@ def _integrator_lines(result: dict) -> list[str]:
             mark = "*" if r["within"] else " "
             cells.append(f"{r['realtime_factor']:9.2f} / {r['worst_rel_diff']:8.2e}{mark}")
         lines.append(f"  {name:<12s}" + "".join(f"{c:>22s}" for c in cells) + _num(entry["wall_s"], 10, 2))
-    lines.append(f"  fastest within the tolerances: {table['chosen']}")
+    lines.append(
+        f"  fastest within the tolerances: {table.get('fastest', table['chosen'])}; "
+        f"chosen: {table['chosen']} "
+        "(error control unless a fixed step is more than 10 % faster)"
+    )
     return lines
 
 
