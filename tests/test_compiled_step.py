@@ -139,7 +139,7 @@ def test_the_constraint_is_compiled_and_its_fallback_gives_the_same_run(name: st
     scenario.duration = 0.05
     theta0 = InitialConfiguration(scenario)
     loop = MakeClosedLoop(scenario, "proposed", theta0, fused=True)
-    assert loop.fused.constraint_in_step and not loop.fused._python_per_sample
+    assert loop.fused.constraint_compiled and not loop.fused._python_per_sample
     in_step = SimulateClosedLoop(loop, scenario)
     handed_back = MakeClosedLoop(scenario, "proposed", theta0, fused=True)
     fused = handed_back.fused

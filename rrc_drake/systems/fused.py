@@ -295,10 +295,11 @@ class FusedControlSystem(LeafSystem):
         return c.pack()
 
     def _pack_constraint(self, c: StepConstants, chain_kernel: bool) -> None:
-        """Map (18)'s constraint in the step where its kernel covers it (rrc_drake.kernels.constraint) and
-        the chain kernel gives the joint axes; else ψ, ∂g/∂θ are computed in Python per sample."""
+        """Map (18)'s constraint by the compiled K.constraint_step where its kernel covers it
+        (rrc_drake.kernels.constraint) and the chain kernel gives the joint axes; else ψ, ∂g/∂θ are computed
+        in Python per sample."""
         packed = pack_constraint(self._constraint) if self._constraint is not None and chain_kernel else None
-        self.constraint_in_step = packed is not None
+        self.constraint_compiled = packed is not None
         if packed is None:
             for b in (K.B_CON_SV, K.B_CON_SW, K.B_CON_TERMS, K.B_CON_B, K.B_CON_MAXCOND):
                 c.block(b)
@@ -351,7 +352,7 @@ class FusedControlSystem(LeafSystem):
         python_kin = not self._ci[K.I_CHAIN]
         waypoints = self._ci[K.I_TRAJ] == 2
         self._kin_in = np.zeros(2 * self._kin_size + 3 * l_p if (python_kin or waypoints) else 0)
-        python_constraint = self._constraint is not None and not self.constraint_in_step
+        python_constraint = self._constraint is not None and not self.constraint_compiled
         self._python_per_sample = bool(self._model_buf.size or python_constraint or self._kin_in.size)
         self._empty_j = np.zeros(j)
         self._empty = np.zeros(0)
@@ -390,7 +391,7 @@ class FusedControlSystem(LeafSystem):
             np.concatenate((H.ravel(), V_cc, V_f, G), out=self._model_buf)
         elif self._gravity is not None:
             self._model_buf[n * n + 2 * n :] = self._gravity.gravity(q)
-        if self._constraint is not None and not self.constraint_in_step:
+        if self._constraint is not None and not self.constraint_compiled:
             self._given_constraint(q)
         if self._kin_in.size:
             size = self._kin_size
@@ -424,7 +425,7 @@ class FusedControlSystem(LeafSystem):
         noise = self._force_noise.Eval(context) if self._force_noise is not None else self._empty_j
         x = context.get_discrete_state(0).get_value()
         x_new = discrete_state.get_mutable_vector(0).get_mutable_value()
-        if self.constraint_in_step:
+        if self.constraint_compiled:
             if not all_finite(sm):
                 return EventStatus.ReachedTermination(self, "the joint state is not finite (NaN or inf)")
             self._compiled_constraint(sm[: self.n])
