@@ -15,10 +15,12 @@ At each sample t_k (period h) the update reads the vector inputs once, computes
 
     y_k = f(θ_k), ẏ_k = J θ̇_k, P_k, x_d(t_k) …, F_k (laws (4)-(6)), [ψ_k, F_c,k (19)], T_k (map), monitor
 
-and stores T_k with the samples in its discrete state; the output ``T`` is held until t_{k+1}. What stays a
-Python call per sample: the model-based maps' H, V_cc, G (Drake's controller plant), the constraint
-(ψ, ∂g/∂θ) of map (18) (:class:`~rrc_drake.objectives.OptimalityConstraint`), a waypoint spline's sample,
-and (force source "contact_results") the contact results' reading.
+and stores T_k with the samples in its discrete state; the output ``T`` is held until t_{k+1}. Map (18)'s
+constraint (ψ, ∂g/∂θ) is a second compiled call just before, :func:`rrc_drake.kernels.step.constraint_step`
+(compiled only for runs of (18)); it hands singular samples back to the Python
+:class:`~rrc_drake.objectives.OptimalityConstraint`, which also serves objectives and bases the kernel does
+not cover. What stays a Python call per sample: the model-based maps' H, V_cc, G (Drake's controller
+plant), a waypoint spline's sample, and (force source "contact_results") the contact results' reading.
 
 Force sources (``force_source``): "generalized_contact_forces" (an input ``generalized_contact_forces``
 (n), the plant's τ_c of the arm; P is recovered inside the compiled step from the tip's Jacobian,
