@@ -9,7 +9,9 @@ one cell merge into their mean, triangles that collapse are dropped). Call it af
 has sent its objects) and before ``StaticHtml``. Only what the page shows changes: the plant, its
 collision geometry and the simulation do not see the visuals.
 
-The Collada reader covers what the Panda's files use: ``<triangles>`` with a VERTEX input, nodes with a
+STL visuals (the xArm7's), which Meshcat does not draw at all, are read (binary or ASCII), decimated the
+same way and shown as ``.obj`` in the geometry's own colour. The Collada reader covers what the Panda's
+files use: ``<triangles>`` with a VERTEX input, nodes with a
 ``<matrix>`` (nested nodes compose), ``<instance_geometry>`` with bound materials whose effect has a diffuse
 ``<color>``; a file it cannot read stays as it is.
 """
@@ -28,6 +30,8 @@ CELL_M = 6e-3
 #: Where the visualizer's objects are in the Meshcat tree (MeshcatVisualizerParams' default prefix).
 VISUALIZER_PREFIX = "/drake/visualizer"
 _DEFAULT_RGBA = (0.9, 0.9, 0.9, 1.0)
+#: The visual mesh formats replaced in the page.
+LIGHTENED = (".dae", ".stl")
 _CACHE: dict[tuple[str, float], list[tuple[Path, tuple[float, ...]]]] = {}
 _FOLDER: tempfile.TemporaryDirectory | None = None
 
@@ -107,6 +111,28 @@ def ReadCollada(filename: str) -> dict[str, tuple[np.ndarray, tuple[float, ...]]
     return {m: (np.concatenate(t), colors.get(m, _DEFAULT_RGBA)) for m, t in parts.items()}
 
 
+def ReadStl(filename: str) -> np.ndarray:
+    """The triangles (N, 3, 3) [the file's units] of a binary or ASCII STL file.
+
+    Raises:
+        ValueError: the file is neither.
+    """
+    data = Path(filename).read_bytes()
+    if len(data) >= 84:
+        count = int.from_bytes(data[80:84], "little")
+        if len(data) == 84 + 50 * count:  # binary: header, count, then (normal, 3 vertices, attribute) each
+            record = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
+            return np.frombuffer(data, dtype=record, count=count, offset=84)["vertices"].astype(float)
+    try:
+        lines = data.decode("ascii").splitlines()
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{filename}: not an STL file") from e
+    vertices = [line.split()[1:4] for line in lines if line.strip().startswith("vertex")]
+    if not vertices or len(vertices) % 3:
+        raise ValueError(f"{filename}: not an STL file (no whole triangles)")
+    return np.array(vertices, dtype=float).reshape(-1, 3, 3)
+
+
 def Decimate(triangles: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (V, 3), faces (F, 3)) of ``triangles`` (N, 3, 3) after vertex clustering on a grid of
     ``cell`` [m]: each occupied cell's vertices merge into their mean; collapsed and repeated faces go."""
@@ -132,15 +158,20 @@ def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def LightParts(filename: str, cell: float = CELL_M) -> list[tuple[Path, tuple[float, ...]]]:
-    """The decimated ``.obj`` parts of a Collada file with their colours (written once per process)."""
+def LightParts(filename: str, cell: float = CELL_M) -> list[tuple[Path, tuple[float, ...] | None]]:
+    """The decimated ``.obj`` parts of a Collada file with their colours, or of an STL file with None (the
+    geometry's own colour); written once per process."""
     global _FOLDER
     key = (str(filename), float(cell))
     if key not in _CACHE:
         if _FOLDER is None:
             _FOLDER = tempfile.TemporaryDirectory(prefix="rrc-drake-meshes-")
         parts = []
-        for k, (triangles, rgba) in enumerate(ReadCollada(filename).values()):
+        if Path(filename).suffix.lower() == ".stl":
+            read = [(ReadStl(filename), None)]
+        else:
+            read = list(ReadCollada(filename).values())
+        for k, (triangles, rgba) in enumerate(read):
             vertices, faces = Decimate(triangles, cell)
             if len(faces):
                 path = Path(_FOLDER.name) / f"{len(_CACHE)}_{Path(filename).stem}_{k}.obj"
@@ -151,7 +182,8 @@ def LightParts(filename: str, cell: float = CELL_M) -> list[tuple[Path, tuple[fl
 
 
 def LightenMeshes(meshcat: Meshcat, scene_graph: SceneGraph, cell: float = CELL_M) -> int:
-    """Replaces each ``.dae`` illustration mesh in ``meshcat`` by its decimated parts (module docstring).
+    """Replaces each ``.dae`` illustration mesh in ``meshcat`` by its decimated parts, and each ``.stl`` one
+    (which Meshcat does not draw at all: the xArm7's visuals) by its decimated ``.obj`` (module docstring).
 
     Returns:
         The number of geometries replaced.
@@ -160,7 +192,7 @@ def LightenMeshes(meshcat: Meshcat, scene_graph: SceneGraph, cell: float = CELL_
     replaced = 0
     for geometry in inspector.GetAllGeometryIds(Role.kIllustration):
         shape = inspector.GetShape(geometry)
-        if not isinstance(shape, Mesh) or shape.extension() != ".dae" or not shape.source().is_path():
+        if not isinstance(shape, Mesh) or shape.extension() not in LIGHTENED or not shape.source().is_path():
             continue
         try:
             parts = LightParts(str(shape.source().path()), cell)
@@ -170,11 +202,14 @@ def LightenMeshes(meshcat: Meshcat, scene_graph: SceneGraph, cell: float = CELL_
         path = f"{VISUALIZER_PREFIX}/{frame}/{inspector.GetName(geometry).replace('::', '/')}"
         scale = shape.scale3()
         meshcat.Delete(path)
+        own, default = inspector.GetIllustrationProperties(geometry), Rgba(*_DEFAULT_RGBA)
+        own_rgba = default if own is None else own.GetPropertyOrDefault("phong", "diffuse", default)
         for k, (obj, rgba) in enumerate(parts):
-            meshcat.SetObject(f"{path}/{k}", Mesh(str(obj), scale), Rgba(*rgba))
+            colour = Rgba(*rgba) if rgba is not None else own_rgba
+            meshcat.SetObject(f"{path}/{k}", Mesh(str(obj), scale), colour)
         meshcat.SetTransform(path, inspector.GetPoseInFrame(geometry))
         replaced += 1
     return replaced
 
 
-__all__ = ["CELL_M", "Decimate", "LightParts", "LightenMeshes", "ReadCollada"]
+__all__ = ["CELL_M", "Decimate", "LightParts", "LightenMeshes", "ReadCollada", "ReadStl"]

@@ -7,7 +7,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from rrc_drake.animation_meshes import Decimate, LightParts, ReadCollada
+from rrc_drake.animation_meshes import Decimate, LightParts, ReadCollada, ReadStl
 from rrc_drake.diagrams.arm_model import _example_robot_data_root
 
 ROOT = _example_robot_data_root()
@@ -55,3 +55,41 @@ def test_light_parts_are_obj_files_smaller_than_the_collada_file():
     assert lines[0].startswith("v ") and lines[-1].startswith("f ")
 
     assert sum(path.stat().st_size for path, _ in parts) < os.path.getsize(_visual("link6")) / 4
+
+
+TETRAHEDRON = np.array(
+    [[[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 0, 0], [0, 0, 1], [1, 0, 0]], [[0, 0, 0], [0, 1, 0], [0, 0, 1]],
+     [[1, 0, 0], [0, 0, 1], [0, 1, 0]]], dtype=float,
+)  # fmt: skip
+
+
+def test_the_stl_reader_reads_binary_and_ascii_files(tmp_path):
+    """The xArm7's visuals are STL, which Meshcat does not draw: the page shows them as decimated .obj."""
+    record = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
+    rows = np.zeros(len(TETRAHEDRON), dtype=record)
+    rows["vertices"] = TETRAHEDRON
+    binary = tmp_path / "t.stl"
+    binary.write_bytes(bytes(80) + len(rows).to_bytes(4, "little") + rows.tobytes())
+    np.testing.assert_array_equal(ReadStl(str(binary)), TETRAHEDRON)
+    facets = "".join(
+        "facet normal 0 0 0\n outer loop\n"
+        + "".join(f"  vertex {x} {y} {z}\n" for x, y, z in t)
+        + " endloop\nendfacet\n"
+        for t in TETRAHEDRON
+    )
+    ascii_file = tmp_path / "a.stl"
+    ascii_file.write_text(f"solid t\n{facets}endsolid t\n")
+    np.testing.assert_array_equal(ReadStl(str(ascii_file)), TETRAHEDRON)
+    (tmp_path / "bad.stl").write_bytes(b"\xff" * 10)
+    with pytest.raises(ValueError, match="not an STL"):
+        ReadStl(str(tmp_path / "bad.stl"))
+
+
+def test_the_xarm7_stl_visuals_become_smaller_obj_parts():
+    stl = ROOT / "robots" / "xarm_description" / "meshes" / "xarm7" / "visual" / "link4.stl"
+    triangles = ReadStl(str(stl))
+    assert len(triangles) == (os.path.getsize(stl) - 84) // 50
+    ((path, rgba),) = LightParts(str(stl))
+    assert rgba is None and path.suffix == ".obj"  # the geometry's own colour
+    faces = sum(line.startswith("f ") for line in path.read_text().splitlines())
+    assert 0 < faces < len(triangles)
