@@ -77,19 +77,23 @@ def _inertia_to_parent(E, r, P, i, out, k):  # pragma: no cover
     """out[k] += P[i] (about C_i's origin, in C_i) re-expressed in the parent and shifted to its origin:
     m' = m, h' = R h + m r, I' = R I Rᵀ − m [r]×² − [r]×[Rh]× − [Rh]×[r]× (R = Eᵀ)."""
     m = P[i, 0]
-    I = np.empty((3, 3))
-    I[0, 0], I[1, 1], I[2, 2] = P[i, 4], P[i, 5], P[i, 6]
-    I[0, 1] = I[1, 0] = P[i, 7]
-    I[0, 2] = I[2, 0] = P[i, 8]
-    I[1, 2] = I[2, 1] = P[i, 9]
-    RI = np.empty((3, 3))  # R I = Eᵀ I
-    for a in range(3):
-        for b in range(3):
-            RI[a, b] = E[0, a] * I[0, b] + E[1, a] * I[1, b] + E[2, a] * I[2, b]
-    J = np.empty((3, 3))  # R I Rᵀ = RI E
-    for a in range(3):
-        for b in range(3):
-            J[a, b] = RI[a, 0] * E[0, b] + RI[a, 1] * E[1, b] + RI[a, 2] * E[2, b]
+    Ixx, Iyy, Izz, Ixy, Ixz, Iyz = P[i, 4], P[i, 5], P[i, 6], P[i, 7], P[i, 8], P[i, 9]
+    # J = R I Rᵀ (R = Eᵀ): J_ab = Σ_c E[c, a] (I E)_cb, with x, y, z the columns of I E
+    x0 = Ixx * E[0, 0] + Ixy * E[1, 0] + Ixz * E[2, 0]
+    x1 = Ixy * E[0, 0] + Iyy * E[1, 0] + Iyz * E[2, 0]
+    x2 = Ixz * E[0, 0] + Iyz * E[1, 0] + Izz * E[2, 0]
+    y0 = Ixx * E[0, 1] + Ixy * E[1, 1] + Ixz * E[2, 1]
+    y1 = Ixy * E[0, 1] + Iyy * E[1, 1] + Iyz * E[2, 1]
+    y2 = Ixz * E[0, 1] + Iyz * E[1, 1] + Izz * E[2, 1]
+    z0 = Ixx * E[0, 2] + Ixy * E[1, 2] + Ixz * E[2, 2]
+    z1 = Ixy * E[0, 2] + Iyy * E[1, 2] + Iyz * E[2, 2]
+    z2 = Ixz * E[0, 2] + Iyz * E[1, 2] + Izz * E[2, 2]
+    J00 = E[0, 0] * x0 + E[1, 0] * x1 + E[2, 0] * x2
+    J11 = E[0, 1] * y0 + E[1, 1] * y1 + E[2, 1] * y2
+    J22 = E[0, 2] * z0 + E[1, 2] * z1 + E[2, 2] * z2
+    J01 = E[0, 0] * y0 + E[1, 0] * y1 + E[2, 0] * y2
+    J02 = E[0, 0] * z0 + E[1, 0] * z1 + E[2, 0] * z2
+    J12 = E[0, 1] * z0 + E[1, 1] * z1 + E[2, 1] * z2
     g0 = E[0, 0] * P[i, 1] + E[1, 0] * P[i, 2] + E[2, 0] * P[i, 3]  # R h
     g1 = E[0, 1] * P[i, 1] + E[1, 1] * P[i, 2] + E[2, 1] * P[i, 3]
     g2 = E[0, 2] * P[i, 1] + E[1, 2] * P[i, 2] + E[2, 2] * P[i, 3]
@@ -101,12 +105,12 @@ def _inertia_to_parent(E, r, P, i, out, k):  # pragma: no cover
     out[k, 1] += g0 + m * r0
     out[k, 2] += g1 + m * r1
     out[k, 3] += g2 + m * r2
-    out[k, 4] += J[0, 0] + m * (rr - r0 * r0) + 2.0 * (rg - r0 * g0)
-    out[k, 5] += J[1, 1] + m * (rr - r1 * r1) + 2.0 * (rg - r1 * g1)
-    out[k, 6] += J[2, 2] + m * (rr - r2 * r2) + 2.0 * (rg - r2 * g2)
-    out[k, 7] += J[0, 1] - m * r0 * r1 - (r0 * g1 + g0 * r1)
-    out[k, 8] += J[0, 2] - m * r0 * r2 - (r0 * g2 + g0 * r2)
-    out[k, 9] += J[1, 2] - m * r1 * r2 - (r1 * g2 + g1 * r2)
+    out[k, 4] += J00 + m * (rr - r0 * r0) + 2.0 * (rg - r0 * g0)
+    out[k, 5] += J11 + m * (rr - r1 * r1) + 2.0 * (rg - r1 * g1)
+    out[k, 6] += J22 + m * (rr - r2 * r2) + 2.0 * (rg - r2 * g2)
+    out[k, 7] += J01 - m * r0 * r1 - (r0 * g1 + g0 * r1)
+    out[k, 8] += J02 - m * r0 * r2 - (r0 * g2 + g0 * r2)
+    out[k, 9] += J12 - m * r1 * r2 - (r1 * g2 + g1 * r2)
 
 
 @njit(cache=True)
@@ -114,12 +118,17 @@ def dynamics_terms(q, v, X_pre, axes, kinds, X_post, inertia, rotor, gravity, H,
     """H (n×n), V_cc (n,) and G (n,) at θ = q, θ̇ = v (module docstring); ``rotor`` (n,) the reflected
     inertias [kg·m²], ``gravity`` (3,) the gravity vector in W [m/s²]."""
     n = q.shape[0]
-    E = np.empty((n, 3, 3))  # R_{C_{i−1}C_i}ᵀ
-    r = np.empty((n, 3))  # p_{C_{i−1}C_i}
-    S = np.empty((n, 6))  # motion subspaces, in C_i
-    tmp = np.empty((4, 4))
-    motion = np.empty((4, 4))
-    T = np.empty((4, 4))
+    work = np.empty(n * 46 + 48)  # one allocation, viewed as the arrays below
+    E = work[: 9 * n].reshape((n, 3, 3))  # R_{C_{i−1}C_i}ᵀ
+    r = work[9 * n : 12 * n].reshape((n, 3))  # p_{C_{i−1}C_i}
+    S = work[12 * n : 18 * n].reshape((n, 6))  # motion subspaces, in C_i
+    f = work[18 * n : 24 * n].reshape((n, 6))  # the bodies' forces (bias, gravity)
+    fg = work[24 * n : 30 * n].reshape((n, 6))
+    Ic = work[30 * n : 40 * n].reshape((n, 10))  # composite inertias
+    F = work[40 * n : 46 * n].reshape((n, 6))
+    tmp = work[46 * n : 46 * n + 16].reshape((4, 4))
+    motion = work[46 * n + 16 : 46 * n + 32].reshape((4, 4))
+    T = work[46 * n + 32 : 46 * n + 48].reshape((4, 4))
     for i in range(n):
         _joint_motion(kinds[i], axes[i], q[i], motion)
         _mul4(X_pre[i], motion, tmp)
@@ -145,8 +154,6 @@ def dynamics_terms(q, v, X_pre, axes, kinds, X_post, inertia, rotor, gravity, H,
 
     # Newton–Euler, forward: velocities V, bias accelerations A (no gravity), gravity accelerations Ag.
     # Body forces: f = I A + V ×* (I V) (bias) and fg = I Ag (gravity).
-    f = np.zeros((n, 6))
-    fg = np.zeros((n, 6))
     w0 = w1 = w2 = u0 = u1 = u2 = 0.0  # the parent's velocity (the world at rest)
     b0 = b1 = b2 = c0 = c1 = c2 = 0.0  # the parent's bias acceleration
     # the world's acceleration −g makes gravity: Ag_{−1} = [0; −g]
@@ -187,7 +194,6 @@ def dynamics_terms(q, v, X_pre, axes, kinds, X_post, inertia, rotor, gravity, H,
         fg[i, 0], fg[i, 1], fg[i, 2], fg[i, 3], fg[i, 4], fg[i, 5] = e0, e1, e2, e3, e4, e5
 
     # Composite inertias, the same backward pass: Ic[i] = body i and all its descendants, in C_i.
-    Ic = np.empty((n, 10))
     for i in range(n):
         for k in range(10):
             Ic[i, k] = inertia[i, k]
@@ -202,7 +208,6 @@ def dynamics_terms(q, v, X_pre, axes, kinds, X_post, inertia, rotor, gravity, H,
             _inertia_to_parent(E[i], r[i], Ic, i, Ic, i - 1)
 
     # H: F = Ic_i s_i carried down the chain, H_ji = s_j · F.
-    F = np.empty((n, 6))
     for i in range(n):
         F0, F1, F2, F3, F4, F5 = _inertia_times(Ic[i], S[i, 0], S[i, 1], S[i, 2], S[i, 3], S[i, 4], S[i, 5])
         F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = F0, F1, F2, F3, F4, F5
