@@ -2,7 +2,8 @@
 
 - Sample by sample over 0.2 s (the modular run's plant states replayed through both configurations), the
   compiled step (kernels/step.py) gives the modular diagram's T_k to 1e-12 relative on every paper run and
-  the Panda; closed loop, their T, y, P, F (ψ, F_c) agree to 1e-11 (rounding carried through the loop).
+  the Panda (WP's H, V_cc, G by the compiled dynamics kernel in the fused step, by Drake in the diagram);
+  closed loop, their T, y, P, F (ψ, F_c) agree to 1e-11 (rounding carried through the loop).
 - P from τ_c = J_cᵀ f equals the contact results' reading to 1e-9 N at poses in contact.
 """
 
@@ -78,6 +79,8 @@ def test_compiled_step_equals_the_modular_diagram(name: str, controller: str) ->
     T_modular = UpdateTimer(modular_loop, modular.t, states).replay()
     fused_loop = MakeClosedLoop(scenario, controller, theta0, fused=True)
     assert fused_loop.fused.force_source == "generalized_contact_forces"
+    # WP's H, V_cc, G come from the compiled dynamics kernel (rrc_drake.kernels.dynamics), not from Drake.
+    assert (fused_loop.fused._dynamics is not None) == (controller == "wp")
     T_fused = FusedUpdateTimer(fused_loop, modular.t, states).replay()
     scale = max(1.0, float(np.abs(T_modular).max()))
     assert np.abs(T_fused - T_modular).max() <= 1e-12 * scale

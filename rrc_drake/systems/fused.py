@@ -39,10 +39,12 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, EventStatus, LeafSystem
 
 from rrc_drake.kernels import step as K  # noqa: N812 (the layout's indices: K.I_*, K.B_*)
+from rrc_drake.kernels.dynamics import dynamics_terms
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
 from rrc_drake.objectives.constraint import pack_constraint
 from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
+from rrc_drake.systems.dynamics_model import DynamicsConstants, dynamics_constants
 from rrc_drake.systems.maps import (
     _KERNEL_FAILURES,
     ConstrainedMap,
@@ -341,14 +343,57 @@ class FusedControlSystem(LeafSystem):
             c.block(K.B_RHO, [0.0])
         self._model = getattr(ftot_map, "model", None)  # the controller plant of a model-based map
         self._gravity = ftot_map.gravity_model
+        self._dynamics, self.dynamics_note = self._compiled_model(self._model or self._gravity)
         c.header(K.I_GRAVITY, self._gravity is not None)
         limits = ftot_map.effort_limits
         c.header(K.I_CLIP, limits is not None)
         c.block(K.B_EFFORT, limits if limits is not None else np.zeros(self.n))
 
+    def _compiled_model(self, model) -> tuple[DynamicsConstants | None, str]:
+        """The controller model's H, V_cc, G by the compiled kernel (rrc_drake.kernels.dynamics) where it
+        covers the controller plant, else Drake's queries (the reason says why)."""
+        chain = self._kin._chain
+        if model is None:
+            return None, ""
+        if chain is None:
+            return None, "the serial-chain kernel does not cover the arm"
+        return dynamics_constants(model.plant, model._context, chain)
+
+    def _model_terms(self, q: np.ndarray, v: np.ndarray) -> None:
+        """[H | V_cc | V_f | G] at (q, v) into the step's model input: the compiled kernel, or Drake."""
+        n, buf = self.n, self._model_buf
+        if self._dynamics is None:
+            if self._model is not None:
+                H, V_cc, V_f, G = self._model.terms(q, v)
+                np.concatenate((H.ravel(), V_cc, V_f, G), out=buf)
+            else:
+                buf[n * n + 2 * n :] = self._gravity.gravity(q)
+            return
+        d, chain = self._dynamics, self._kin._chain
+        H, V_cc, G = self._model_views
+        dynamics_terms(
+            q,
+            v,
+            chain.X_pre,
+            chain.axes,
+            chain.kinds,
+            chain.X_post,
+            d.inertia,
+            d.rotor,
+            d.gravity,
+            H,
+            V_cc,
+            G,
+        )
+        if self._model is not None:
+            np.multiply(self._model.damping, v, out=buf[n * n + n : n * n + 2 * n])  # V_f
+
     def _buffers(self) -> None:
         n, m, j, r, l_p = self.n, self.m, self.j, self.r, self._kin.l_p
         self._model_buf = np.zeros(n * n + 3 * n if (self._model or self._gravity) else 0)
+        buf = self._model_buf
+        if buf.size:  # the kernel's outputs: views of the step's model input
+            self._model_views = (buf[: n * n].reshape(n, n), buf[n * n : n * n + n], buf[n * n + 2 * n :])
         self._gdg = np.zeros(r + r * n)
         self._kin_size = m + m * n + 3 * n
         python_kin = not self._ci[K.I_CHAIN]
@@ -388,11 +433,8 @@ class FusedControlSystem(LeafSystem):
         """What stays a Drake call in Python (module docstring), into the step's input buffers."""
         n = self.n
         q, v = sm[:n], sm[n:]
-        if self._model is not None:
-            H, V_cc, V_f, G = self._model.terms(q, v)
-            np.concatenate((H.ravel(), V_cc, V_f, G), out=self._model_buf)
-        elif self._gravity is not None:
-            self._model_buf[n * n + 2 * n :] = self._gravity.gravity(q)
+        if self._model_buf.size:
+            self._model_terms(q, v)
         if self._constraint is not None and not self.constraint_compiled:
             self._given_constraint(q)
         if self._kin_in.size:
