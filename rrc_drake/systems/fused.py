@@ -19,8 +19,11 @@ and stores T_k with the samples in its discrete state; the output ``T`` is held 
 constraint (ψ, ∂g/∂θ) is a second compiled call just before, :func:`rrc_drake.kernels.step.constraint_step`
 (compiled only for runs of (18)); it hands singular samples back to the Python
 :class:`~rrc_drake.objectives.OptimalityConstraint`, which also serves objectives and bases the kernel does
-not cover. What stays a Python call per sample: the model-based maps' H, V_cc, G (Drake's controller
-plant), a waypoint spline's sample, and (force source "contact_results") the contact results' reading.
+not cover. The model-based maps' H, V_cc, G come from the compiled dynamics kernel
+(:func:`rrc_drake.kernels.dynamics.dynamics_terms`, constants from the controller plant:
+:mod:`rrc_drake.systems.dynamics_model`), or from Drake's queries where it does not cover the plant. What
+stays Python per sample: a waypoint spline's sample and (force source "contact_results") the contact
+results' reading.
 
 Force sources (``force_source``): "generalized_contact_forces" (an input ``generalized_contact_forces``
 (n), the plant's τ_c of the arm; P is recovered inside the compiled step from the tip's Jacobian,
