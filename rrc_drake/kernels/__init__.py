@@ -40,7 +40,7 @@ from pathlib import Path
 
 #: What ``make reproduce`` prints on a run that finds no compiled step in numba's cache.
 FIRST_RUN_MESSAGE = (
-    "First run: numba is compiling the controller's kernels to machine code (about 20 s on an idle 2-core "
+    "First run: numba is compiling the controller's kernels to machine code (about 30 s on an idle 2-core "
     "machine, longer on a loaded one). It happens once: the code is cached ({where}) and later runs load it."
 )
 
