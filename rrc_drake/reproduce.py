@@ -182,6 +182,8 @@ def run_scenario(
             source, why = ForceSource(scenario)
             if why:  # the configuration line's exception: the force from the contact results
                 print(f"{scenario.name:>8s} {name:>9s}: fast configuration, P from {source} ({why})")
+            if getattr(loop.fused, "dynamics_note", ""):  # and the model's terms from Drake's queries
+                print(f"{scenario.name:>8s} {name:>9s}: H, V_cc, G from Drake ({loop.fused.dynamics_note})")
         run = SimulateClosedLoop(
             loop,
             scenario,

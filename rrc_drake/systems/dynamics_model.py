@@ -29,15 +29,28 @@ class DynamicsConstants:
     def terms(
         self, chain: ChainConstants, q: np.ndarray, v: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(H (n×n), V_cc (n,), G (n,)) at θ = q, θ̇ = v (allocating; the step calls the kernel itself)."""
+        """(H (n×n), V_cc (n,), G (n,)) at θ = q, θ̇ = v (allocating; :meth:`evaluate` writes in place)."""
         n = self.rotor.shape[0]
         H, V_cc, G = np.empty((n, n)), np.empty(n), np.empty(n)
-        dynamics_terms(
-            np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float),
-            chain.X_pre, chain.axes, chain.kinds, chain.X_post,
-            self.inertia, self.rotor, self.gravity, H, V_cc, G,
-        )  # fmt: skip
+        self.evaluate(
+            chain, np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float), H, V_cc, G
+        )
         return H, V_cc, G
+
+    def evaluate(
+        self,
+        chain: ChainConstants,
+        q: np.ndarray,
+        v: np.ndarray,
+        H: np.ndarray,
+        V_cc: np.ndarray,
+        G: np.ndarray,
+    ) -> None:
+        """H, V_cc, G at θ = q, θ̇ = v (C-contiguous float arrays) into the given arrays: one kernel call."""
+        dynamics_terms(
+            q, v, chain.X_pre, chain.axes, chain.kinds, chain.X_post, self.inertia, self.rotor, self.gravity,
+            H, V_cc, G,
+        )  # fmt: skip
 
 
 def _moving_joints(plant: MultibodyPlant) -> list:

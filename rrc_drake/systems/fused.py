@@ -42,7 +42,6 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, EventStatus, LeafSystem
 
 from rrc_drake.kernels import step as K  # noqa: N812 (the layout's indices: K.I_*, K.B_*)
-from rrc_drake.kernels.dynamics import dynamics_terms
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
 from rrc_drake.objectives.constraint import pack_constraint
@@ -354,7 +353,8 @@ class FusedControlSystem(LeafSystem):
 
     def _compiled_model(self, model) -> tuple[DynamicsConstants | None, str]:
         """The controller model's H, V_cc, G by the compiled kernel (rrc_drake.kernels.dynamics) where it
-        covers the controller plant, else Drake's queries (the reason says why)."""
+        covers the controller plant, else Drake's queries (``dynamics_note`` says why; reproduce prints it).
+        """
         chain = self._kin._chain
         if model is None:
             return None, ""
@@ -372,22 +372,7 @@ class FusedControlSystem(LeafSystem):
             else:
                 buf[n * n + 2 * n :] = self._gravity.gravity(q)
             return
-        d, chain = self._dynamics, self._kin._chain
-        H, V_cc, G = self._model_views
-        dynamics_terms(
-            q,
-            v,
-            chain.X_pre,
-            chain.axes,
-            chain.kinds,
-            chain.X_post,
-            d.inertia,
-            d.rotor,
-            d.gravity,
-            H,
-            V_cc,
-            G,
-        )
+        self._dynamics.evaluate(self._kin._chain, q, v, *self._model_views)
         if self._model is not None:
             np.multiply(self._model.damping, v, out=buf[n * n + n : n * n + 2 * n])  # V_f
 
