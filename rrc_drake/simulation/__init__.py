@@ -1,0 +1,6 @@
+"""Running a closed loop: :func:`~rrc_drake.simulation.simulate.SimulateClosedLoop` (Drake's Simulator,
+the integrator of the scenario, the runtime monitor's stop), the streamed logs, and the analyses of a run
+(the manipulability along it).
+
+May import: rrc_drake.diagrams and everything below it. Never a check, the hardware path, figures or a job.
+"""
