@@ -13,7 +13,7 @@ the screenshot, for each attempt (the virtual-time budget makes the 15 s of anim
 
 Not part of ``make test``: it needs a Chromium (``--chromium``, ``$CHROMIUM``, or chromium on the PATH; on
 Debian ``apt-get install chromium``) and a few seconds per page (the pages are at most 5 MB: decimated meshes,
-30 frames per second, rrc_drake.animation_meshes).
+30 frames per second, rrc_drake.figures.animation_meshes).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 # Beyond the paper: a 7-DOF Franka Panda (example-robot-data) under gravity draws a 5 cm circle on a
 # frictionless, compliant table, holding the hand's orientation and pressing 10 N into the table.
 # m = 6 (x, y; 3 orientation rows; the normal force), n = 7, so r = 1. Issue 9; see the README, "Beyond the
-# paper", for how the gains were chosen. Load with rrc_drake.diagrams.scenario.LoadScenario.
+# paper", for how the gains were chosen. Load with rrc_drake.scenario.schema.LoadScenario.
 name: panda_table
 duration: 8.0        # [s]: two turns of the circle
 settle_time: 0.5     # [s]: the "after" metrics leave out the first 0.5 s

@@ -17,8 +17,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.scenario import LoadScenario
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
+from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 
 
 def main() -> None:

@@ -1,5 +1,5 @@
 # Simulation 1, A0 = 0.5, omega = 0.25: slow, moderate motion (paper Figures 2a-2c).
-# Paper: Colbaugh & Glass, section 5; rrc-drake SPEC §7. Load with rrc_drake.diagrams.scenario.LoadScenario.
+# Paper: Colbaugh & Glass, section 5; rrc-drake SPEC §7. Load with rrc_drake.scenario.schema.LoadScenario.
 name: sim1a
 duration: 12.566370614359172   # [s]
 theta0: [1.0471975511965976, -2.0943951023931953, 2.0943951023931953, -2.0943951023931953]

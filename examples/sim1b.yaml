@@ -1,5 +1,5 @@
 # Simulation 1, A0 = 0.8, omega = 1.25: longer, faster motion (paper Figures 2d-2e).
-# Paper: Colbaugh & Glass, section 5; rrc-drake SPEC §7. Load with rrc_drake.diagrams.scenario.LoadScenario.
+# Paper: Colbaugh & Glass, section 5; rrc-drake SPEC §7. Load with rrc_drake.scenario.schema.LoadScenario.
 name: sim1b
 duration: 2.5132741228718345   # [s]
 theta0: [1.0471975511965976, -2.0943951023931953, 2.0943951023931953, -2.0943951023931953]

@@ -1,5 +1,5 @@
 # Simulation 2: manipulability maximization with map (18), rho = 0.1 (paper Figures 3a-3d).
-# Paper: Colbaugh & Glass, section 5; rrc-drake SPEC §7. Load with rrc_drake.diagrams.scenario.LoadScenario.
+# Paper: Colbaugh & Glass, section 5; rrc-drake SPEC §7. Load with rrc_drake.scenario.schema.LoadScenario.
 name: sim2
 duration: 2.5132741228718345   # [s]
 theta0: optimal   # theta*(0) from (29), integrated from theta0_start

@@ -3,11 +3,11 @@
 ``python -m rrc_drake.endurance --duration 600 3600 --out DIR`` (``make endurance``) runs sim1b's scenario
 (the cosine profile keeps oscillating: x_d(t) = 2.8 − 0.8 cos(1.25 t)) with the proposed controller, in the
 fast configuration with the default logs (``simulator.log_decimation`` = 1: every 1 ms sample of every signal
-is stored, streamed to ``.npy`` files as the run goes, rrc_drake.diagrams.logs), once with the paper's law and
-once with the σ-modification (``leakage``) on laws (4) and (5) (``--leakage 0``: the paper's law only). After
-the run the signals are packed into an ``.npz`` as ``reproduce`` does (``WriteNpz``), then deleted
-(``--keep-logs`` keeps them in ``DIR/endurance-logs/``). Each case runs in its own Python process, so its
-peak resident memory (``ru_maxrss``) is its own. Before the cases a warm-up process runs the same case for
+is stored, streamed to ``.npy`` files as the run goes, rrc_drake.simulation.logs), once with the paper's
+law and once with the σ-modification (``leakage``) on laws (4) and (5) (``--leakage 0``: the paper's law
+only). After the run the signals are packed into an ``.npz`` as ``reproduce`` does (``WriteNpz``), then
+deleted (``--keep-logs`` keeps them in ``DIR/endurance-logs/``). Each case runs in its own Python process, so
+its peak resident memory (``ru_maxrss``) is its own. Before the cases a warm-up process runs the same case for
 :data:`WARM_UP_S` seconds: on a fresh clone numba compiles the kernels there (the compile's LLVM memory
 peaks far above a run's: that is a first run's peak, reported as such), so every case measures a run that
 loads them from numba's cache, as every later run does. Written to ``DIR/endurance.json`` (the warm-up, then
@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING
 from rrc_drake.kernels import cache_is_cold  # (numba is not imported by it)
 
 if TYPE_CHECKING:
-    from rrc_drake.diagrams.closed_loop import RunResult
+    from rrc_drake.metrics import RunResult
 
 # numpy, Drake, numba and the diagrams are imported by the case's process only (run_case): the process that
 # starts the cases imported them all for nothing (261 MB resident beside every case).
@@ -58,7 +58,7 @@ def _windows(run: RunResult, window: float) -> list[dict]:
     """max |E_p|, max |E_f|, max ‖T‖ per window of ``window`` s (the last sample goes to the last window)."""
     import numpy as np
 
-    from rrc_drake.diagrams.logs import IterRows, ReadRows
+    from rrc_drake.simulation.logs import IterRows, ReadRows
 
     s = run.signals
     t_end = float(ReadRows(s["t"], len(s["t"]) - 1, len(s["t"]))[0])
@@ -82,10 +82,11 @@ def run_case(duration: float, leakage: float, window: float, logs: Path) -> dict
     import numpy as np
 
     from rrc_drake import EXAMPLES_DIR
-    from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-    from rrc_drake.diagrams.logs import ReadRows, WriteNpz
-    from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
+    from rrc_drake.diagrams.closed_loop import MakeClosedLoop
     from rrc_drake.metrics import compute_metrics
+    from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
+    from rrc_drake.simulation.logs import ReadRows, WriteNpz
+    from rrc_drake.simulation.simulate import SimulateClosedLoop
 
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
     scenario.duration = duration

@@ -1,17 +1,16 @@
 """The metrics of one run (SPEC §8, issue 9): tracking errors, torques, contact, joint motion, saturation.
 
-Every metric is computed from the aligned logs of :func:`~rrc_drake.diagrams.closed_loop.SimulateClosedLoop`
+Every metric is computed from the aligned logs of :func:`~rrc_drake.simulation.simulate.SimulateClosedLoop`
 (row k: the sample t_k and what was applied over [t_k, t_{k+1})). Units: m, rad, N, N·m, rad/s, s.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
-
-if TYPE_CHECKING:  # the metrics depend on numpy only; closed_loop imports FullRateMetrics from here
-    from rrc_drake.diagrams.closed_loop import RunResult
 
 #: The paper's scenarios' start-up window: metrics "after 0.1 s" exclude the transient of the initial 10 N
 #: force error (SPEC §8). A scenario's ``settle_time`` sets its own.
@@ -185,3 +184,89 @@ def compute_metrics(
     if run.terminated_early:
         out["terminated_early"] = run.terminated_early
     return out
+
+
+@dataclass
+class RunResult:
+    """Logged signals of one run, as arrays with one row per logged sample (time in ``t``)."""
+
+    scenario: str
+    controller: str
+    theta0: np.ndarray
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+    sim_time_s: float = 0.0
+    terminated_early: str = ""
+    stopped_at_s: float | None = None
+    full_rate: FullRateMetrics | None = None
+    """The metrics' sums over every sample, accumulated while the run streamed (rrc_drake.metrics)."""
+    decimated: bool = False
+    """Whether ``signals`` keep one sample in ``simulator.log_decimation`` (> 1)."""
+    log_folder: Path | None = None
+    """The folder of the signals' ``.npy`` files (``signals`` are their memory maps); None: in memory."""
+    view_stride: int = 1
+    """:meth:`view` keeps one row in this many (1: the view is the run itself)."""
+    view_signals: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    """The view's rows, kept in memory while a run on disk streamed (None: sliced from ``signals``)."""
+
+    @property
+    def status(self) -> str:
+        """ "complete" (ran to the scenario's duration) or "diverged" (stopped: :attr:`terminated_early`)."""
+        return "diverged" if self.terminated_early else "complete"
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.signals["t"]
+
+    def view(self) -> RunResult:
+        """This run thinned to at most about ``logs.VIEW_ROWS`` rows per signal, in memory: what a figure of
+        a long run plots (reading every row of a run on disk would make its files resident). The metrics
+        stay those of every sample (``full_rate``); a short run is its own view."""
+        if self.view_stride == 1 and self.view_signals is None:
+            return self
+        rows = self.view_signals
+        if rows is None:
+            rows = {name: value[:: self.view_stride] for name, value in self.signals.items()}
+        return dataclasses.replace(
+            self, signals=dict(rows), decimated=True, log_folder=None, view_stride=1, view_signals=None
+        )
+
+
+def diverged_runs(results: dict) -> list[str]:
+    """The runs of ``results`` (scenario → controller → metrics) whose status is not the one their scenario
+    documents (``controllers.<name>.expected_status``, "complete" by default), one line each:
+    "scenario/controller stopped at t = … s: reason" (or "… completed, expected to diverge")."""
+    lines = []
+    for scenario, controllers in results.items():
+        for controller, m in controllers.items():
+            status, expected = m.get("status", "complete"), m.get("expected_status", "complete")
+            if status == expected:
+                continue
+            if status == "complete":
+                lines.append(f"{scenario}/{controller} completed, but its scenario expects it to diverge")
+            else:
+                at = m.get("stopped_at_s")
+                when = f" at t = {at:.6g} s" if isinstance(at, (int, float)) else ""
+                reason = m.get("terminated_early") or m.get("status")
+                lines.append(f"{scenario}/{controller} stopped{when}: {reason}")
+    return lines
+
+
+def failed_bounds(results: dict) -> list[str]:
+    """The acceptance bounds that fail in ``results`` (scenario → controller → metrics with their
+    ``"acceptance"`` verdict), one line each: "scenario/controller: metric = value > bound (max)"."""
+    lines = []
+    for scenario, controllers in results.items():
+        for controller, m in controllers.items():
+            for b in m.get("acceptance", {}).get("bounds", []):
+                if b["pass"]:
+                    continue
+                bound = f"acceptance.{b['kind']} {b['bound']:g}"
+                if b["value"] is None:
+                    lines.append(f"{scenario}/{controller}: {b['metric']} not measured ({bound})")
+                else:
+                    relation = ">" if b["kind"] == "max" else "<"
+                    lines.append(
+                        f"{scenario}/{controller}: {b['metric']} = {b['value']:.4g} {relation} {bound}"
+                    )
+    return lines

@@ -5,7 +5,7 @@ sim2.yaml), each with the proposed and the WP controller; ``rrc-drake simulate F
 
 Both check everything first: ``--out`` (:class:`~rrc_drake.outputs.OutputFolder`), the scenario
 (``LoadScenario``, ``CheckScenario``, θ(0)) and its plausibility
-(:func:`~rrc_drake.diagrams.plausibility.CheckPlausible`); only then do they run, writing into a staging
+(:func:`~rrc_drake.checks.plausibility.CheckPlausible`); only then do they run, writing into a staging
 folder that becomes ``DIR`` when everything is written (an interrupted or failed run leaves ``DIR`` as it
 was). A run that the runtime monitor stopped is still written, with ``"status": "diverged"`` in its metrics:
 :func:`diverged_runs` lists them (the command line exits 3 then). Every run's metrics carry its verdict on
@@ -25,91 +25,35 @@ from pathlib import Path
 import numpy as np
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.diagrams.arm_model import ArmModelNotes, EffortLimits
-from rrc_drake.diagrams.closed_loop import (
-    InitialConfiguration,
-    MakeClosedLoop,
-    RunResult,
-    ScenarioKinematics,
-    SimulateClosedLoop,
-)
+from rrc_drake.checks.input import CheckInput
+from rrc_drake.console import first_line
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.diagrams.fused_loop import ForceSource
-from rrc_drake.diagrams.input_check import CheckInput
-from rrc_drake.diagrams.logs import IterRows, WriteNpz
-from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import (
+from rrc_drake.diagrams.initial_pose import InitialConfiguration
+from rrc_drake.kernels import FIRST_RUN_MESSAGE, cache_folder, cache_is_cold
+from rrc_drake.metrics import RunResult, acceptance_verdict, compute_metrics
+from rrc_drake.objectives import (
+    DidNotConvergeError,
+)
+from rrc_drake.outputs import OutputFolder
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+from rrc_drake.plant.arm_model import ArmModelNotes, EffortLimits
+from rrc_drake.report import PAPER_SCENARIOS, write_outputs
+from rrc_drake.scenario.schema import (
     FAST_SIMULATOR,
     ControllerAcceptance,
     LoadScenario,
     Scenario,
     ScenarioError,
-    WallSurfaceCoordinates,
 )
-from rrc_drake.kernels import FIRST_RUN_MESSAGE, cache_folder, cache_is_cold
-from rrc_drake.kinematics import TaskKinematics
-from rrc_drake.metrics import acceptance_verdict, compute_metrics
-from rrc_drake.objectives import (
-    DidNotConvergeError,
-    KinematicObjective,
-    SerialChainKinematics,
-    make_objective,
-    max_manipulability_along,
-)
-from rrc_drake.outputs import OutputFolder
-from rrc_drake.report import PAPER_SCENARIOS, write_outputs
+from rrc_drake.simulation.logs import WriteNpz
+from rrc_drake.simulation.manipulability import manipulability_objective, manipulability_series, wmax_series
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 
 EXAMPLES = EXAMPLES_DIR
 
 #: The example scenarios beyond the paper that ``reproduce`` runs (each judged by its own ``acceptance``).
 OTHER_EXAMPLES = ("panda_table", "xarm7_table", "panda_tilted_wall")
-
-
-def _objective(scenario: Scenario) -> tuple[TaskKinematics, KinematicObjective] | None:
-    """(kinematics, objective) of the scenario's constrained controller, or None if it has none."""
-    configs = [
-        c
-        for c in scenario.controllers.values()
-        if c.map == "constrained" and c.objective.startswith("manipulability")
-    ]
-    if not configs:
-        return None
-    kin = ScenarioKinematics(scenario)
-    return kin, make_objective(configs[0].objective, kin)
-
-
-def _first_line(e: BaseException) -> str:
-    text = str(e).strip()
-    return text.splitlines()[0] if text else type(e).__name__
-
-
-def manipulability_series(
-    kin: TaskKinematics, objective: KinematicObjective, theta: np.ndarray
-) -> np.ndarray:
-    """w(θ(t)): the objective along a logged joint trajectory (read a block at a time: it may be on disk)."""
-    chain = SerialChainKinematics(kin)
-    w = np.empty(len(theta))
-    for start, block in IterRows(theta):
-        w[start : start + len(block)] = [objective.evaluate(chain.evaluate(q), order=0).G for q in block]
-    return w
-
-
-#: w_max is computed at this many samples of x_d(t) (continuation + multi-start), not at every log row.
-WMAX_SAMPLES = 101
-
-
-def wmax_series(
-    scenario: Scenario, kin: TaskKinematics, objective: KinematicObjective, run: RunResult, theta0: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """(sample indices, w_max) along x_d(t) with the tip on the wall (SPEC §6, Figure 3d).
-
-    w_max(x) is the largest w over all θ with the tip at (x, wall): continuation of the optimum from θ(0)
-    along x, checked by multi-start at every tenth point (:func:`max_manipulability_along`).
-    """
-    idx = np.unique(np.linspace(0, len(run.t) - 1, WMAX_SAMPLES).astype(int))
-    z_surface = WallSurfaceCoordinates(scenario)
-    targets = np.hstack([run.signals["x_d"][idx], np.tile(z_surface, (len(idx), 1))])
-    profile = max_manipulability_along(kin, objective, targets, theta0, check_every=10)
-    return idx, profile.best_values
 
 
 _MESHCAT = None
@@ -151,7 +95,7 @@ def run_scenario(
     """Runs every controller of ``scenario``; writes logs and diagrams; fills ``results`` with metrics.
 
     Each run streams its signals into ``out/logs/<scenario>_<controller>/<name>.npy`` as it goes; they are
-    packed into ``out/logs/<scenario>_<controller>.npz`` (:func:`~rrc_drake.diagrams.logs.WriteNpz`, a block
+    packed into ``out/logs/<scenario>_<controller>.npz`` (:func:`~rrc_drake.simulation.logs.WriteNpz`, a block
     at a time); :func:`drop_signal_files` removes the folders once the figures are drawn.
 
     Args:
@@ -193,8 +137,8 @@ def run_scenario(
         )
         runs[name] = run
         if meshcat is not None:
-            from rrc_drake.animation import FrameCamera
-            from rrc_drake.animation_meshes import LightenMeshes
+            from rrc_drake.figures.animation import FrameCamera
+            from rrc_drake.figures.animation_meshes import LightenMeshes
 
             LightenMeshes(meshcat, loop.arm.scene_graph)  # the page embeds decimated visual meshes
             # A view that shows the motion (2-D side view for planar arms); after every run, since the
@@ -215,14 +159,14 @@ def run_scenario(
     wmax_by_run: dict[str, np.ndarray] = {}
     wmax = None
     first = next(iter(runs.values()))
-    found = _objective(scenario)
+    found = manipulability_objective(scenario)
     if found is not None:
         kin, objective = found
         try:
             idx, wmax = wmax_series(scenario, kin, objective, first, theta0)
         except (ValueError, np.linalg.LinAlgError, DidNotConvergeError) as e:  # an analysis, not the run
             found = None
-            print(f"{scenario.name:>8s}: w_max(x_d(t)) not computed ({_first_line(e)}): no w/w_max metrics")
+            print(f"{scenario.name:>8s}: w_max(x_d(t)) not computed ({first_line(e)}): no w/w_max metrics")
     if found is not None:
         for name, run in runs.items():
             w = manipulability_series(kin, objective, run.signals["theta"])
@@ -278,7 +222,7 @@ def _checked(scenario: Scenario, log_folder: Path | None = None) -> np.ndarray:
             built here (a set-up the checks above did not foresee is still bad input, not a crash).
     """
     try:
-        theta0 = CheckInput(scenario, log_folder)  # every problem at once (rrc_drake.diagrams.input_check)
+        theta0 = CheckInput(scenario, log_folder)  # every problem at once (rrc_drake.checks.input)
     except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
         if isinstance(e, ScenarioError):
             raise
@@ -289,8 +233,8 @@ def _checked(scenario: Scenario, log_folder: Path | None = None) -> np.ndarray:
 
 def _stability(scenario: Scenario, theta0: np.ndarray, refuse: bool) -> dict[str, dict]:
     """The stability check's metrics per controller; refuses an unstable loop unless ``refuse`` is False
-    (:mod:`rrc_drake.diagrams.stability`)."""
-    from rrc_drake.diagrams.stability import CheckStability
+    (:mod:`rrc_drake.checks.stability`)."""
+    from rrc_drake.checks.stability import CheckStability
 
     return CheckStability(scenario, theta0, refuse=refuse)
 
@@ -318,7 +262,7 @@ def reproduce(
     Raises:
         OutputError: a bad ``out``; ScenarioError: a bad scenario (both before anything runs).
     """
-    from rrc_drake.figures import write_paper_figures, write_scenario_figures
+    from rrc_drake.figures.writers import write_paper_figures, write_scenario_figures
 
     target = OutputFolder(out, force=force)
     results: dict = {}
@@ -356,7 +300,7 @@ def simulate(
     stability_check: bool = True,
 ) -> dict:
     """One scenario file: metrics, figures, diagrams, logs into ``out`` (see :func:`reproduce`)."""
-    from rrc_drake.figures import write_scenario_figures
+    from rrc_drake.figures.writers import write_scenario_figures
 
     target = OutputFolder(out, force=force)
     scenario = LoadScenario(filename=path)
@@ -376,43 +320,3 @@ def _stop_label(scenario: Scenario, controller: str) -> str:
     """How a stopped run is announced: as documented by its scenario (expected_status) or not."""
     expected = scenario.controllers[controller].expected_status == "diverged"
     return "STOPPED (as its scenario expects)" if expected else "TERMINATED"
-
-
-def diverged_runs(results: dict) -> list[str]:
-    """The runs of ``results`` (scenario → controller → metrics) whose status is not the one their scenario
-    documents (``controllers.<name>.expected_status``, "complete" by default), one line each:
-    "scenario/controller stopped at t = … s: reason" (or "… completed, expected to diverge")."""
-    lines = []
-    for scenario, controllers in results.items():
-        for controller, m in controllers.items():
-            status, expected = m.get("status", "complete"), m.get("expected_status", "complete")
-            if status == expected:
-                continue
-            if status == "complete":
-                lines.append(f"{scenario}/{controller} completed, but its scenario expects it to diverge")
-            else:
-                at = m.get("stopped_at_s")
-                when = f" at t = {at:.6g} s" if isinstance(at, (int, float)) else ""
-                reason = m.get("terminated_early") or m.get("status")
-                lines.append(f"{scenario}/{controller} stopped{when}: {reason}")
-    return lines
-
-
-def failed_bounds(results: dict) -> list[str]:
-    """The acceptance bounds that fail in ``results`` (scenario → controller → metrics with their
-    ``"acceptance"`` verdict), one line each: "scenario/controller: metric = value > bound (max)"."""
-    lines = []
-    for scenario, controllers in results.items():
-        for controller, m in controllers.items():
-            for b in m.get("acceptance", {}).get("bounds", []):
-                if b["pass"]:
-                    continue
-                bound = f"acceptance.{b['kind']} {b['bound']:g}"
-                if b["value"] is None:
-                    lines.append(f"{scenario}/{controller}: {b['metric']} not measured ({bound})")
-                else:
-                    relation = ">" if b["kind"] == "max" else "<"
-                    lines.append(
-                        f"{scenario}/{controller}: {b['metric']} = {b['value']:.4g} {relation} {bound}"
-                    )
-    return lines

@@ -9,11 +9,12 @@ import pytest
 
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.cli import main
-from rrc_drake.diagrams.arm_model import EffortLimits
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, ControllerAcceptance, LoadScenario, ScenarioError
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.metrics import acceptance_verdict, compute_metrics, metric_keys
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+from rrc_drake.plant.arm_model import EffortLimits
+from rrc_drake.scenario.schema import FAST_SIMULATOR, ControllerAcceptance, LoadScenario, ScenarioError
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 
 SIM1B = (EXAMPLES_DIR / "sim1b.yaml").read_text()
 
@@ -21,7 +22,7 @@ SIM1B = (EXAMPLES_DIR / "sim1b.yaml").read_text()
 @pytest.fixture
 def no_figures(monkeypatch):
     """simulate without its figures (most of a short run's time; the verdicts do not depend on them)."""
-    monkeypatch.setattr("rrc_drake.figures.write_scenario_figures", lambda *args: None)
+    monkeypatch.setattr("rrc_drake.figures.writers.write_scenario_figures", lambda *args: None)
 
 
 def _short(extra: str = "", duration: float = 0.2) -> str:

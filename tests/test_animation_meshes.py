@@ -1,5 +1,5 @@
-"""Light visual meshes for the saved animations (rrc_drake.animation_meshes): the Collada reader against the
-files' own triangle counts, and the bounds of vertex clustering."""
+"""Light visual meshes for the saved animations (rrc_drake.figures.animation_meshes): the Collada reader
+against the files' own triangle counts, and the bounds of vertex clustering."""
 
 import os
 import xml.etree.ElementTree as ET
@@ -7,8 +7,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from rrc_drake.animation_meshes import Decimate, LightParts, ReadCollada, ReadStl
-from rrc_drake.diagrams.arm_model import _example_robot_data_root
+from rrc_drake.figures.animation_meshes import Decimate, LightParts, ReadCollada, ReadStl
+from rrc_drake.plant.arm_model import _example_robot_data_root
 
 ROOT = _example_robot_data_root()
 pytestmark = pytest.mark.skipif(ROOT is None, reason="example-robot-data is not installed")

@@ -18,15 +18,16 @@ import pytest
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario, ScenarioError
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 from rrc_drake.metrics import compute_metrics
-from rrc_drake.systems.impedance import CartesianImpedanceController, ImpedanceParams
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME
+from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError
+from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.systems.baselines.impedance import CartesianImpedanceController, ImpedanceParams
+from rrc_drake.systems.baselines.osc import OperationalSpaceController, OscParams
 from rrc_drake.systems.maps import ControllerModel
-from rrc_drake.systems.osc import OperationalSpaceController, OscParams
 
 PANDA_YAML = Path(__file__).resolve().parent.parent / "examples" / "panda_table.yaml"
 TOL = 1e-9
@@ -308,7 +309,7 @@ def test_bad_baseline_fields_name_the_field(field, value, message):
     for part in path:
         target = getattr(target, part)
     setattr(target, last, value)
-    from rrc_drake.diagrams.closed_loop import CheckScenario
+    from rrc_drake.checks.input import CheckScenario
 
     with pytest.raises(ScenarioError, match=message.replace(".", r"\.")):
         CheckScenario(scenario)
@@ -318,7 +319,7 @@ def test_unknown_wall_tilt_must_be_declared():
     scenario = LoadScenario(filename=PANDA_YAML)
     a = math.radians(5.0)
     scenario.plant.wall.normal = [0.0, -math.sin(a), math.cos(a)]
-    from rrc_drake.diagrams.scenario import ValidateScenario
+    from rrc_drake.scenario.schema import ValidateScenario
 
     with pytest.raises(ScenarioError, match="force axis"):
         ValidateScenario(scenario)

@@ -41,8 +41,11 @@ from rrc_drake.bench.context import get
 from rrc_drake.bench.measurements import choose_integrator
 from rrc_drake.bench.settings import fast_tolerance
 from rrc_drake.bench.table import _integrator_lines
-from rrc_drake.diagrams.closed_loop import InitialConfiguration, MakeClosedLoop, RunResult, SimulateClosedLoop
-from rrc_drake.diagrams.scenario import LoadScenario
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
+from rrc_drake.diagrams.initial_pose import InitialConfiguration
+from rrc_drake.metrics import RunResult
+from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 
 ISSUE_KEYS = {"update_us", "realtime_factor", "scaling"}
 

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from pydrake.common.yaml import yaml_dump_typed
 
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import LoadScenario, Scenario, ScenarioError
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+from rrc_drake.scenario.schema import LoadScenario, Scenario, ScenarioError
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SHORT = 0.3  # [s]
@@ -19,7 +20,7 @@ SHORT = 0.3  # [s]
 @pytest.fixture(scope="module")
 def short_runs():
     """Every paper scenario × controller, run for the first 0.3 s (θ*(0) computed once per scenario)."""
-    from rrc_drake.diagrams.closed_loop import InitialConfiguration
+    from rrc_drake.diagrams.initial_pose import InitialConfiguration
 
     runs = {}
     for name in ("sim1a", "sim1b", "sim2"):
@@ -172,8 +173,8 @@ def test_fast_configuration_metrics_match_the_reference(controller):
     """Full sim1b: fused system + loose RK3 (the fast default) vs the diagram at the reference accuracy."""
     import dataclasses
 
-    from rrc_drake.diagrams.scenario import FAST_SIMULATOR
     from rrc_drake.metrics import compute_metrics
+    from rrc_drake.scenario.schema import FAST_SIMULATOR
 
     scenario = LoadScenario(filename=EXAMPLES / "sim1b.yaml")
     reference = compute_metrics(SimulateClosedLoop(MakeClosedLoop(scenario, controller), scenario))
@@ -191,7 +192,7 @@ def test_model_free_controllers_never_read_the_dynamics(forbid_dynamics, name, f
     """SPEC §3: the proposed controllers (maps (16), (18)) run without H, C(q,v)v, gravity or damping."""
     scenario = LoadScenario(filename=EXAMPLES / f"{name}.yaml")
     scenario.duration = 0.05
-    from rrc_drake.diagrams.closed_loop import InitialConfiguration
+    from rrc_drake.diagrams.initial_pose import InitialConfiguration
 
     theta0 = InitialConfiguration(scenario)  # off-line kinematics (29), before the patch
     forbid_dynamics()

@@ -15,17 +15,15 @@ from pydrake.systems.framework import DiagramBuilder
 
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.bench.timers import FusedUpdateTimer, UpdateTimer
-from rrc_drake.diagrams.closed_loop import (
-    CheckScenario,
-    InitialConfiguration,
-    MakeClosedLoop,
-    SimulateClosedLoop,
-)
+from rrc_drake.checks.input import CheckScenario
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.diagrams.fused_loop import ForceSource, MakeFusedClosedLoop
-from rrc_drake.diagrams.plant import AddArmAndWall
-from rrc_drake.diagrams.scenario import LoadScenario
+from rrc_drake.diagrams.initial_pose import InitialConfiguration
 from rrc_drake.kernels.step import force_from_generalized
 from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.plant.arm_and_wall import AddArmAndWall
+from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 from rrc_drake.systems.fused import motion_rows
 from rrc_drake.systems.sensors import ContactForceSensor
 

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, PayloadConfig, SetArmParameters
 from rrc_drake.diagrams.loop_parts import ControllerModelConfig
-from rrc_drake.diagrams.plant import MakeControllerPlant, PlantConfig
-from rrc_drake.diagrams.scenario import LoadScenario
 from rrc_drake.kinematics import ChainConstants
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant, PlantConfig
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME, PayloadConfig, SetArmParameters
+from rrc_drake.scenario.schema import LoadScenario
 from rrc_drake.systems.dynamics_model import (
     DynamicsConstants,
     _moving_joints,

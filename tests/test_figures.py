@@ -1,6 +1,7 @@
-"""Figures (rrc_drake/figures.py, figures_spatial.py) and the animation camera (rrc_drake/animation.py), on
-short synthetic runs: valid PNGs, the planar/spatial dispatch, the contact-loss intervals, axis limits from
-the arm's reach, range groups, and FrameCamera on a live Meshcat for a planar arm and the Panda (issue 13)."""
+"""Figures (rrc_drake/figures/: planar.py, spatial.py, writers.py) and the animation camera
+(rrc_drake/figures/animation.py), on short synthetic runs: valid PNGs, the planar/spatial dispatch, the
+contact-loss intervals, axis limits from the arm's reach, range groups, and FrameCamera on a live Meshcat for
+a planar arm and the Panda."""
 
 from __future__ import annotations
 
@@ -12,10 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rrc_drake.diagrams.closed_loop import RunResult
-from rrc_drake.diagrams.scenario import LoadScenario
-from rrc_drake.figures import (
-    PAPER_LABELS,
+from rrc_drake.figures.planar import (
     ArmPoints,
     contact_loss_intervals,
     is_planar_xz,
@@ -23,8 +21,10 @@ from rrc_drake.figures import (
     range_groups,
     reach_limits,
     scenario_caption,
-    write_scenario_figures,
 )
+from rrc_drake.figures.writers import PAPER_LABELS, write_scenario_figures
+from rrc_drake.metrics import RunResult
+from rrc_drake.scenario.schema import LoadScenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -145,7 +145,7 @@ def test_manipulability_events():
 def test_the_paper_measure_is_labelled_honestly():
     """At θ*(0) the absolute-angle measure is 2 and eq. (28) with the joint-angle Jacobian 4.00 (the
     labels of Fig. 3d)."""
-    from rrc_drake.diagrams.closed_loop import ScenarioKinematics
+    from rrc_drake.diagrams.initial_pose import ScenarioKinematics
     from rrc_drake.objectives import Manipulability, SerialChainKinematics
 
     state = SerialChainKinematics(ScenarioKinematics(scenario("sim2", 1.0))).evaluate(THETA_STAR)
@@ -220,7 +220,7 @@ def meshcat():
 
 
 def test_frame_camera_planar_and_panda(meshcat):
-    from rrc_drake.animation import DESIRED_PATH, FrameCamera, PlanarView, SpatialView
+    from rrc_drake.figures.animation import DESIRED_PATH, FrameCamera, PlanarView, SpatialView
 
     scn = scenario("sim1b", 2.5)
     run = synthetic_run(scn, "wp", SIM1_THETA0, n=100)

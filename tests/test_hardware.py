@@ -15,12 +15,13 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.scenario import AcceptanceConfig, LoadScenario, ScenarioError
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.hardware.controller_side import CommandZeroTorque, MakeControllerSide
 from rrc_drake.hardware.hil import HilRunResult, RunHil, SimulateEquivalent
 from rrc_drake.hardware.safety import joint_limit_violation, rate_limited
 from rrc_drake.metrics import compute_metrics
+from rrc_drake.scenario.schema import AcceptanceConfig, LoadScenario, ScenarioError
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 
 
 @pytest.fixture(scope="module")
@@ -219,7 +220,7 @@ def test_ctrl_c_commands_zero_torque_and_is_reraised(panda):
 def test_the_force_estimate_under_joint_torque_noise_has_the_predicted_covariance(panda):
     """τ_ext + ε, ε ~ N(0, σ² I): the estimate P̂ = R_f(−f̂) with f̂ = (J_v J_vᵀ)⁻¹ J_v (τ_ext + ε) (the compiled
     step's force_from_generalized) errs by R_f (J_v J_vᵀ)⁻¹ J_v ε, of variance σ² R_f (J_v J_vᵀ)⁻¹ R_fᵀ."""
-    from rrc_drake.diagrams.closed_loop import ScenarioKinematics
+    from rrc_drake.diagrams.initial_pose import ScenarioKinematics
     from rrc_drake.kernels.step import force_from_generalized
     from rrc_drake.systems.fused import motion_rows
 

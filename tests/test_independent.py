@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.scenario import LoadScenario
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
+from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 N, K_WALL, DAMPING, H_CTRL = 4, 1e4, 40.0, 1e-3

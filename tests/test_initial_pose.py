@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
+from rrc_drake.checks.input import CheckInput
 from rrc_drake.cli import main
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
 from rrc_drake.diagrams.initial_pose import JointRangeCentres, SolveToolPose
-from rrc_drake.diagrams.input_check import CheckInput
-from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import LoadScenario, ScenarioError, ToolPose
 from rrc_drake.kinematics import rotation_vector
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME
+from rrc_drake.scenario.schema import LoadScenario, ScenarioError, ToolPose
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 PANDA = (EXAMPLES / "panda_table.yaml").read_text()

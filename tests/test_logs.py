@@ -1,4 +1,4 @@
-"""Streamed logs (rrc_drake.diagrams.logs): with simulator.log_decimation d every signal keeps the rows of
+"""Streamed logs (rrc_drake.simulation.logs): with simulator.log_decimation d every signal keeps the rows of
 samples 0, d, 2d, … exactly as the full log has them, the metrics are those of every sample, and draining
 the loggers in chunks does not change the run."""
 
@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.diagrams import logs
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.metrics import compute_metrics
+from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
+from rrc_drake.simulation import logs
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 
 SIGNALS = ("t", "theta", "thetadot", "T", "F", "y", "P", "E_p", "E_f", "adaptive_state")
 
@@ -67,7 +68,7 @@ def test_streamed_metrics_equal_the_metrics_of_the_whole_log():
 def test_chunks_do_not_change_the_run(monkeypatch):
     """Draining the loggers every 37 samples gives the same logs, bit for bit, as every 2000."""
     _, whole = _run("sim1b", "wp", True, 1, duration=0.2)
-    monkeypatch.setattr("rrc_drake.diagrams.closed_loop.CHUNK_SAMPLES", 37)
+    monkeypatch.setattr("rrc_drake.simulation.simulate.CHUNK_SAMPLES", 37)
     assert logs.CHUNK_SAMPLES == 2_000
     _, chunked = _run("sim1b", "wp", True, 1, duration=0.2)
     for key in SIGNALS:
@@ -77,7 +78,7 @@ def test_chunks_do_not_change_the_run(monkeypatch):
 def test_logs_on_disk_equal_the_logs_in_memory(tmp_path, monkeypatch):
     """Streamed to .npy files (one per signal, appended chunk by chunk) the logs are the in-memory ones, bit
     for bit; the RunResult returns them memory-mapped, and the files are valid .npy of every row."""
-    monkeypatch.setattr("rrc_drake.diagrams.closed_loop.CHUNK_SAMPLES", 37)  # many appends
+    monkeypatch.setattr("rrc_drake.simulation.simulate.CHUNK_SAMPLES", 37)  # many appends
     scenario = _scenario("sim2", True, 1, 0.2)
     memory = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario, in_memory=True)
     disk = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario, log_folder=tmp_path)
@@ -100,7 +101,7 @@ def test_a_long_run_goes_to_a_temporary_folder_that_goes_with_it(monkeypatch):
     scenario = _scenario("sim1b", True, 1, 0.05)
     short = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
     assert short.log_folder is None
-    monkeypatch.setattr("rrc_drake.diagrams.closed_loop.IN_MEMORY_ROWS", 10)
+    monkeypatch.setattr("rrc_drake.simulation.simulate.IN_MEMORY_ROWS", 10)
     long = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
     folder = long.log_folder
     assert folder is not None and (folder / "theta.npy").exists()

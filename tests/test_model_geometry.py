@@ -15,11 +15,11 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.diagrams.arm_model import ArmModelNotes, MakeParser
-from rrc_drake.diagrams.closed_loop import ControllerModelConfig
-from rrc_drake.diagrams.model_notes import Summarize
-from rrc_drake.diagrams.plant import AddArmAndWall, MakeControllerPlant, PlantConfig, TipConfig
-from rrc_drake.diagrams.scenario import LoadScenario
+from rrc_drake.diagrams.loop_parts import ControllerModelConfig
+from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, PlantConfig, TipConfig
+from rrc_drake.plant.arm_model import ArmModelNotes, MakeParser
+from rrc_drake.plant.model_notes import Summarize
+from rrc_drake.scenario.schema import LoadScenario
 
 ROBOTS = "package://example-robot-data/robots/"
 XARM7 = ROBOTS + "xarm_description/urdf/xarm7.urdf"

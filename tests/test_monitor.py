@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario, ScenarioError, ValidateScenario
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.kernels.monitor import CHATTER_FLIPPING, CHATTER_NONE, CHATTER_SATURATED, chatter_step
 from rrc_drake.metrics import compute_metrics
+from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError, ValidateScenario
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 from rrc_drake.systems.monitor import ChatterCheck, RuntimeLimits, limit_violation
 
 LIMITS = RuntimeLimits(max_joint_speed=10.0, max_torque_norm=100.0, max_contact_force=50.0)

@@ -13,11 +13,12 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
 from rrc_drake.cli import main
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, BaseConfig, EffortLimits, ResolveModelFile
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.plant import AddArmAndWall, MakeControllerPlant, PlantConfig, TipConfig
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.metrics import compute_metrics
+from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, PlantConfig, TipConfig
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME, BaseConfig, EffortLimits, ResolveModelFile
+from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 PANDA_YAML = EXAMPLES / "panda_table.yaml"

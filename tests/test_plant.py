@@ -11,7 +11,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from rrc_drake.diagrams.plant import (
+from rrc_drake.kinematics import TaskFrameConfig
+from rrc_drake.plant.arm_and_wall import (
     AddArmAndWall,
     AddSensors,
     MakeControllerPlant,
@@ -19,7 +20,6 @@ from rrc_drake.diagrams.plant import (
     TipConfig,
     WallConfig,
 )
-from rrc_drake.kinematics import TaskFrameConfig
 
 N = 4
 L = np.ones(N)

@@ -25,9 +25,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import rrc_drake.reproduce
+from rrc_drake.checks import plausibility
 from rrc_drake.cli import main
-from rrc_drake.diagrams import plausibility
-from rrc_drake.diagrams.scenario import LoadScenario, Scenario, ScenarioError
+from rrc_drake.scenario.schema import LoadScenario, Scenario, ScenarioError
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SIM1B = (EXAMPLES / "sim1b.yaml").read_text()
@@ -566,7 +566,8 @@ def test_logs_beyond_the_free_disk_are_refused(tmp_path, capsys, monkeypatch):
 def test_logs_within_the_free_disk_run(tmp_path, monkeypatch):
     """The same check passes with room for the logs (the estimate is not a blanket refusal), and a run kept
     in memory does not ask the disk."""
-    from rrc_drake.diagrams.closed_loop import CheckScenario, InitialConfiguration
+    from rrc_drake.checks.input import CheckScenario
+    from rrc_drake.diagrams.initial_pose import InitialConfiguration
 
     scenario = LoadScenario(data=_short(SIM1B, duration=100.0))
     CheckScenario(scenario)
@@ -587,7 +588,8 @@ def test_logs_within_the_free_disk_run(tmp_path, monkeypatch):
 def test_a_long_run_without_a_folder_needs_the_temporary_disk(monkeypatch):
     """Without a folder a run of more than IN_MEMORY_ROWS rows streams to the temporary folder
     (SimulateClosedLoop), so that disk is checked; the in-memory check does not apply to it."""
-    from rrc_drake.diagrams.closed_loop import CheckScenario, InitialConfiguration
+    from rrc_drake.checks.input import CheckScenario
+    from rrc_drake.diagrams.initial_pose import InitialConfiguration
 
     scenario = LoadScenario(data=_short(SIM1B, duration=100.0))
     CheckScenario(scenario)
@@ -602,7 +604,8 @@ def test_a_long_run_without_a_folder_needs_the_temporary_disk(monkeypatch):
 def test_logs_kept_in_memory_beyond_the_machines_memory_are_refused(monkeypatch):
     """A short run without a folder keeps its logs in memory (at most IN_MEMORY_ROWS rows): that is checked
     against the machine's memory, and the disk is not asked."""
-    from rrc_drake.diagrams.closed_loop import CheckScenario, InitialConfiguration
+    from rrc_drake.checks.input import CheckScenario
+    from rrc_drake.diagrams.initial_pose import InitialConfiguration
 
     scenario = LoadScenario(data=_short(SIM1B, duration=10.0))  # 10 001 rows per controller
     CheckScenario(scenario)
@@ -616,7 +619,8 @@ def test_logs_kept_in_memory_beyond_the_machines_memory_are_refused(monkeypatch)
 
 
 def test_the_paper_scenarios_are_plausible():
-    from rrc_drake.diagrams.closed_loop import CheckScenario, InitialConfiguration
+    from rrc_drake.checks.input import CheckScenario
+    from rrc_drake.diagrams.initial_pose import InitialConfiguration
 
     for name in ("sim1a", "sim1b", "sim2", "panda_table"):
         scenario = LoadScenario(filename=EXAMPLES / f"{name}.yaml")
@@ -625,7 +629,7 @@ def test_the_paper_scenarios_are_plausible():
 
 
 def test_the_reach_of_the_paper_arm_is_its_link_lengths():
-    from rrc_drake.diagrams.plant import MakeControllerPlant
+    from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 
     plant = MakeControllerPlant()
     context = plant.CreateDefaultContext()
@@ -661,7 +665,7 @@ def test_wmax_that_cannot_be_computed_costs_only_its_metric(tmp_path, capsys, mo
     def fails(*args, **kwargs):
         raise DidNotConvergeError("(29) did not converge from the start pose")
 
-    monkeypatch.setattr("rrc_drake.reproduce.max_manipulability_along", fails)
+    monkeypatch.setattr("rrc_drake.simulation.manipulability.max_manipulability_along", fails)
     arch = "theta0: [1.5707963267948966, -1.5707963267948966, 0.0, -1.5707963267948966]"
     text = SHORT.replace("map: jacobian_transpose", "map: constrained\n    null_space: partitioned")
     path = tmp_path / "arch.yaml"

@@ -17,15 +17,8 @@ import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from rrc_drake import FOUR_LINK_URDF
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, EffortLimits, ResolveModelFile
-from rrc_drake.diagrams.closed_loop import (
-    InitialConfiguration,
-    MakeClosedLoop,
-    ScenarioKinematics,
-    SimulateClosedLoop,
-)
-from rrc_drake.diagrams.plant import MakeControllerPlant, PlantConfig, TipConfig
-from rrc_drake.diagrams.scenario import LoadScenario
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
+from rrc_drake.diagrams.initial_pose import InitialConfiguration, ScenarioKinematics
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 from rrc_drake.metrics import compute_metrics
 from rrc_drake.objectives import (
@@ -39,6 +32,10 @@ from rrc_drake.objectives import (
     make_objective,
 )
 from rrc_drake.objectives.null_space import AUTO_PARTITIONED_MAX_GAIN
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant, PlantConfig, TipConfig
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME, EffortLimits, ResolveModelFile
+from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 from rrc_drake.systems.maps import (
     force_map_matrix,
     jacobian_transpose_map,

@@ -1,4 +1,4 @@
-"""The stability check of the sampled loop (rrc_drake.diagrams.stability): its pieces against independent
+"""The stability check of the sampled loop (rrc_drake.checks.stability): its pieces against independent
 computations, and its verdicts against short runs (a loop it passes does not chatter, one it refuses does,
 growing by its predicted pole per sample)."""
 
@@ -10,17 +10,18 @@ import pytest
 from pydrake.systems.primitives import FirstOrderTaylorApproximation
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.cli import main
-from rrc_drake.diagrams.arm_model import _example_robot_data_root
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.scenario import LoadScenario
-from rrc_drake.diagrams.stability import StabilityOf, StableBound
-from rrc_drake.diagrams.stability_model import (
+from rrc_drake.checks.stability import StabilityOf, StableBound
+from rrc_drake.checks.stability_model import (
     ForceLawLinear,
     PlantLinearizer,
     TrackingLawLinear,
     TrackingOperatingRegressor,
 )
+from rrc_drake.cli import main
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
+from rrc_drake.plant.arm_model import _example_robot_data_root
+from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 from rrc_drake.systems.adaptive import (
     AdaptiveGain,
     ForceLawParams,
@@ -196,7 +197,7 @@ def test_refused_loop_chatters_at_the_predicted_pole_and_a_passed_one_does_not(t
 
 def test_paper_scenario_passes_and_reports_its_radius(tmp_path):
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim2.yaml")
-    from rrc_drake.diagrams.closed_loop import InitialConfiguration
+    from rrc_drake.diagrams.initial_pose import InitialConfiguration
 
     checks = StabilityOf(scenario, InitialConfiguration(scenario))
     for check in checks.values():
@@ -208,7 +209,7 @@ def test_paper_scenario_passes_and_reports_its_radius(tmp_path):
 def test_panda_passes_and_its_documented_failure_is_reported_not_refused():
     """`make reproduce` is not blocked: proposed and WP pass; JᵀF alone (expected_status: diverged) has an
     unstable self-motion (the elbow rolling over under gravity), reported in the metrics, not refused."""
-    from rrc_drake.diagrams.stability import CheckStability
+    from rrc_drake.checks.stability import CheckStability
 
     scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
     metrics = CheckStability(scenario, np.asarray(scenario.theta0))  # raises if it refuses

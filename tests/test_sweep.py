@@ -16,7 +16,7 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from rrc_drake.diagrams.scenario import LoadScenario, Scenario  # noqa: E402
+from rrc_drake.scenario.schema import LoadScenario, Scenario  # noqa: E402
 from rrc_drake.sweep import expand, load_sweep, main  # noqa: E402
 from rrc_drake.sweep import worker as sweep_worker  # noqa: E402
 from rrc_drake.sweep.engine import run_sweep  # noqa: E402
@@ -223,7 +223,7 @@ def test_a_row_has_simulates_metrics(tmp_path, client):
         got = dict(rows[name]["metrics"])
         assert "min_w_over_wmax" in got and got.pop("wall_time_s") > 0
         metrics.pop("wall_time_s")
-        # simulate's pre-run stability check (rrc_drake.diagrams.stability) is not run for sweep rows
+        # simulate's pre-run stability check (rrc_drake.checks.stability) is not run for sweep rows
         metrics = {k: v for k, v in metrics.items() if not k.startswith("stability_")}
         assert got == metrics, name
 

@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.diagrams.arm_model import SetArmParameters
-from rrc_drake.diagrams.closed_loop import ControllerModelConfig, MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, LoadScenario, ScenarioError, ValidateScenario
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
+from rrc_drake.diagrams.loop_parts import ControllerModelConfig
 from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+from rrc_drake.plant.arm_model import SetArmParameters
+from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError, ValidateScenario
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 
 THETA = np.array([np.pi / 3, -2 * np.pi / 3, 2 * np.pi / 3, -2 * np.pi / 3])
 

@@ -19,9 +19,10 @@ ROOT = Path(__file__).resolve().parent.parent
 PUBLIC_API = """
 import rrc_drake
 from rrc_drake import EXAMPLES_DIR, FOUR_LINK_URDF
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.scenario import LoadScenario
-from rrc_drake.hardware.cli import main
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
+from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.cli.hardware import main
 import rrc_drake.bench, rrc_drake.sweep, rrc_drake.objectives, rrc_drake.kernels
 assert "site-packages" in rrc_drake.__file__, rrc_drake.__file__
 assert FOUR_LINK_URDF.is_file() and (EXAMPLES_DIR / "sim1a.yaml").is_file()

@@ -22,8 +22,10 @@ from rrc_drake.bench.settings import (
     SCENARIOS,
     describe_settings,
 )
-from rrc_drake.diagrams.closed_loop import ClosedLoop, InitialConfiguration, RunResult
-from rrc_drake.diagrams.scenario import LoadScenario, Scenario
+from rrc_drake.diagrams.initial_pose import InitialConfiguration
+from rrc_drake.diagrams.loop_parts import ClosedLoop
+from rrc_drake.metrics import RunResult
+from rrc_drake.scenario.schema import LoadScenario, Scenario
 
 
 @dataclass(frozen=True)

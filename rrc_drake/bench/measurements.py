@@ -32,8 +32,8 @@ from rrc_drake.bench.settings import (
     fast_tolerance,
 )
 from rrc_drake.bench.timers import update_stats, update_timers
-from rrc_drake.diagrams.closed_loop import InitialConfiguration
-from rrc_drake.diagrams.scenario import FIXED_STEP_INTEGRATORS, LoadScenario, Scenario
+from rrc_drake.diagrams.initial_pose import InitialConfiguration
+from rrc_drake.scenario.schema import FIXED_STEP_INTEGRATORS, LoadScenario, Scenario
 
 
 @dataclass(frozen=True)

@@ -15,16 +15,12 @@ from pydrake.systems.primitives import TrajectorySource, ZeroOrderHold
 from pydrake.trajectories import PiecewisePolynomial
 
 from rrc_drake.bench.settings import UNCOMPARED_METRICS
-from rrc_drake.diagrams.closed_loop import (
-    ClosedLoop,
-    ConfigureIntegrator,
-    MakeClosedLoop,
-    RunResult,
-    SimulateClosedLoop,
-)
-from rrc_drake.diagrams.plant import AddArmAndWall
-from rrc_drake.diagrams.scenario import Scenario, SimulatorSettings
-from rrc_drake.metrics import SETTLE_S, compute_metrics
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
+from rrc_drake.diagrams.loop_parts import ClosedLoop
+from rrc_drake.metrics import SETTLE_S, RunResult, compute_metrics
+from rrc_drake.plant.arm_and_wall import AddArmAndWall
+from rrc_drake.scenario.schema import Scenario, SimulatorSettings
+from rrc_drake.simulation.simulate import ConfigureIntegrator, SimulateClosedLoop
 
 
 def with_simulator(scenario: Scenario, settings: SimulatorSettings, duration: float | None) -> Scenario:

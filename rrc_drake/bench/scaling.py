@@ -8,11 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
-from rrc_drake.diagrams.closed_loop import MakeObjective, ScenarioKinematics, TaskStart
-from rrc_drake.diagrams.plant import PlantConfig
-from rrc_drake.diagrams.scenario import ControllerConfig, Scenario
+from rrc_drake.diagrams.initial_pose import ScenarioKinematics, TaskStart
+from rrc_drake.diagrams.loop_parts import MakeObjective
 from rrc_drake.models import write_planar_arm_urdf
 from rrc_drake.objectives import optimal_configuration
+from rrc_drake.plant.arm_and_wall import PlantConfig
+from rrc_drake.scenario.schema import ControllerConfig, Scenario
 from rrc_drake.systems.trajectory import DesiredTrajectoryParams
 
 #: How the arms of the scaling row start (profile.scaling_pose in bench.json).

@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR as _FAST_SIMULATOR
-from rrc_drake.diagrams.scenario import FIXED_STEP_INTEGRATORS, SimulatorSettings
+from rrc_drake.scenario.schema import FAST_SIMULATOR as _FAST_SIMULATOR
+from rrc_drake.scenario.schema import FIXED_STEP_INTEGRATORS, SimulatorSettings
 
 EXAMPLES = EXAMPLES_DIR
 
 #: The fast simulator settings: RK3 with error control loose enough that every controller period is one
 #: integration step where the arm allows it, chosen by the integrator table below (:data:`FAST_TOLERANCE`).
-FAST_SIMULATOR = _FAST_SIMULATOR  # the fast configuration (rrc_drake.diagrams.scenario)
+FAST_SIMULATOR = _FAST_SIMULATOR  # the fast configuration (rrc_drake.scenario.schema)
 
 #: The targets of issue 17 (issue 10's, tightened), for the fast configuration: update medians [µs] (≤) ...
 UPDATE_TARGET_US = {"proposed": 15.0, "wp": 20.0, "constrained": 25.0}

@@ -13,8 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from rrc_drake.bench.settings import WARMUP
-from rrc_drake.diagrams.closed_loop import ClosedLoop, MakeClosedLoop, SimulateClosedLoop
-from rrc_drake.diagrams.scenario import Scenario
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
+from rrc_drake.diagrams.loop_parts import ClosedLoop
+from rrc_drake.scenario.schema import Scenario
+from rrc_drake.simulation.simulate import SimulateClosedLoop
 
 #: Stages of one update of the modular diagram: the input ports of the controllers that belong to each.
 STAGES: tuple[tuple[str, tuple[str, ...]], ...] = (

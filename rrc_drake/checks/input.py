@@ -2,16 +2,16 @@
 
 A user bringing up a new arm used to learn its mistakes one run at a time (a wrong locked joint, then a
 wrong tip frame, then ...). :func:`CheckInput` runs the checks in stages; each stage reports every problem
-it finds (up to :data:`~rrc_drake.diagrams.scenario.MAX_ERRORS`, one line each, naming the dotted field),
+it finds (up to :data:`~rrc_drake.scenario.schema.MAX_ERRORS`, one line each, naming the dotted field),
 and a stage runs only if the ones it needs passed:
 
-1. the YAML against the schema (:mod:`~rrc_drake.diagrams.strict_yaml`, in ``LoadScenario``): without a
+1. the YAML against the schema (:mod:`~rrc_drake.scenario.strict_yaml`, in ``LoadScenario``): without a
    document that fits, no scenario exists to check further;
 2. the names the scenario gives the model (:func:`CheckModelNames`: ``plant.locked_joints``,
    ``plant.tip.frame``, and the same in ``controller_model``), then the model itself (its joints and
    actuators), together with the fields (``ValidateScenario``, with θ(0)'s size when the model is known);
 3. θ(0) (a list, "optimal", or a tool pose solved by inverse kinematics) and the plausibility of the whole
-   (:func:`~rrc_drake.diagrams.plausibility.CheckPlausible`: joint limits, the tip against x_d(0) and the
+   (:func:`~rrc_drake.checks.plausibility.CheckPlausible`: joint limits, the tip against x_d(0) and the
    wall, sampling, stiffness, gains, reach, rank, memory).
 """
 
@@ -23,13 +23,21 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
-from rrc_drake.diagrams.arm_model import MakeParser, ResolveModelFile
-from rrc_drake.diagrams.closed_loop import CheckScenario, InitialConfiguration
-from rrc_drake.diagrams.model_geometry import ParseModel
-from rrc_drake.diagrams.model_notes import ParseOnce
-from rrc_drake.diagrams.plant import AddArmAndWall, MakeControllerPlant, PlantConfig
-from rrc_drake.diagrams.plausibility import CheckPlausible
-from rrc_drake.diagrams.scenario import ErrorCollector, Scenario, ScenarioError, ToolPose, ValidateScenario
+from rrc_drake.checks.plausibility import CheckPlausible
+from rrc_drake.console import shown
+from rrc_drake.diagrams.closed_loop import CheckScenario
+from rrc_drake.diagrams.initial_pose import InitialConfiguration
+from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, PlantConfig
+from rrc_drake.plant.arm_model import MakeParser, ResolveModelFile
+from rrc_drake.plant.model_geometry import ParseModel
+from rrc_drake.plant.model_notes import ParseOnce
+from rrc_drake.scenario.schema import (
+    ErrorCollector,
+    Scenario,
+    ScenarioError,
+    ToolPose,
+    ValidateScenario,
+)
 
 __all__ = ["CheckInput", "CheckModelNames", "ModelPlant"]
 
@@ -88,10 +96,6 @@ def ModelPlant(scenario: Scenario) -> MultibodyPlant:
         raise ScenarioError(str(e) if str(e).startswith("plant") else f"plant: {e}") from e
 
 
-def _shown(v: np.ndarray) -> str:
-    return "[" + ", ".join(f"{float(x):.6g}" for x in v) + "]"
-
-
 def CheckInput(scenario: Scenario, log_folder: Path | str | None = None) -> np.ndarray:
     """θ(0) of a scenario that passed every check before the run (module docstring), or every problem.
 
@@ -113,6 +117,6 @@ def CheckInput(scenario: Scenario, log_folder: Path | str | None = None) -> np.n
     CheckScenario(scenario)  # the gains' sizes against the task and n (validated above, so quiet)
     theta0 = InitialConfiguration(scenario)
     if isinstance(scenario.theta0, ToolPose):
-        print(f"{scenario.name}: theta0 from the tool pose: {_shown(theta0)}", flush=True)
+        print(f"{scenario.name}: theta0 from the tool pose: {shown(theta0)}", flush=True)
     CheckPlausible(scenario, theta0, log_folder)
     return theta0

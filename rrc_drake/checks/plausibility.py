@@ -4,7 +4,7 @@ Why: every field of a scenario can be valid on its own and the whole still impos
 start and exit 0 after minutes: θ(0) at a singular pose (the arm stretched, torques of 7e11 N·m), a
 trajectory beyond the arm's reach, a pulling force set-point against a wall that can only push, a 1e-7 s
 period (84 s and 541 MB for 0.05 s simulated), a wall stiffness of 1e30 N/m (88 s to reach 10 ms), gains of
-1e30. :func:`CheckPlausible` refuses them, each with a :class:`~rrc_drake.diagrams.scenario.ScenarioError`
+1e30. :func:`CheckPlausible` refuses them, each with a :class:`~rrc_drake.scenario.schema.ScenarioError`
 whose message names the field and gives the reason (the number that fails and the bound it fails):
 
 - **Sampling and cost**: the controller period is at least :data:`MIN_PERIOD_S`; a run has at most
@@ -46,18 +46,18 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RevoluteJoint
 
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
-from rrc_drake.diagrams.closed_loop import MakeClosedLoop, ScenarioKinematics
-from rrc_drake.diagrams.initial_pose import LIMIT_TOLERANCE
-from rrc_drake.diagrams.logs import IN_MEMORY_ROWS, StoredRows
-from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import (
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop
+from rrc_drake.diagrams.initial_pose import LIMIT_TOLERANCE, ScenarioKinematics
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME
+from rrc_drake.scenario.schema import (
     ErrorCollector,
     Scenario,
     ScenarioError,
     ToolPose,
     WallSurfaceCoordinates,
 )
+from rrc_drake.simulation.logs import IN_MEMORY_ROWS, StoredRows
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
 __all__ = ["ArmReach", "CheckPlausible", "LogPlace", "LogSizes"]
@@ -94,7 +94,7 @@ LOG_DISK_FACTOR = 2.0
 def CheckPlausible(scenario: Scenario, theta0: np.ndarray, log_folder: Path | str | None = None) -> None:
     """Refuses a validated scenario (``CheckScenario``) that cannot run sensibly (module docstring).
 
-    Every problem is reported (:class:`~rrc_drake.diagrams.scenario.ErrorCollector`); a check that depends
+    Every problem is reported (:class:`~rrc_drake.scenario.schema.ErrorCollector`); a check that depends
     on another (θ(0)'s tip against x_d(0) needs a regular θ(0) and a reachable x_d) runs only if that one
     passed, and the memory estimate (which builds the closed loops) only if all others passed.
 

@@ -1,6 +1,6 @@
 r"""A stability check of the sampled closed loop before the run: a linear necessary condition, not a proof.
 
-For each controller of a scenario, the loop of :mod:`rrc_drake.diagrams.stability_model` (the simulated
+For each controller of a scenario, the loop of :mod:`rrc_drake.checks.stability_model` (the simulated
 plant sampled with zero-order hold at the controller period, the sensors' delay, the controller's own
 kinematics, the laws (4), (5), (19) about zero error with their initial gains, the F→T map of the run) is
 assembled at two points: θ(0), and the start of contact (the tip moved from θ(0) onto the wall and pressed
@@ -29,10 +29,10 @@ import dataclasses
 
 import numpy as np
 
-from rrc_drake.diagrams.scenario import Scenario, ScenarioError
-from rrc_drake.diagrams.stability_loop import GROWTH_TOLERANCE, LinearLoop, StableBound
-from rrc_drake.diagrams.stability_model import PlantLinearizer, PlantModel
+from rrc_drake.checks.stability_loop import GROWTH_TOLERANCE, LinearLoop, StableBound
+from rrc_drake.checks.stability_model import PlantLinearizer, PlantModel
 from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.scenario.schema import Scenario, ScenarioError
 
 __all__ = [
     "GROWTH_TOLERANCE",

@@ -1,6 +1,6 @@
 r"""The linearized sampled loop of one controller at one operating point (for :mod:`.stability`).
 
-:class:`LinearLoop` assembles the pieces of :mod:`rrc_drake.diagrams.stability_model` (the plant sampled
+:class:`LinearLoop` assembles the pieces of :mod:`rrc_drake.checks.stability_model` (the plant sampled
 with ZOH, the sensors' delay, the laws about zero error, the map) into the closed-loop matrix of
 [x; z; delay buffer], with any subspace's stiffness and damping gains scaled, and its poles.
 """
@@ -12,9 +12,7 @@ import math
 
 import numpy as np
 
-from rrc_drake.diagrams.loop_parts import CartesianController, MakeMap, MakeObjective, NullSpace
-from rrc_drake.diagrams.scenario import ControllerConfig, Scenario
-from rrc_drake.diagrams.stability_model import (
+from rrc_drake.checks.stability_model import (
     ForceLawLinear,
     Lti,
     MapJacobians,
@@ -22,8 +20,10 @@ from rrc_drake.diagrams.stability_model import (
     TrackingLawLinear,
     TrackingOperatingRegressor,
 )
+from rrc_drake.diagrams.loop_parts import CartesianController, MakeMap, MakeObjective, NullSpace
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
+from rrc_drake.scenario.schema import ControllerConfig, Scenario
 from rrc_drake.systems.adaptive import AdaptiveConstraintController
 from rrc_drake.systems.trajectory import DesiredTrajectory
 

@@ -1,6 +1,6 @@
 r"""The sampled closed loop, linearized: plant (ZOH at the controller period), sensors, laws and map.
 
-The pieces of :mod:`rrc_drake.diagrams.stability`. Everything is a perturbation δ about one operating point
+The pieces of :mod:`rrc_drake.checks.stability`. Everything is a perturbation δ about one operating point
 θ* (θ(0), or the start of contact), at rest (θ̇ = 0), with the desired trajectory frozen at t = 0.
 
 **Plant** (the simulated one: its true masses, damping and wall, ``SetArmParameters`` applied). The
@@ -60,10 +60,10 @@ from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LinearSystem
 
-from rrc_drake.diagrams.arm_model import SetArmParameters
-from rrc_drake.diagrams.plant import AddArmAndWall, ArmAndWall
-from rrc_drake.diagrams.scenario import Scenario, WallSurfaceCoordinates
 from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.plant.arm_and_wall import AddArmAndWall, ArmAndWall
+from rrc_drake.plant.arm_model import SetArmParameters
+from rrc_drake.scenario.schema import Scenario, WallSurfaceCoordinates
 from rrc_drake.systems.sensors import ContactForceSensor
 from rrc_drake.systems.trajectory import DesiredTrajectory
 

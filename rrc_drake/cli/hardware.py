@@ -23,7 +23,7 @@ import numpy as np
 
 
 def _parser(command: str) -> argparse.ArgumentParser:
-    from rrc_drake.cli import OneLineParser
+    from rrc_drake.console import OneLineParser
 
     parser = OneLineParser(prog=f"rrc-drake {command}")
     parser.add_argument("scenario", help="scenario YAML file (its hardware section)")
@@ -44,8 +44,8 @@ def _parser(command: str) -> argparse.ArgumentParser:
 
 
 def _load(args):
-    from rrc_drake.diagrams.closed_loop import InitialConfiguration
-    from rrc_drake.diagrams.scenario import LoadScenario, ScenarioError
+    from rrc_drake.diagrams.initial_pose import InitialConfiguration
+    from rrc_drake.scenario.schema import LoadScenario, ScenarioError
 
     scenario = LoadScenario(filename=args.scenario)
     if getattr(args, "lcm", None):
@@ -59,9 +59,9 @@ def _load(args):
 
 
 def _stopped(reason: str, t: float) -> int:
-    from rrc_drake.cli import EXIT_DIVERGED, _one_line
+    from rrc_drake.console import EXIT_DIVERGED, one_line
 
-    print(_one_line(f"rrc-drake: stopped at t = {t:.3f} s: {reason}; zero torque commanded"), file=sys.stderr)
+    print(one_line(f"rrc-drake: stopped at t = {t:.3f} s: {reason}; zero torque commanded"), file=sys.stderr)
     return EXIT_DIVERGED
 
 
@@ -98,9 +98,9 @@ def _sim_robot(args) -> int:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
 
-    from rrc_drake.diagrams.closed_loop import ConfigureIntegrator
-    from rrc_drake.diagrams.scenario import FAST_SIMULATOR
     from rrc_drake.hardware.robot_side import MakeRobotSide, SetRobotInitialState
+    from rrc_drake.scenario.schema import FAST_SIMULATOR
+    from rrc_drake.simulation.simulate import ConfigureIntegrator
 
     scenario, _name, theta0 = _load(args)
     lcm = DrakeLcm(scenario.hardware.lcm_url)
@@ -127,9 +127,10 @@ def _sim_robot(args) -> int:
 
 
 def _hil(args) -> int:
-    from rrc_drake.diagrams.closed_loop import MakeClosedLoop, SimulateClosedLoop
+    from rrc_drake.diagrams.closed_loop import MakeClosedLoop
     from rrc_drake.hardware.hil import HilRunResult, RunHil, SimulateEquivalent
     from rrc_drake.metrics import compute_metrics
+    from rrc_drake.simulation.simulate import SimulateClosedLoop
 
     scenario, name, theta0 = _load(args)
     start = time.perf_counter()

@@ -9,9 +9,9 @@ line per problem found (up to 20):
 - 2: bad input, before anything runs or is written: a bad option, a bad ``--out`` (empty, a file, below a
   file, unwritable, or holding earlier results without ``--force``), a bad scenario file (not UTF-8 text, a
   folder, malformed or duplicated YAML, an unknown field, a value of the wrong kind or out of range) or an
-  implausible set-up (:mod:`rrc_drake.diagrams.plausibility`). Each line names the field and what is
+  implausible set-up (:mod:`rrc_drake.checks.plausibility`). Each line names the field and what is
   expected; every problem that the checks can find before the run is listed
-  (:mod:`rrc_drake.diagrams.input_check`).
+  (:mod:`rrc_drake.checks.input`).
 - 3: a run diverged (the runtime monitor stopped it); the outputs are written, its metrics say
   ``"status": "diverged"``, and the line names the run, the time and the reason.
 - 4: every run ended as documented, but a bound of a scenario's ``acceptance`` fails; the outputs are
@@ -27,22 +27,18 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
-from typing import NoReturn
 
-#: Exit statuses (module docstring).
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-EXIT_BOUNDS_FAILED = 4
-
-
-class UsageError(Exception):
-    """A command line that argparse rejects; the message is argparse's."""
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line (raised as :class:`UsageError`), not usage + message."""
-
-    def error(self, message: str) -> NoReturn:
-        raise UsageError(f"{message} (see {self.prog} --help)")
+from rrc_drake.console import (
+    EXIT_BAD_INPUT,
+    EXIT_BOUNDS_FAILED,
+    EXIT_DIVERGED,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    OneLineParser,
+    UsageError,
+    one_line,
+)
 
 
 def _add_out(parser: argparse.ArgumentParser) -> None:
@@ -146,7 +142,7 @@ def _run(argv: list[str]) -> int:
     if argv[:1] == ["bench"]:  # the benchmark has its own options (rrc-drake bench --help)
         return _bench(argv[1:])
     if argv[:1] and argv[0] in ("control", "sim-robot", "hil"):  # the LCM robot protocol (rrc_drake.hardware)
-        from rrc_drake.hardware.cli import main as hardware_main
+        from rrc_drake.cli.hardware import main as hardware_main
 
         return hardware_main(argv[0], argv[1:])
     if argv[:1] == ["sweep"]:  # the sweep has its own options (rrc-drake sweep --help)
@@ -155,10 +151,11 @@ def _run(argv: list[str]) -> int:
         return sweep_main(argv[1:])
     args = _parser().parse_args(argv)
     if args.command == "pose":
-        from rrc_drake.diagrams.initial_pose import PrintToolPose
+        from rrc_drake.cli.pose import PrintToolPose
 
         return PrintToolPose(args.scenario, args.tool_position, args.tool_rpy, args.seed)
-    from rrc_drake.reproduce import diverged_runs, failed_bounds, reproduce, simulate
+    from rrc_drake.metrics import diverged_runs, failed_bounds
+    from rrc_drake.reproduce import reproduce, simulate
 
     options = {"animate": args.animate, "reference": args.reference_accuracy, "force": args.force}
     options["stability_check"] = not args.no_stability_check
@@ -169,28 +166,22 @@ def _run(argv: list[str]) -> int:
     diverged = diverged_runs(results)
     if diverged:
         more = f" (and {len(diverged) - 1} more)" if len(diverged) > 1 else ""
-        print(_one_line(f"rrc-drake: diverged: {diverged[0]}{more}; outputs in {args.out}"), file=sys.stderr)
+        print(one_line(f"rrc-drake: diverged: {diverged[0]}{more}; outputs in {args.out}"), file=sys.stderr)
         return EXIT_DIVERGED
     failed = failed_bounds(results)
     if failed:
         more = f" (and {len(failed) - 1} more)" if len(failed) > 1 else ""
         line = f"rrc-drake: bounds failed: {failed[0]}{more}; outputs in {args.out}"
-        print(_one_line(line), file=sys.stderr)
+        print(one_line(line), file=sys.stderr)
         return EXIT_BOUNDS_FAILED
     return EXIT_OK
-
-
-def _one_line(text: str) -> str:
-    """``text`` as one line: line breaks and other control characters (from a value quoted in a message)
-    escaped."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
-        from rrc_drake.diagrams.scenario import ScenarioError
         from rrc_drake.outputs import OutputError
+        from rrc_drake.scenario.schema import ScenarioError
 
         try:
             with warnings.catch_warnings():
@@ -199,10 +190,10 @@ def main(argv: list[str] | None = None) -> int:
                 return _run(argv)
         except (UsageError, ScenarioError, OutputError) as e:
             for message in getattr(e, "messages", None) or [str(e)]:  # every input error, one line each
-                print(f"rrc-drake: error: {_one_line(message)}", file=sys.stderr)
+                print(f"rrc-drake: error: {one_line(message)}", file=sys.stderr)
             return EXIT_BAD_INPUT
         except OSError as e:  # writing the outputs: the machine, not the input
-            print(f"rrc-drake: failed: {_one_line(str(e))}", file=sys.stderr)
+            print(f"rrc-drake: failed: {one_line(str(e))}", file=sys.stderr)
             return EXIT_FAILED
     except KeyboardInterrupt:
         print("rrc-drake: interrupted", file=sys.stderr)

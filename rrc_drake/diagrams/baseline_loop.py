@@ -12,7 +12,7 @@ Fused (``fused=True``, the fast configuration): the baseline system does the sen
 law, the effort clip and the monitor's check in its one update and is logged like the paper's
 :class:`~rrc_drake.systems.fused.FusedControlSystem` (``state``, ``control_state``). Both reuse the project's
 measurements (noise, delay), sensors, trajectory, kinematics, monitor and loggers; the laws and their
-conventions are in :mod:`rrc_drake.systems.osc` and :mod:`rrc_drake.systems.impedance`.
+conventions are in :mod:`rrc_drake.systems.baselines.osc` and :mod:`rrc_drake.systems.baselines.impedance`.
 """
 
 from __future__ import annotations
@@ -22,17 +22,17 @@ from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from rrc_drake.diagrams.arm_model import SetArmParameters
 from rrc_drake.diagrams.loop_parts import ClosedLoop, ControllerModelConfig, MeasuredForce
-from rrc_drake.diagrams.measurement import AddMeasurements
-from rrc_drake.diagrams.plant import AddSensors, ArmAndWall, MakeControllerPlant
-from rrc_drake.diagrams.scenario import Scenario
 from rrc_drake.kinematics import TaskKinematics
-from rrc_drake.systems.baseline import BaselineController
-from rrc_drake.systems.impedance import CartesianImpedanceController
+from rrc_drake.plant.arm_and_wall import AddSensors, ArmAndWall, MakeControllerPlant
+from rrc_drake.plant.arm_model import SetArmParameters
+from rrc_drake.plant.measurement import AddMeasurements
+from rrc_drake.scenario.schema import Scenario
+from rrc_drake.systems.baselines.base import BaselineController
+from rrc_drake.systems.baselines.impedance import CartesianImpedanceController
+from rrc_drake.systems.baselines.osc import OperationalSpaceController
 from rrc_drake.systems.maps import ControllerModel
 from rrc_drake.systems.monitor import RuntimeMonitor
-from rrc_drake.systems.osc import OperationalSpaceController
 from rrc_drake.systems.sensors import ContactForceSensor
 from rrc_drake.systems.trajectory import DesiredTrajectory
 

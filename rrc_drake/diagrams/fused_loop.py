@@ -16,11 +16,11 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from rrc_drake.diagrams.loop_parts import CartesianController, ClosedLoop, MakeMap, MakeObjective, NullSpace
-from rrc_drake.diagrams.measurement import AddMeasurements
-from rrc_drake.diagrams.plant import ArmAndWall
-from rrc_drake.diagrams.scenario import Scenario
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
+from rrc_drake.plant.arm_and_wall import ArmAndWall
+from rrc_drake.plant.measurement import AddMeasurements
+from rrc_drake.scenario.schema import Scenario
 from rrc_drake.systems.adaptive import AdaptiveConstraintController
 from rrc_drake.systems.fused import FusedControlSystem
 from rrc_drake.systems.sensors import ContactForceSensor, SliceSelector

@@ -2,10 +2,10 @@
 
 A user bringing up an arm knows where the tool should start ("10 cm above the table, pointing down"), not
 the joint angles. ``theta0: {tool_position: [x, y, z], tool_rpy: [r, p, y], seed: [...]}``
-(:class:`~rrc_drake.diagrams.scenario.ToolPose`) is solved here with pydrake's ``InverseKinematics``:
+(:class:`~rrc_drake.scenario.schema.ToolPose`) is solved here with pydrake's ``InverseKinematics``:
 
 - the tip point E (``plant.tip``: its frame's origin plus the offset, the project's frame
-  :data:`~rrc_drake.diagrams.arm_model.TIP_FRAME_NAME`) at ``tool_position`` in world, a position constraint;
+  :data:`~rrc_drake.plant.arm_model.TIP_FRAME_NAME`) at ``tool_position`` in world, a position constraint;
 - with ``tool_rpy``, the tip frame's orientation R* = RollPitchYaw(tool_rpy): two more points of the tip frame
   (E + L x̂ and E + L ŷ, L = :data:`AXIS_POINT_LENGTH`) at their places. Three points fix the pose with
   well-conditioned equality constraints; Drake's ``AddOrientationConstraint`` with a zero angle bound is a
@@ -30,15 +30,28 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, RevoluteJoint
 from pydrake.solvers import Solve
 
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
-from rrc_drake.diagrams.scenario import ScenarioError, ToolPose
-from rrc_drake.kinematics import rotation_vector
+from rrc_drake.console import shown
+from rrc_drake.diagrams.loop_parts import MakeObjective
+from rrc_drake.kinematics import TaskKinematics, rotation_vector
+from rrc_drake.objectives import DidNotConvergeError, optimal_configuration
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME
+from rrc_drake.scenario.schema import Scenario, ScenarioError, ToolPose, WallSurfaceCoordinates
+from rrc_drake.systems.trajectory import DesiredTrajectory
 
 if TYPE_CHECKING:  # imported where a tool pose is solved: pydrake's IK module (and pydrake.planning, which
     # it loads) cost about 4 MB of resident memory in every process that imports this one
     from pydrake.multibody.inverse_kinematics import InverseKinematics
 
-__all__ = ["JointRangeCentres", "PoseResidual", "PrintToolPose", "SearchBox", "SolveToolPose"]
+__all__ = [
+    "InitialConfiguration",
+    "JointRangeCentres",
+    "PoseResidual",
+    "ScenarioKinematics",
+    "SearchBox",
+    "SolveToolPose",
+    "TaskStart",
+]
 
 #: The distance [m] of the two extra points of the tip frame that fix its orientation.
 AXIS_POINT_LENGTH = 0.1
@@ -143,10 +156,6 @@ def _starts(plant: MultibodyPlant, seed: np.ndarray) -> list[np.ndarray]:
     return [seed, np.clip(JointRangeCentres(plant), lo, hi), *spread]
 
 
-def _shown(v) -> str:
-    return "[" + ", ".join(f"{float(x):.6g}" for x in v) + "]"
-
-
 def SolveToolPose(plant: MultibodyPlant, pose: ToolPose) -> np.ndarray:
     """θ within the joint limits with the tip at ``pose``, nearest to its seed (module docstring).
 
@@ -173,49 +182,50 @@ def SolveToolPose(plant: MultibodyPlant, pose: ToolPose) -> np.ndarray:
             return np.clip(q, lower, upper)
         if inside and (best is None or sum(miss) < sum(best)):
             best = miss
-    rpy = f" with tool_rpy {_shown(pose.tool_rpy)}" if pose.tool_rpy else ""
+    rpy = f" with tool_rpy {shown(pose.tool_rpy)}" if pose.tool_rpy else ""
     closest = f"; the closest found misses by {best[0]:.3g} m and {best[1]:.3g} rad" if best else ""
     raise ScenarioError(
         f"theta0: no θ within the model's joint limits puts the tip at tool_position "
-        f"{_shown(pose.tool_position)}{rpy} ({STARTS} starts){closest}: move it into the arm's workspace"
+        f"{shown(pose.tool_position)}{rpy} ({STARTS} starts){closest}: move it into the arm's workspace"
     )
 
 
-def PrintToolPose(path: str, tool_position: list[float], tool_rpy: list[float], seed: list[float]) -> int:
-    """``rrc-drake pose``: θ for a tool pose on the scenario's arm, its task coordinates and the wall gap.
-
-    The scenario supplies the plant, its tip, the task frame and the wall (its own theta0 is not used, so a
-    wrong θ(0) there does not stop this). Prints a ``theta0: [...]`` line to paste into the file.
+def InitialConfiguration(scenario: Scenario) -> np.ndarray:
+    """θ(0): the scenario's vector, or (for "optimal") the maximizer of (29) at the trajectory's start, or
+    (for a :class:`~rrc_drake.scenario.schema.ToolPose`) the inverse kinematics of the tool pose.
 
     Raises:
-        ScenarioError: a bad scenario or model names, or a pose that no θ within the limits reaches.
+        ScenarioError: if (29) cannot be solved from ``theta0_start`` (singular pose, no convergence), or
+            no θ within the joint limits reaches the tool pose.
     """
-    from rrc_drake.diagrams.input_check import CheckModelNames, ModelPlant
-    from rrc_drake.diagrams.scenario import LoadScenario, WallSurfaceCoordinates
-    from rrc_drake.kinematics import TaskKinematics
+    if isinstance(scenario.theta0, ToolPose):  # inverse kinematics within the joint limits
+        return SolveToolPose(MakeControllerPlant(scenario.plant), scenario.theta0)
+    try:
+        return _initial_configuration(scenario)
+    except (ValueError, np.linalg.LinAlgError, DidNotConvergeError) as e:
+        raise ScenarioError(f"theta0: 'optimal' from theta0_start: {str(e).strip().splitlines()[0]}") from e
 
-    scenario = LoadScenario(filename=path)
-    pose = ToolPose(list(tool_position), list(tool_rpy), list(seed))
-    for name, v in (("--tool-position", pose.tool_position), ("--tool-rpy", pose.tool_rpy), ("--seed", seed)):
-        if not np.all(np.isfinite(v)):
-            raise ScenarioError(f"{name} must be finite numbers, got {_shown(v)}")
-    CheckModelNames(scenario)
-    plant = ModelPlant(scenario)
-    theta = SolveToolPose(plant, pose)
-    kin = TaskKinematics(plant, TIP_FRAME_NAME, scenario.task_frame, theta)
-    sample = kin.evaluate(theta)
-    frame, wall = scenario.task_frame, scenario.plant.wall
-    gap = float(wall.unit_normal @ (sample.p_WE - np.asarray(wall.point, dtype=float)))
-    print("theta0: [" + ", ".join(f"{v:.12g}" for v in theta) + "]")
-    print(
-        f"  # tip point E at {_shown(sample.p_WE)} m in world"
-        + (f", rpy {_shown(pose.tool_rpy)}" if pose.tool_rpy else "")
-    )
-    rows = [f"x{i + 1}" for i in range(frame.l_p)] + [f"o{i + 1}" for i in range(frame.l_o)]
-    rows += [f"z{i + 1}" for i in range(frame.j)]
-    coordinates = ", ".join(f"{r} = {v:.6g}" for r, v in zip(rows, sample.y, strict=True))
-    print(f"  # task coordinates y_C (x: position [m], o: orientation [rad], z: force [m]): {coordinates}")
-    if frame.j:
-        print(f"  # wall surface at z = {_shown(WallSurfaceCoordinates(scenario))} m")
-    print(f"  # distance of E from the wall surface along its normal: {gap:.6g} m (> 0: off the wall)")
-    return 0
+
+def ScenarioKinematics(scenario: Scenario, theta_reference: np.ndarray | None = None) -> TaskKinematics:
+    """The task kinematics of ``scenario`` on its own controller plant (kinematics only: positions)."""
+    plant = MakeControllerPlant(scenario.plant)
+    return TaskKinematics(plant, TIP_FRAME_NAME, scenario.task_frame, theta_reference)
+
+
+def _initial_configuration(scenario: Scenario) -> np.ndarray:
+    if not isinstance(scenario.theta0, str):
+        return np.asarray(scenario.theta0, dtype=float)
+    start = np.asarray(scenario.theta0_start, dtype=float)
+    kin = ScenarioKinematics(scenario, start)
+    config = next(c for c in scenario.controllers.values() if c.map == "constrained")
+    objective = MakeObjective(config, kin, start)
+    result = optimal_configuration(kin, objective, TaskStart(scenario), start)
+    return result.theta
+
+
+def TaskStart(scenario: Scenario) -> np.ndarray:
+    """y at t = 0 (m): the trajectory's start x_d(0), the held orientation (x_o = 0), the tip on the wall
+    surface (the force-subspace coordinates of a point of the wall, in C)."""
+    frame = scenario.task_frame
+    x_d0 = DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory).x_d(0.0)
+    return np.concatenate([x_d0, np.zeros(frame.l_o), WallSurfaceCoordinates(scenario)])

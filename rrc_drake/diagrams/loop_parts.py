@@ -13,12 +13,12 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, VectorLogSink
 
-from rrc_drake.diagrams.arm_model import PayloadConfig, SetArmParameters
-from rrc_drake.diagrams.measurement import Measurements
-from rrc_drake.diagrams.plant import ArmAndWall, MakeControllerPlant, PlantConfig, Sensors
-from rrc_drake.diagrams.scenario import ControllerConfig, Scenario
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 from rrc_drake.objectives import KinematicObjective, NullspaceBasis, make_null_space, make_objective
+from rrc_drake.plant.arm_and_wall import ArmAndWall, MakeControllerPlant, PlantConfig, Sensors
+from rrc_drake.plant.arm_model import PayloadConfig, SetArmParameters
+from rrc_drake.plant.measurement import Measurements
+from rrc_drake.scenario.schema import ControllerConfig, Scenario
 from rrc_drake.systems.adaptive import AdaptiveCartesianController
 from rrc_drake.systems.fused import FusedControlSystem
 from rrc_drake.systems.maps import make_map
@@ -104,7 +104,7 @@ def StatePrefix(builder: DiagramBuilder, controller, size: int, name: str):
 
 def MeasuredForce(builder: DiagramBuilder, sensors: Sensors, meas: Measurements):
     """The force sensor's P (j) as the controller reads it: the sensor's output, plus the force noise of
-    :mod:`rrc_drake.diagrams.measurement` where the scenario has it (never in the logged P)."""
+    :mod:`rrc_drake.plant.measurement` where the scenario has it (never in the logged P)."""
     P_measured = sensors.force.GetOutputPort("P")
     if meas.force_noise is None:
         return P_measured

@@ -37,9 +37,9 @@ from rrc_drake.diagrams.loop_parts import (
     NullSpace,
     StatePrefix,
 )
-from rrc_drake.diagrams.measurement import AddMeasurements
-from rrc_drake.diagrams.plant import AddSensors, ArmAndWall
-from rrc_drake.diagrams.scenario import Scenario
+from rrc_drake.plant.arm_and_wall import AddSensors, ArmAndWall
+from rrc_drake.plant.measurement import AddMeasurements
+from rrc_drake.scenario.schema import Scenario
 from rrc_drake.systems.adaptive import AdaptiveConstraintController
 from rrc_drake.systems.constraint import KinematicConstraint
 from rrc_drake.systems.monitor import RuntimeMonitor

@@ -3,7 +3,7 @@
 Meshcat's default camera looks from far along the world x axis, so it sees the paper's planar arm (which
 moves in the world x–z plane) obliquely. :func:`FrameCamera` sets a view that shows the motion:
 
-- a planar x–z arm (:func:`rrc_drake.figures.is_planar_xz`): Meshcat's 2-D render mode, an orthographic
+- a planar x–z arm (:func:`rrc_drake.figures.planar.is_planar_xz`): Meshcat's 2-D render mode, an orthographic
   camera on the −y side looking along +y (x to the right, z up, as in the paper's figures), framing the
   poses the arm reaches (or, before a run, its pose at θ(0), the desired tip path and a margin of a third of
   its reach);
@@ -26,8 +26,8 @@ import numpy as np
 from pydrake.geometry import Meshcat, Rgba
 from pydrake.math import RigidTransform
 
-from rrc_drake.diagrams.scenario import Scenario, WallSurfaceCoordinates
-from rrc_drake.figures import ArmPoints, is_planar_xz, reach_limits
+from rrc_drake.figures.planar import ArmPoints, is_planar_xz, reach_limits
+from rrc_drake.scenario.schema import Scenario, WallSurfaceCoordinates
 
 #: The window aspect (width / height) the view is centred for: the size `make check-browser` renders at.
 ASPECT = 1000.0 / 700.0

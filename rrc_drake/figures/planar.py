@@ -34,10 +34,11 @@ import numpy as np
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import LinearSegmentedColormap, Normalize
 
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME
-from rrc_drake.diagrams.closed_loop import MODEL_BASED_MAPS, RunResult
-from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import Scenario
+from rrc_drake.diagrams.loop_parts import MODEL_BASED_MAPS
+from rrc_drake.metrics import RunResult
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME
+from rrc_drake.scenario.schema import Scenario
 
 STYLE = {
     "proposed": dict(color="tab:blue", ls="-", lw=1.2),
@@ -490,7 +491,7 @@ def _configurations(
     frame = scenario.task_frame
     desired = None
     if frame.l_p and "x_d" in first.signals:
-        from rrc_drake.diagrams.scenario import WallSurfaceCoordinates
+        from rrc_drake.scenario.schema import WallSurfaceCoordinates
 
         y = np.hstack([first.signals["x_d"], np.tile(WallSurfaceCoordinates(scenario), (len(first.t), 1))])
         axes_C = np.vstack([frame.R_CW[: frame.l_p], frame.R_force])
@@ -601,7 +602,7 @@ def manipulability_events(
 def _manipulability_figure(scenario: Scenario, runs: dict[str, RunResult], title: str, path: Path) -> None:
     """w(t) of every run and w_max(x_d(t)) on an axis from 0, their ratio on its own axis; the measure
     named, with eq. (28)'s joint-angle value at the same θ(0)."""
-    from rrc_drake.diagrams.closed_loop import ScenarioKinematics
+    from rrc_drake.diagrams.initial_pose import ScenarioKinematics
     from rrc_drake.objectives import Manipulability, SerialChainKinematics
 
     first = next(iter(runs.values()))
@@ -710,87 +711,7 @@ def _zero_line(ax) -> None:
     ax.axhline(0.0, color="k", lw=0.6, zorder=1)
 
 
-def write_scenario_figures(scenario: Scenario, runs: dict[str, RunResult], folder: Path, labels=None) -> None:
-    """Configurations, force error, torque norm, position error (and w vs w_max) for one scenario.
-
-    Args:
-        labels: file-name prefix per figure kind (the paper's figure numbers, "fig2b"), if any; the titles
-            carry the figure number too.
-
-    A spatial arm (not :func:`is_planar_xz`) gets the figures of :mod:`rrc_drake.figures_spatial` instead.
-    """
-    first = next(iter(runs.values()))
-    if not is_planar_xz(scenario, first.theta0):
-        from rrc_drake.figures_spatial import write_spatial_figures
-
-        write_spatial_figures(scenario, runs, folder)
-        return
-    folder.mkdir(parents=True, exist_ok=True)
-    name = scenario.name
-    labels = labels or {}
-
-    def fname(kind: str) -> Path:
-        return folder / (f"{labels[kind]}_{name}_{kind}.png" if kind in labels else f"{name}_{kind}.png")
-
-    def title(kind: str, what: str) -> str:
-        return _title(labels.get(kind), what, scenario)
-
-    _configurations(scenario, runs, title("configurations", "Robot configurations"), fname("configurations"))
-    if first.signals["E_f"].shape[1]:
-        time_figure(
-            scenario,
-            runs,
-            {n: r.signals["E_f"][:, 0] for n, r in runs.items()},
-            ylabel="E_f = P_d − P [N]",
-            title=title("force_error", "End-effector/environment contact force error"),
-            path=fname("force_error"),
-            reference=_zero_line,
-        )
-    time_figure(
-        scenario,
-        runs,
-        {n: _torque_norm(r.signals) for n, r in runs.items()},
-        ylabel="‖T‖ [N·m]",
-        title=title("torque_norm", "Norm of joint torque vector"),
-        path=fname("torque_norm"),
-        log=None,
-    )
-    if first.signals["E_p"].shape[1]:
-        time_figure(
-            scenario,
-            runs,
-            {n: _position_error_mm(r.signals) for n, r in runs.items()},
-            ylabel="E_p = x_d − x [mm]",
-            title=title("position_error", "End-effector position error"),
-            path=fname("position_error"),
-            reference=_zero_line,
-        )
-    if "w" in first.signals:
-        _manipulability_figure(
-            scenario, runs, title("manipulability", "Variation of manipulability"), fname("manipulability")
-        )
-
-
-#: The paper's figure numbers per scenario and figure kind.
-PAPER_LABELS = {
-    "sim1a": {"configurations": "fig2a", "force_error": "fig2b", "torque_norm": "fig2c"},
-    "sim1b": {"force_error": "fig2d", "torque_norm": "fig2e"},
-    "sim2": {
-        "configurations": "fig3a",
-        "force_error": "fig3b",
-        "torque_norm": "fig3c",
-        "manipulability": "fig3d",
-    },
-}
-
-
-def write_paper_figures(all_runs: dict[str, tuple[Scenario, dict[str, RunResult]]], folder: Path) -> None:
-    for name, (scenario, runs) in all_runs.items():
-        write_scenario_figures(scenario, runs, folder, PAPER_LABELS.get(name))
-
-
 __all__: Sequence[str] = [
-    "PAPER_LABELS",
     "ArmPoints",
     "contact_loss_intervals",
     "controller_label",
@@ -799,6 +720,4 @@ __all__: Sequence[str] = [
     "reach_limits",
     "scenario_caption",
     "time_figure",
-    "write_paper_figures",
-    "write_scenario_figures",
 ]

@@ -9,10 +9,10 @@ planar stick figures cannot show.
 - the joint excursion max_i |θ_i(t) − θ_i(0)|;
 - the torques against their effort limits, max_i |T_i|/T_max,i.
 
-Every controller of the scenario is overlaid; axes carry units. The rules of :mod:`rrc_drake.figures` hold
-here too: titles name the task, the start-up window (t < settle time) is shaded and a panel shows the window
-after it, ranges that differ by 10× get their own axes, samples without contact (P = 0) after the settle time
-are shaded, and a run the runtime monitor stopped ends in a × at its stop time.
+Every controller of the scenario is overlaid; axes carry units. The rules of :mod:`rrc_drake.figures.planar`
+hold here too: titles name the task, the start-up window (t < settle time) is shaded and a panel shows the
+window after it, ranges that differ by 10× get their own axes, samples without contact (P = 0) after the
+settle time are shaded, and a run the runtime monitor stopped ends in a × at its stop time.
 """
 
 from __future__ import annotations
@@ -25,11 +25,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, EffortLimits
-from rrc_drake.diagrams.closed_loop import RunResult
-from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import Scenario
-from rrc_drake.figures import (
+from rrc_drake.figures.planar import (
     DPI,
     LABEL,
     ArmPoints,
@@ -39,6 +35,10 @@ from rrc_drake.figures import (
     scenario_caption,
     time_figure,
 )
+from rrc_drake.metrics import RunResult
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME, EffortLimits
+from rrc_drake.scenario.schema import Scenario
 
 
 def _label(scenario: Scenario, name: str) -> str:

@@ -1,6 +1,6 @@
 """From simulation to the robot: the controller and a simulated robot on Drake's LCM Panda protocol.
 
-- :mod:`~rrc_drake.hardware.config`: the scenario's ``hardware`` section.
+- :mod:`~rrc_drake.scenario.hardware`: the scenario's ``hardware`` section.
 - :mod:`~rrc_drake.hardware.controller_side`: ``rrc-drake control``, the controller alone.
 - :mod:`~rrc_drake.hardware.robot_side`: ``rrc-drake sim-robot``, the simulated robot driver.
 - :mod:`~rrc_drake.hardware.safety`: the safety stops.

@@ -31,15 +31,15 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import Gain, LogVectorOutput, Multiplexer, VectorLogSink
 
-from rrc_drake.diagrams.arm_model import TIP_FRAME_NAME, EffortLimits
 from rrc_drake.diagrams.fused_loop import MakeFusedControlSystem
-from rrc_drake.diagrams.plant import MakeControllerPlant
-from rrc_drake.diagrams.scenario import Scenario, ScenarioError
-from rrc_drake.hardware.config import HardwareConfig
 from rrc_drake.hardware.force import FtSensorForce
 from rrc_drake.hardware.messages import TorqueCommandSender, diagram_utime, wall_clock_utime
 from rrc_drake.hardware.safety import SafetyFilter
 from rrc_drake.kinematics import TaskKinematics
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME, EffortLimits
+from rrc_drake.scenario.hardware import HardwareConfig
+from rrc_drake.scenario.schema import Scenario, ScenarioError
 from rrc_drake.systems.fused import FusedControlSystem
 from rrc_drake.systems.sensors import SliceSelector
 

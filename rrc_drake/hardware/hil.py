@@ -23,8 +23,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem
 
-from rrc_drake.diagrams.closed_loop import ConfigureIntegrator, RunResult, SampledAt, ScenarioKinematics
-from rrc_drake.diagrams.scenario import FAST_SIMULATOR, Scenario
+from rrc_drake.diagrams.initial_pose import ScenarioKinematics
 from rrc_drake.hardware.controller_side import AdvanceSafely, ControllerSide, MakeControllerSide
 from rrc_drake.hardware.robot_side import (
     MakeRobotSide,
@@ -32,6 +31,9 @@ from rrc_drake.hardware.robot_side import (
     RobotSide,
     SetRobotInitialState,
 )
+from rrc_drake.metrics import RunResult
+from rrc_drake.scenario.schema import FAST_SIMULATOR, Scenario
+from rrc_drake.simulation.simulate import ConfigureIntegrator, SampledAt
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
 

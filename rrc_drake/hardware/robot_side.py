@@ -28,13 +28,13 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder, Discrete
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import Adder, Demultiplexer, LogVectorOutput, VectorLogSink
 
-from rrc_drake.diagrams.arm_model import SetArmParameters
 from rrc_drake.diagrams.loop_parts import ControllerModelConfig
-from rrc_drake.diagrams.plant import AddArmAndWall, ArmAndWall, MakeControllerPlant
-from rrc_drake.diagrams.scenario import Scenario
-from rrc_drake.hardware.config import HardwareConfig
 from rrc_drake.hardware.force import FtSensorPublisher
 from rrc_drake.hardware.messages import LibfrankaTorqueFilter
+from rrc_drake.plant.arm_and_wall import AddArmAndWall, ArmAndWall, MakeControllerPlant
+from rrc_drake.plant.arm_model import SetArmParameters
+from rrc_drake.scenario.hardware import HardwareConfig
+from rrc_drake.scenario.schema import Scenario
 from rrc_drake.systems.sensors import ContactForceSensor
 
 

@@ -38,7 +38,8 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import Body, Frame, ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder, OutputPort
 
-from rrc_drake.diagrams.arm_model import (
+from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
+from rrc_drake.plant.arm_model import (
     AddArmModel,
     ArmModelConfig,
     ArmModelNotes,
@@ -47,8 +48,7 @@ from rrc_drake.diagrams.arm_model import (
     SetArmParameters,
     TipConfig,
 )
-from rrc_drake.diagrams.motors import CheckReflectedInertia
-from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
+from rrc_drake.plant.motors import CheckReflectedInertia
 from rrc_drake.systems.sensors import ContactForceSensor, TaskSpaceSensor
 
 
@@ -105,7 +105,7 @@ class PlantConfig(ArmModelConfig):
     """What :func:`AddArmAndWall` builds: the arm (the fields of :class:`ArmModelConfig`) and the wall.
 
     Attributes:
-        model_file, tip, locked_joints: the arm (:class:`~rrc_drake.diagrams.arm_model.ArmModelConfig`).
+        model_file, tip, locked_joints: the arm (:class:`~rrc_drake.plant.arm_model.ArmModelConfig`).
         wall: the compliant wall (or table).
         link_collisions: whether the model's own collision geometry touches the wall too; off by default,
             as in the paper, where only the tip touches it (the inner links may pass through z < 0). Off,
@@ -301,7 +301,7 @@ def AddSensors(
         theta_reference: θ(0), whose tip orientation the orientation rows hold (see
             :class:`~rrc_drake.kinematics.TaskKinematics`).
         joint_state, contact_results: what the sensors read (default: the plant's own ports; the
-            measurement chain of :mod:`rrc_drake.diagrams.measurement` gives noisy, delayed ones).
+            measurement chain of :mod:`rrc_drake.plant.measurement` gives noisy, delayed ones).
         prefix: prepended to the two systems' names (a second, "true_" set of sensors for the logs).
     """
     task_frame = task_frame or TaskFrameConfig()
@@ -321,7 +321,7 @@ def AddSensors(
 
 def MakeControllerPlant(config: PlantConfig | None = None) -> MultibodyPlant:
     """A separate, finalized plant of the arm alone (no wall, no SceneGraph), with the tip frame
-    :data:`~rrc_drake.diagrams.arm_model.TIP_FRAME_NAME`.
+    :data:`~rrc_drake.plant.arm_model.TIP_FRAME_NAME`.
 
     Used for kinematics by the model-free systems (positions only) and for the dynamic model by the
     comparison maps (8), (15), (27) only.

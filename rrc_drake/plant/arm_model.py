@@ -17,13 +17,13 @@ The model contract (what a model file needs, and what this module supplies):
   actuation input to the actuators' effort limits.
 - The model's own collision geometry is loaded only with ``plant.link_collisions`` (then its meshes must be
   ones Drake's contact reads); otherwise it is left out of the parsed text, so any mesh format loads
-  (:mod:`rrc_drake.diagrams.model_geometry`). Visual geometry is always loaded.
+  (:mod:`rrc_drake.plant.model_geometry`). Visual geometry is always loaded.
 - Drake's parser warnings are captured on every parse and summarized once per model file, one line per
-  kind (:mod:`rrc_drake.diagrams.model_notes`, :func:`ArmModelNotes`): joint friction and URDF gear
+  kind (:mod:`rrc_drake.plant.model_notes`, :func:`ArmModelNotes`): joint friction and URDF gear
   reductions are among what Drake does not simulate. ``reflected_inertia`` supplies the motors' inertia.
 - The tip is declared by the scenario (:class:`TipConfig`): a frame of the model and an offset in it. The
   project adds a frame :data:`TIP_FRAME_NAME` at that point (the end-effector point E of the task) and, in
-  the simulated plant, the tip's contact sphere (:mod:`rrc_drake.diagrams.plant`); the model needs none.
+  the simulated plant, the tip's contact sphere (:mod:`rrc_drake.plant.arm_and_wall`); the model needs none.
 
 Every function here takes a plant that is not finalized yet, so the same steps build the simulated plant,
 its scratch copy used for validation, and the controller plant of the model-based maps.
@@ -53,9 +53,10 @@ from pydrake.multibody.tree import (
 from pydrake.systems.framework import Context
 
 from rrc_drake import FOUR_LINK_URDF
-from rrc_drake.diagrams.model_geometry import CheckCollisionMeshes, ParseModel
-from rrc_drake.diagrams.model_notes import NotesFor, ParseOnce
-from rrc_drake.diagrams.motors import SetReflectedInertia
+from rrc_drake.console import first_line
+from rrc_drake.plant.model_geometry import CheckCollisionMeshes, ParseModel
+from rrc_drake.plant.model_notes import NotesFor, ParseOnce
+from rrc_drake.plant.motors import SetReflectedInertia
 
 #: The frame the project adds at the task's end-effector point E (the tip frame's origin plus the offset).
 TIP_FRAME_NAME = "rrc_tip"
@@ -217,7 +218,7 @@ def ResolveModelFile(model_file: str, parser: Parser | None = None) -> Path:
         except Exception as e:  # Drake raises RuntimeError with its own message
             known = ", ".join(sorted(parser.package_map().GetPackageNames())) or "none"
             raise ValueError(
-                f"plant.model_file: cannot resolve {model_file!r}: {_first_line(e)} (known packages: {known})"
+                f"plant.model_file: cannot resolve {model_file!r}: {first_line(e)} (known packages: {known})"
             ) from e
     else:
         path = Path(model_file)
@@ -226,11 +227,6 @@ def ResolveModelFile(model_file: str, parser: Parser | None = None) -> Path:
     if not path.is_file():
         raise ValueError(f"plant.model_file: no such file {model_file!r}")
     return path
-
-
-def _first_line(e: BaseException) -> str:
-    text = str(e).strip()
-    return text.splitlines()[0] if text else type(e).__name__
 
 
 def model_effort_limits(path: Path) -> dict[str, float]:
@@ -361,7 +357,7 @@ def AddArmModel(
                 ".obj collision meshes or primitive shapes, or set plant.link_collisions: false"
             )
         raise ValueError(
-            f"plant.model_file: cannot parse {config.model_file!r}: {_first_line(e)}{hint}"
+            f"plant.model_file: cannot parse {config.model_file!r}: {first_line(e)}{hint}"
         ) from e
     if len(models) != 1:
         raise ValueError(f"plant.model_file: expected one model in {config.model_file!r}, got {len(models)}")

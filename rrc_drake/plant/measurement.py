@@ -30,7 +30,7 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 
-from rrc_drake.diagrams.plant import ArmAndWall
+from rrc_drake.plant.arm_and_wall import ArmAndWall
 
 
 @dataclass

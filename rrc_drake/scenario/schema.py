@@ -4,7 +4,7 @@ In the style of Drake's ``LoadScenario`` (RussTedrake/manipulation): ``LoadScena
 uses ``pydrake.common.yaml.yaml_load_typed``; unknown fields are errors. A scenario holds one plant, one task
 and any number of named controllers (the paper compares "proposed" and "wp"), each run separately.
 
-The text is first checked strictly against the dataclasses (:mod:`rrc_drake.diagrams.strict_yaml`): Drake's
+The text is first checked strictly against the dataclasses (:mod:`rrc_drake.scenario.strict_yaml`): Drake's
 loader cannot see a duplicated key, reads the string "0.05" as a number, and words a value of the wrong kind
 in Python's terms. Every problem is a :class:`ScenarioError` whose one-line message names the field by its
 dotted path (``controllers.proposed.position.K_pp.k1``) and says what is expected. The named controllers are
@@ -23,23 +23,24 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes
 
-from rrc_drake.diagrams.measurement import SensorConfig
-from rrc_drake.diagrams.plant import PlantConfig
-from rrc_drake.diagrams.strict_yaml import StrictYamlError, check_document, read_yaml_text, tag_mapping
-from rrc_drake.hardware.config import HardwareConfig
+from rrc_drake.console import first_line
 from rrc_drake.kinematics import TaskFrameConfig
 from rrc_drake.metrics import metric_keys
 from rrc_drake.objectives import NULL_SPACE_NAMES, OBJECTIVE_NAMES
+from rrc_drake.plant.arm_and_wall import PlantConfig
+from rrc_drake.plant.measurement import SensorConfig
+from rrc_drake.scenario.hardware import HardwareConfig
+from rrc_drake.scenario.strict_yaml import StrictYamlError, check_document, read_yaml_text, tag_mapping
 from rrc_drake.systems.adaptive import (
     ConstraintLawParams,
     ForceLawParams,
     OrientationLawParams,
     PositionLawParams,
 )
-from rrc_drake.systems.impedance import ImpedanceParams
+from rrc_drake.systems.baselines.impedance import ImpedanceParams
+from rrc_drake.systems.baselines.osc import OscParams
 from rrc_drake.systems.maps import MAP_SYSTEMS
 from rrc_drake.systems.monitor import RuntimeLimits
-from rrc_drake.systems.osc import OscParams
 from rrc_drake.systems.trajectory import DesiredTrajectoryParams
 
 #: F→T maps by name: the first line of each map system's docstring (its equation, model-free or not).
@@ -110,8 +111,8 @@ class ControllerConfig:
             (Isaac Lab's operational-space controller, its gains in ``osc``) or "impedance" (franka_ros's
             Cartesian impedance controller, its gains in ``impedance``). The baselines use the controller
             model (``controller_model``) and ignore map, rho, objective, the laws and gravity_compensation.
-        osc: :class:`~rrc_drake.systems.osc.OscParams` (kind "osc").
-        impedance: :class:`~rrc_drake.systems.impedance.ImpedanceParams` (kind "impedance").
+        osc: :class:`~rrc_drake.systems.baselines.osc.OscParams` (kind "osc").
+        impedance: :class:`~rrc_drake.systems.baselines.impedance.ImpedanceParams` (kind "impedance").
     """
 
     map: str = "jacobian_transpose"
@@ -146,7 +147,7 @@ class SimulatorSettings:
         max_step: the largest integration step [s].
         log_period: sampling period of the loggers [s] (it must equal the controller period).
         log_decimation: keep one sample in this many (≥ 1) of every logged signal, for long runs; the
-            metrics are accumulated from every sample while the run streams (rrc_drake.diagrams.logs).
+            metrics are accumulated from every sample while the run streams (rrc_drake.simulation.logs).
     """
 
     integrator: str = "runge_kutta3"
@@ -210,9 +211,9 @@ class Scenario:
             ``max_abs_Ef_after_0.1s``).
         limits: the runtime monitor's limits (:class:`~rrc_drake.systems.monitor.RuntimeLimits`): a run
             that passes one stops there and is reported as diverged.
-        sensors: sensor noise and delay (:class:`~rrc_drake.diagrams.measurement.SensorConfig`).
+        sensors: sensor noise and delay (:class:`~rrc_drake.plant.measurement.SensorConfig`).
         hardware: the LCM robot protocol of ``rrc-drake control`` / ``sim-robot`` / ``hil``
-            (:class:`~rrc_drake.hardware.config.HardwareConfig`); unused by ``simulate``.
+            (:class:`~rrc_drake.scenario.hardware.HardwareConfig`); unused by ``simulate``.
         controller_model: the plant that the model-based maps (8), (15), (27) and gravity compensation
             believe in; by default the nominal model of ``plant`` (no payload, unit mass and damping
             scales), so perturbing the simulated plant does not perturb their model.
@@ -352,7 +353,7 @@ def _in_section(where: str, e: BaseException) -> str:
     E.g. ("controllers.wp.position", "PositionLawParams.K_pp.k1 = -3.0 must be ≥ 0.0") →
     "controllers.wp.position.K_pp.k1 = -3.0 must be ≥ 0.0".
     """
-    return _CLASS_PREFIX.sub(f"{where}.", _first_line(e), count=1)
+    return _CLASS_PREFIX.sub(f"{where}.", first_line(e), count=1)
 
 
 def _check_trajectory_sizes(trajectory: DesiredTrajectoryParams, l_p: int, j: int) -> None:
@@ -423,7 +424,7 @@ def _check_kind(where: str, c: ControllerConfig, frame: TaskFrameConfig, n: int 
     try:
         getattr(c, c.kind).validate(frame.l_p, frame.l_o, frame.j, n)
     except (ValueError, TypeError) as e:
-        raise ScenarioError(f"{where}.{c.kind}.{_first_line(e)}") from e
+        raise ScenarioError(f"{where}.{c.kind}.{first_line(e)}") from e
 
 
 def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
@@ -711,11 +712,12 @@ def _check_acceptance(s: Scenario) -> None:
                 )
 
 
-def LoadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:
-    """Loads a :class:`Scenario` from a YAML file or string (Drake's yaml_load_typed); validates it.
+def ReadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:
+    """A :class:`Scenario` from a YAML file or string, checked against the schema only (strict YAML, then
+    Drake's ``yaml_load_typed``); its values are not validated (:func:`LoadScenario` does that).
 
     Raises:
-        ScenarioError: a missing file, malformed YAML, an unknown field or a bad value, naming it.
+        ScenarioError: a missing file, malformed YAML, an unknown field or a value of the wrong kind.
     """
     if (filename is None) == (data is None):
         raise ScenarioError("LoadScenario needs exactly one of filename= or data=")
@@ -731,25 +733,21 @@ def LoadScenario(*, filename: str | Path | None = None, data: str | None = None)
         raise ScenarioError(*(p if p.startswith("scenario") else f"scenario: {p}" for p in problems)) from e
     try:
         # The controllers are exactly the file's (by default Drake would keep the default "proposed" too).
-        scenario = yaml_load_typed(schema=Scenario, data=data, retain_map_defaults=False)
+        return yaml_load_typed(schema=Scenario, data=data, retain_map_defaults=False)
     except (RuntimeError, ValueError, TypeError) as e:
-        raise ScenarioError(f"scenario: {_first_line(e)}") from e
+        raise ScenarioError(f"scenario: {first_line(e)}") from e
     except Exception as e:  # the YAML parser's own errors (malformed text)
-        raise ScenarioError(f"scenario: malformed YAML: {_first_line(e)}") from e
-    try:
-        ValidateScenario(scenario)
-    except ScenarioError as e:
-        # The model's joint and frame names belong in the same report (else they come one run later).
-        from rrc_drake.diagrams.input_check import CheckModelNames
+        raise ScenarioError(f"scenario: malformed YAML: {first_line(e)}") from e
 
-        errors = ErrorCollector()
-        with errors.check():
-            CheckModelNames(scenario)
-        errors.add(*e.messages)
-        errors.raise_if_any()
+
+def LoadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:
+    """Loads a :class:`Scenario` from a YAML file or string (:func:`ReadScenario`) and validates its fields
+    (:func:`ValidateScenario`). It reads text only and builds no plant: the checks that need the model are
+    :func:`rrc_drake.checks.LoadChecked`'s.
+
+    Raises:
+        ScenarioError: a missing file, malformed YAML, an unknown field or a bad value, naming it.
+    """
+    scenario = ReadScenario(filename=filename, data=data)
+    ValidateScenario(scenario)
     return scenario
-
-
-def _first_line(e: BaseException) -> str:
-    text = str(e).strip()
-    return text.splitlines()[0] if text else type(e).__name__

@@ -27,6 +27,8 @@ import warnings
 from collections.abc import Iterator
 from typing import NoReturn
 
+from rrc_drake.console import one_line
+
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
@@ -156,12 +158,8 @@ def _main(argv: list[str]) -> int:
 
 def _scenario_error() -> tuple[type, ...]:
     """ScenarioError, if its module (Drake's) was imported: a bad input found by the scenario checks."""
-    module = sys.modules.get("rrc_drake.diagrams.scenario")
+    module = sys.modules.get("rrc_drake.scenario.schema")
     return (module.ScenarioError,) if module is not None else ()
-
-
-def _one_line(text: str) -> str:
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 @contextlib.contextmanager
@@ -198,15 +196,15 @@ def main(argv: list[str] | None = None) -> int:
                         warnings.simplefilter("ignore")
                     return _main(argv)
             except (SweepFailedError, OSError) as e:
-                print(f"rrc-drake: failed: {_one_line(str(e))}", file=sys.stderr)
+                print(f"rrc-drake: failed: {one_line(str(e))}", file=sys.stderr)
                 return EXIT_FAILED
             except SweepInterruptedError as e:
-                print(f"rrc-drake: {_one_line(str(e))}", file=sys.stderr)
+                print(f"rrc-drake: {one_line(str(e))}", file=sys.stderr)
                 return EXIT_INTERRUPTED
             except Exception as e:
                 if not isinstance(e, (_UsageError, SweepError, *_scenario_error())):
                     raise
-                print(f"rrc-drake: error: {_one_line(str(e))}", file=sys.stderr)
+                print(f"rrc-drake: error: {one_line(str(e))}", file=sys.stderr)
                 return EXIT_BAD_INPUT
     except KeyboardInterrupt as e:
         how = "terminated (SIGTERM)" if isinstance(e, SweepTerminated) else "interrupted"

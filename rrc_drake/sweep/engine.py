@@ -313,7 +313,7 @@ def _counts(runs: list[Run], rows: dict[str, dict]) -> dict[str, int]:
 def unexpected_runs(runs: list[Run], rows: dict[str, dict]) -> list[str]:
     """One line per run whose status is not the one its scenario documents (``expected_status``), as
     ``rrc-drake simulate`` reports them, with the run's id and overrides."""
-    from rrc_drake.reproduce import diverged_runs
+    from rrc_drake.metrics import diverged_runs
 
     lines = []
     for run in runs:

@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from rrc_drake.sweep.report import MAIN_METRICS, metric, scalar
+from rrc_drake.sweep.columns import MAIN_METRICS, metric, scalar
 
 __all__ = ["variable_figure"]
 

@@ -11,34 +11,18 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import re
 from pathlib import Path
 from statistics import median
 from typing import Any
 
 from rrc_drake.metrics import after_key
+from rrc_drake.sweep.columns import MAIN_METRICS, metric, scalar
 from rrc_drake.sweep.folder import SweepFolder
 from rrc_drake.sweep.spec import SCENARIO_KEY, Run, Sweep
 from rrc_drake.sweep.store import FINISHED
 
 __all__ = ["MAIN_METRICS", "report_files", "write_reports"]
-
-#: (metric, over t ≥ settle time, label with units).
-MAIN_METRICS = (
-    ("max_abs_Ep", False, "max |E_p| [m]"),
-    ("max_abs_Ef", True, "max |E_f| after T [N]"),
-    ("max_torque_norm", True, "max ‖T‖ after T [N·m]"),
-    ("min_w_over_wmax", False, "min w/w_max"),
-)
-
-
-def metric(row: dict, name: str, after: bool) -> float | None:
-    """A row's main metric (the key with the run's own settle time); None if absent or not finite."""
-    m = row.get("metrics") or {}
-    key = after_key(name, m.get("settle_time_s", 0.1)) if after else name
-    value = m.get(key)
-    return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else None
 
 
 def _key_label(rows: list[dict], name: str, after: bool) -> str:
@@ -46,13 +30,6 @@ def _key_label(rows: list[dict], name: str, after: bool) -> str:
         return name
     times = {(r.get("metrics") or {}).get("settle_time_s") for r in rows} - {None}
     return after_key(name, times.pop()) if len(times) == 1 else f"{name}_after_T"
-
-
-def scalar(value: Any) -> Any:
-    """A plottable value: numbers, text, bools; a one-element list is its element; else None."""
-    if isinstance(value, list) and len(value) == 1:
-        value = value[0]
-    return value if isinstance(value, (int, float, str, bool)) else None
 
 
 def _series(rows: list[dict]) -> dict[str, list[dict]]:

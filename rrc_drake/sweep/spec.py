@@ -20,7 +20,8 @@ from typing import Any
 
 import yaml
 
-from rrc_drake.diagrams.strict_yaml import (
+from rrc_drake.console import first_line
+from rrc_drake.scenario.strict_yaml import (
     StrictYamlError,
     check_document,
     check_expansion,
@@ -246,11 +247,6 @@ def set_dotted(doc: dict, path: str, value: Any, schema: type | None = None) -> 
         raise SweepError(f"{path!r}: cannot set a field inside the value {node!r}")
 
 
-def _first_line(e: BaseException) -> str:
-    text = str(e).strip()
-    return text.splitlines()[0] if text else type(e).__name__
-
-
 def _read_text(path: Path, what: str, max_bytes: int | None = None) -> str:
     """The file's UTF-8 text (strict_yaml.read_yaml_text: no folder, device, NUL bytes or other encoding),
     at most ``max_bytes``."""
@@ -266,7 +262,7 @@ def _read_text(path: Path, what: str, max_bytes: int | None = None) -> str:
     try:
         return read_yaml_text(path, what)
     except StrictYamlError as e:
-        raise SweepError(_first_line(e)) from e
+        raise SweepError(first_line(e)) from e
 
 
 def _parse(text: str, what: str, schema: type | None = None) -> Any:
@@ -275,16 +271,16 @@ def _parse(text: str, what: str, schema: type | None = None) -> Any:
     try:
         root = compose(text)
     except StrictYamlError as e:
-        raise SweepError(f"{what}: {_first_line(e)}") from e
+        raise SweepError(f"{what}: {first_line(e)}") from e
     try:
         check_expansion(root, what)
     except StrictYamlError as e:
-        raise SweepError(_first_line(e)) from e
+        raise SweepError(first_line(e)) from e
     if schema is not None:
         try:
             check_document(text, schema)
         except StrictYamlError as e:
-            raise SweepError(f"{what}: {_first_line(e)}") from e
+            raise SweepError(f"{what}: {first_line(e)}") from e
     return load_yaml(text, what)
 
 
@@ -435,7 +431,7 @@ class Documents:
             base = self.base(overrides[SCENARIO_KEY], where)
         else:
             base = self.base(self.sweep.scenario)
-        from rrc_drake.diagrams.scenario import Scenario
+        from rrc_drake.scenario.schema import Scenario
 
         doc = copy.deepcopy(base.doc)
         for key, value in overrides.items():

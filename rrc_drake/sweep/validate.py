@@ -32,9 +32,10 @@ Mapper = Callable[[Callable[[str], str | None], list[str]], Iterable[str | None]
 def check_scenario_text(text: str) -> str | None:
     """None if the scenario YAML text passes the checks made before a run (LoadScenario, CheckScenario,
     θ(0), CheckPlausible), else the one-line reason (line numbers of the generated text left out)."""
-    from rrc_drake.diagrams.closed_loop import CheckScenario, InitialConfiguration
-    from rrc_drake.diagrams.plausibility import CheckPlausible
-    from rrc_drake.diagrams.scenario import LoadScenario
+    from rrc_drake.checks.input import CheckScenario
+    from rrc_drake.checks.plausibility import CheckPlausible
+    from rrc_drake.diagrams.initial_pose import InitialConfiguration
+    from rrc_drake.scenario.schema import LoadScenario
 
     try:
         scenario = LoadScenario(data=text)

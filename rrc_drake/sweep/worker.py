@@ -43,7 +43,8 @@ def warm_up(ignore_sigint: bool = False) -> int:
     unless asked for (``-W``, ``PYTHONWARNINGS``). Returns the worker's pid."""
     import rrc_drake.diagrams.closed_loop
     import rrc_drake.metrics
-    import rrc_drake.reproduce  # noqa: F401
+    import rrc_drake.simulation.manipulability
+    import rrc_drake.simulation.simulate  # noqa: F401
 
     if ignore_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -78,9 +79,13 @@ def _wmax_key(scenario, run, theta0: np.ndarray, objective_name: str) -> str:
 
 def _manipulability(scenario, run, theta0: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
     """(w, w_max) at the w_max samples, as ``run_scenario`` computes them; (None, None) without objective."""
-    from rrc_drake.reproduce import _objective, manipulability_series, wmax_series
+    from rrc_drake.simulation.manipulability import (
+        manipulability_objective,
+        manipulability_series,
+        wmax_series,
+    )
 
-    found = _objective(scenario)
+    found = manipulability_objective(scenario)
     if found is None:
         return None, None
     kin, objective = found
@@ -102,11 +107,13 @@ def _manipulability(scenario, run, theta0: np.ndarray) -> tuple[np.ndarray | Non
 
 def simulate_metrics(text: str, controller: str) -> dict:
     """The metrics of one controller of the scenario YAML ``text``, as ``rrc-drake simulate`` writes them."""
-    from rrc_drake.diagrams.arm_model import ArmModelNotes, EffortLimits
-    from rrc_drake.diagrams.closed_loop import InitialConfiguration, MakeClosedLoop, SimulateClosedLoop
-    from rrc_drake.diagrams.plant import MakeControllerPlant
-    from rrc_drake.diagrams.scenario import FAST_SIMULATOR, ControllerAcceptance, LoadScenario
+    from rrc_drake.diagrams.closed_loop import MakeClosedLoop
+    from rrc_drake.diagrams.initial_pose import InitialConfiguration
     from rrc_drake.metrics import acceptance_verdict, compute_metrics
+    from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+    from rrc_drake.plant.arm_model import ArmModelNotes, EffortLimits
+    from rrc_drake.scenario.schema import FAST_SIMULATOR, ControllerAcceptance, LoadScenario
+    from rrc_drake.simulation.simulate import SimulateClosedLoop
 
     scenario = LoadScenario(data=text)
     theta0 = InitialConfiguration(scenario)

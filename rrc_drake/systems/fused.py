@@ -143,7 +143,7 @@ class FusedControlSystem(LeafSystem):
             on θ̇_k, T_k and P_k; the first violation ends the simulation (``EventStatus``).
         measured: the controller reads ``measured_joint_state`` (and, force source "contact_results",
             ``measured_contact_results``), the sensors' noisy, delayed view
-            (:mod:`rrc_drake.diagrams.measurement`); the logged y, ẏ, P and the monitor use the plant's.
+            (:mod:`rrc_drake.plant.measurement`); the logged y, ẏ, P and the monitor use the plant's.
             With τ_c the force is recovered at the plant's own pose (the measurement has no delay then).
         force_noise: an input ``force_noise`` (j) [N] is added to the measured P.
         force_source: one of :data:`FORCE_SOURCES`.
@@ -505,7 +505,7 @@ class FusedControlSystem(LeafSystem):
         """The columns of ``control_state`` that the metrics read: T, y, ẏ, P, ψ, then the held F (and F_c).
 
         With ``simulator.log_decimation`` > 1 these are logged at every sample and the rest (the adaptive
-        laws' gains and integrals) one sample in d (:mod:`rrc_drake.diagrams.logs`).
+        laws' gains and integrals) one sample in d (:mod:`rrc_drake.simulation.logs`).
         """
         sl = self.slices
         columns = [np.arange(0, sl["psi"].stop), sl["controller"].start + np.arange(self.m)]

@@ -258,7 +258,7 @@ class ControllerModel:
         """Args:
         plant: the controller plant (finalized).
         configure: ``configure(plant, context)`` sets the model's parameters in its private context (e.g.
-            :func:`~rrc_drake.diagrams.arm_model.SetArmParameters`: the masses the controller believes in).
+            :func:`~rrc_drake.plant.arm_model.SetArmParameters`: the masses the controller believes in).
         """
         if not plant.is_finalized():
             raise ValueError("the controller plant must be finalized")

@@ -1,11 +1,11 @@
 """What the two baseline controllers share: the task frame in 6-D, and one LeafSystem skeleton.
 
-The baselines (:mod:`rrc_drake.systems.osc`, Isaac Lab's hybrid operational-space controller, and
-:mod:`rrc_drake.systems.impedance`, franka_ros's Cartesian impedance controller) are written, as their
-anchors are, in 6-D world coordinates with the Jacobian rows [v; ω] (Drake's spatial-velocity Jacobian is
-[ω; v]; :class:`~rrc_drake.kinematics.KinematicsSample` keeps the two halves apart, Jv_WE and Jw_WE). The
-project's task frame C becomes the anchors' selection: with R_p (l_p×3) the position axes, R_o (l_o×3) the
-orientation axes and R_f (j×3) the force axes,
+The baselines (:mod:`rrc_drake.systems.baselines.osc`, Isaac Lab's hybrid operational-space controller,
+and :mod:`rrc_drake.systems.baselines.impedance`, franka_ros's Cartesian impedance controller) are written,
+as their anchors are, in 6-D world coordinates with the Jacobian rows [v; ω] (Drake's spatial-velocity
+Jacobian is [ω; v]; :class:`~rrc_drake.kinematics.KinematicsSample` keeps the two halves apart, Jv_WE and
+Jw_WE). The project's task frame C becomes the anchors' selection: with R_p (l_p×3) the position axes, R_o
+(l_o×3) the orientation axes and R_f (j×3) the force axes,
 
     S_m = blockdiag(R_pᵀ R_p, R_oᵀ R_o)        S_f = blockdiag(R_fᵀ R_f, 0)
     K   = blockdiag(R_pᵀ diag(k_p) R_p, R_oᵀ diag(k_o) R_o)   (a gain per task axis, zero off the motion axes)

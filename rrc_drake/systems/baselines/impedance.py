@@ -7,8 +7,8 @@ import numpy as np
 from rrc_drake.kernels.impedance import impedance_torque
 from rrc_drake.kernels.rotation import franka_orientation_error
 from rrc_drake.kinematics import KinematicsSample
-from rrc_drake.systems.baseline import BaselineController, jacobian_v_w, per_axis
-from rrc_drake.systems.osc import _nonnegative, _numbers, _target
+from rrc_drake.systems.baselines.base import BaselineController, jacobian_v_w, per_axis
+from rrc_drake.systems.baselines.osc import _nonnegative, _numbers, _target
 
 
 @dataclass

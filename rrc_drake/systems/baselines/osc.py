@@ -8,7 +8,7 @@ import numpy as np
 from rrc_drake.kernels.osc import DECOUPLING, osc_torque
 from rrc_drake.kernels.rotation import isaac_orientation_error
 from rrc_drake.kinematics import KinematicsSample
-from rrc_drake.systems.baseline import BaselineController, jacobian_v_w, per_axis
+from rrc_drake.systems.baselines.base import BaselineController, jacobian_v_w, per_axis
 
 NULLSPACE_MODES = ("position", "none")
 
@@ -112,7 +112,7 @@ class OperationalSpaceController(BaselineController):
     g(q) = −``CalcGravityGeneralizedForces`` of the controller model (Drake's sign is the generalized force
     *of* gravity; Isaac's ``gravity`` is the torque that holds the arm). M and g come from the controller
     model (the nominal plant), so a payload or a mass error of the simulated plant perturbs the law.
-    The task frame's axes give S_m, S_f and the gains (:mod:`rrc_drake.systems.baseline`).
+    The task frame's axes give S_m, S_f and the gains (:mod:`rrc_drake.systems.baselines.base`).
     """
 
     def __init__(self, kinematics, model, theta0, period, params: OscParams, **kwargs) -> None:
