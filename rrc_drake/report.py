@@ -12,8 +12,8 @@ from rrc_drake.metrics import SETTLE_S, after_key
 
 #: What each configuration runs (README, "Fast and reference configurations").
 CONFIGURATIONS = {
-    "fast": "fused control system (one update per sample), runge_kutta3, accuracy 1e-4, max_step 1e-2",
-    "reference": "one Drake system per signal, the scenario's simulator settings (default runge_kutta3, "
+    "fused": "fused control system (one update per sample), runge_kutta3, accuracy 1e-4, max_step 1e-2",
+    "modular": "one Drake system per signal, the scenario's simulator settings (default runge_kutta3, "
     "accuracy 1e-6, max_step 1e-3)",
 }
 

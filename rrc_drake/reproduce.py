@@ -25,11 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.checks.input import CheckInput
+from rrc_drake.checks.input import CheckedScenario, LoadChecked
 from rrc_drake.console import first_line
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.diagrams.fused_loop import ForceSource
-from rrc_drake.diagrams.initial_pose import InitialConfiguration
 from rrc_drake.kernels import FIRST_RUN_MESSAGE, cache_folder, cache_is_cold
 from rrc_drake.metrics import RunResult, acceptance_verdict, compute_metrics
 from rrc_drake.objectives import (
@@ -42,9 +41,7 @@ from rrc_drake.report import PAPER_SCENARIOS, write_outputs
 from rrc_drake.scenario.schema import (
     FAST_SIMULATOR,
     ControllerAcceptance,
-    LoadScenario,
     Scenario,
-    ScenarioError,
 )
 from rrc_drake.simulation.logs import WriteNpz
 from rrc_drake.simulation.manipulability import manipulability_objective, manipulability_series, wmax_series
@@ -85,12 +82,11 @@ def write_diagram(loop, folder: Path) -> None:
 
 
 def run_scenario(
-    scenario: Scenario,
+    checked: CheckedScenario,
     out: Path,
     results: dict,
     animate: bool = False,
     reference: bool = False,
-    theta0: np.ndarray | None = None,
 ) -> dict[str, RunResult]:
     """Runs every controller of ``scenario``; writes logs and diagrams; fills ``results`` with metrics.
 
@@ -105,12 +101,11 @@ def run_scenario(
     Returns:
         The runs' views (``RunResult.view``: a long run thinned for its figures), by controller.
     """
-    configuration = "reference" if reference else "fast"
+    configuration = "modular" if reference else "fused"
+    scenario, theta0 = checked.scenario, checked.theta0  # θ(0) is shared by all controllers
     if not reference:  # the fast integration; the logs keep the scenario's period
         fast = dataclasses.replace(FAST_SIMULATOR, log_period=scenario.simulator.log_period)
         scenario = dataclasses.replace(scenario, simulator=fast)
-    if theta0 is None:
-        theta0 = InitialConfiguration(scenario)  # shared by all controllers of the scenario
     runs: dict[str, RunResult] = {}
     notes = list(ArmModelNotes(scenario.plant))  # Drake's warnings about the model, once, in words
     for note in notes:
@@ -120,7 +115,7 @@ def run_scenario(
         # The modular diagram's graph is written in both configurations: it shows the data flow.
         modular = MakeClosedLoop(scenario, name, theta0, meshcat=meshcat if reference else None)
         write_diagram(modular, out / "diagrams")
-        loop = modular if reference else MakeClosedLoop(scenario, name, theta0, meshcat=meshcat, fused=True)
+        loop = modular if reference else checked.closed_loop(name, meshcat=meshcat)
         if not reference:
             write_diagram(loop, out / "diagrams")
             source, why = ForceSource(scenario)
@@ -213,35 +208,15 @@ def drop_signal_files(out: Path) -> None:
         shutil.rmtree(folder)
 
 
-def _checked(scenario: Scenario, log_folder: Path | None = None) -> np.ndarray:
-    """θ(0) of a scenario that passed every check that can fail on input (nothing is written); its logs
-    must fit in the free space of ``log_folder``'s disk (the staging folder's parent, beside ``--out``).
-
-    Raises:
-        ScenarioError: naming the field; also for an error of Drake or NumPy while the scenario's models are
-            built here (a set-up the checks above did not foresee is still bad input, not a crash).
-    """
-    try:
-        theta0 = CheckInput(scenario, log_folder)  # every problem at once (rrc_drake.checks.input)
-    except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
-        if isinstance(e, ScenarioError):
-            raise
-        text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise ScenarioError(f"scenario {scenario.name!r} cannot be set up: {text}") from e
-    return theta0
+def _add_stability(results: dict, checked: CheckedScenario) -> None:
+    for name, entries in checked.stability.items():
+        results[checked.scenario.name][name].update(entries)
 
 
-def _stability(scenario: Scenario, theta0: np.ndarray, refuse: bool) -> dict[str, dict]:
-    """The stability check's metrics per controller; refuses an unstable loop unless ``refuse`` is False
-    (:mod:`rrc_drake.checks.stability`)."""
-    from rrc_drake.checks.stability import CheckStability
-
-    return CheckStability(scenario, theta0, refuse=refuse)
-
-
-def _add_stability(results: dict, scenario: Scenario, checks: dict[str, dict]) -> None:
-    for name, entries in checks.items():
-        results[scenario.name][name].update(entries)
+def _announce_compile(modular: bool) -> None:
+    """The first-run message (numba compiles the fused step once) where the cache holds no compiled step."""
+    if not modular and cache_is_cold():
+        print(FIRST_RUN_MESSAGE.format(where=cache_folder()), flush=True)
 
 
 def reproduce(
@@ -269,15 +244,15 @@ def reproduce(
     all_runs = {}
     start = time.perf_counter()
     names = PAPER_SCENARIOS + OTHER_EXAMPLES
-    scenarios = [LoadScenario(filename=EXAMPLES / f"{name}.yaml") for name in names]
-    theta0s = [_checked(scenario, target.path.parent) for scenario in scenarios]  # nothing written yet
-    if not reference and cache_is_cold():
-        print(FIRST_RUN_MESSAGE.format(where=cache_folder()), flush=True)
-    checks = [_stability(s, t, stability_check) for s, t in zip(scenarios, theta0s, strict=True)]
+    # Every scenario's input first (nothing written yet), then every stability check.
+    checked = [LoadChecked(EXAMPLES / f"{name}.yaml", target.path.parent, stability=False) for name in names]
+    _announce_compile(reference)
+    for c in checked:
+        c.check_stability(refuse=stability_check)
     with target as stage:
-        for name, scenario, theta0, check in zip(names, scenarios, theta0s, checks, strict=True):
-            all_runs[name] = (scenario, run_scenario(scenario, stage, results, animate, reference, theta0))
-            _add_stability(results, scenario, check)
+        for name, c in zip(names, checked, strict=True):
+            all_runs[name] = (c.scenario, run_scenario(c, stage, results, animate, reference))
+            _add_stability(results, c)
         write_outputs(results, stage)
         write_paper_figures({k: v for k, v in all_runs.items() if k in PAPER_SCENARIOS}, stage / "figures")
         for name in OTHER_EXAMPLES:
@@ -303,15 +278,15 @@ def simulate(
     from rrc_drake.figures.writers import write_scenario_figures
 
     target = OutputFolder(out, force=force)
-    scenario = LoadScenario(filename=path)
-    theta0 = _checked(scenario, target.path.parent)  # all bad input, before anything is written
-    check = _stability(scenario, theta0, stability_check)
+    # All bad input, before anything is written.
+    checked = LoadChecked(path, target.path.parent, refuse_unstable=stability_check)
+    _announce_compile(reference)
     results: dict = {}
     with target as stage:
-        runs = run_scenario(scenario, stage, results, animate, reference, theta0)
-        _add_stability(results, scenario, check)
+        runs = run_scenario(checked, stage, results, animate, reference)
+        _add_stability(results, checked)
         write_outputs(results, stage)
-        write_scenario_figures(scenario, runs, stage / "figures")
+        write_scenario_figures(checked.scenario, runs, stage / "figures")
         drop_signal_files(stage)
     return results
 

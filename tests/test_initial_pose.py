@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
-from rrc_drake.checks.input import CheckInput
+from rrc_drake.checks.input import LoadChecked
 from rrc_drake.cli import main
 from rrc_drake.diagrams.initial_pose import JointRangeCentres, SolveToolPose
 from rrc_drake.kinematics import rotation_vector
@@ -119,7 +119,7 @@ def test_a_pose_out_of_reach_is_refused(plant):
 def test_theta0_as_a_plain_mapping_in_the_yaml(plant, written, capsys):
     scenario = LoadScenario(data=PANDA.replace(THETA0, written))
     assert isinstance(scenario.theta0, ToolPose)
-    theta = CheckInput(scenario)  # every check passes at the solved pose
+    theta = LoadChecked(scenario, stability=False).theta0  # every check passes at the solved pose
     assert "theta0 from the tool pose" in capsys.readouterr().out
     assert np.linalg.norm(_tip_pose(plant, theta).translation() - POSITION) < 1e-6
 

@@ -313,13 +313,14 @@ def test_reflected_inertia_from_yaml_and_in_the_notes():
 
 def test_the_notes_go_into_the_metrics_of_every_run(tmp_path, capsys):
     """rrc_drake.reproduce.run_scenario: the notes once on stdout, and under every run in metrics.json."""
+    from rrc_drake.checks.input import LoadChecked
     from rrc_drake.reproduce import run_scenario
 
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1a.yaml")
     plant = dataclasses.replace(scenario.plant, reflected_inertia=[0.02])
     scenario = dataclasses.replace(scenario, plant=plant, duration=0.02)
     results: dict = {}
-    run_scenario(scenario, tmp_path, results)
+    run_scenario(LoadChecked(scenario, stability=False), tmp_path, results)
     note = "reflected rotor inertia [0.02] kg·m² added to the joints (plant.reflected_inertia)"
     assert [m["model_notes"] for m in results["sim1a"].values()] == [[note]] * len(scenario.controllers)
     assert capsys.readouterr().out.count(note) == 1

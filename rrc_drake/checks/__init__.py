@@ -5,3 +5,7 @@ reports every problem it finds at once (one line each, naming the dotted field).
 May import: rrc_drake.simulation, rrc_drake.diagrams and everything below them. Never the hardware path,
 figures or a job.
 """
+
+from rrc_drake.checks.input import CheckedScenario, LoadChecked
+
+__all__ = ["CheckedScenario", "LoadChecked"]

@@ -1,45 +1,52 @@
 """Every input error at once: the checks a scenario passes before anything runs, each reporting all it finds.
 
 A user bringing up a new arm used to learn its mistakes one run at a time (a wrong locked joint, then a
-wrong tip frame, then ...). :func:`CheckInput` runs the checks in stages; each stage reports every problem
-it finds (up to :data:`~rrc_drake.scenario.schema.MAX_ERRORS`, one line each, naming the dotted field),
-and a stage runs only if the ones it needs passed:
+wrong tip frame, then ...). :func:`LoadChecked` runs the checks in stages, once, and keeps what they built
+(θ(0), the controller plant, the fused closed loops) in a :class:`CheckedScenario` for the run; every command
+goes through it, so every command refuses the same bad input with the same lines. Each stage reports every
+problem it finds (up to :data:`~rrc_drake.scenario.schema.MAX_ERRORS`, one line each, naming the dotted
+field), and a stage runs only if the ones it needs passed:
 
-1. the YAML against the schema (:mod:`~rrc_drake.scenario.strict_yaml`, in ``LoadScenario``): without a
+1. the YAML against the schema (:mod:`~rrc_drake.scenario.strict_yaml`, in ``ReadScenario``): without a
    document that fits, no scenario exists to check further;
 2. the names the scenario gives the model (:func:`CheckModelNames`: ``plant.locked_joints``,
    ``plant.tip.frame``, and the same in ``controller_model``), then the model itself (its joints and
    actuators), together with the fields (``ValidateScenario``, with θ(0)'s size when the model is known);
 3. θ(0) (a list, "optimal", or a tool pose solved by inverse kinematics) and the plausibility of the whole
    (:func:`~rrc_drake.checks.plausibility.CheckPlausible`: joint limits, the tip against x_d(0) and the
-   wall, sampling, stiffness, gains, reach, rank, memory).
+   wall, sampling, stiffness, gains, reach, rank, memory);
+4. the stability check of the sampled loop (:mod:`~rrc_drake.checks.stability`), unless skipped.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import Meshcat
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import DiagramBuilder
 
 from rrc_drake.checks.plausibility import CheckPlausible
-from rrc_drake.console import shown
-from rrc_drake.diagrams.closed_loop import CheckScenario
+from rrc_drake.checks.stability import CheckStability
+from rrc_drake.console import first_line, shown
+from rrc_drake.diagrams.closed_loop import CheckScenario, MakeClosedLoop
 from rrc_drake.diagrams.initial_pose import InitialConfiguration
-from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, PlantConfig
+from rrc_drake.diagrams.loop_parts import ClosedLoop
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant, PlantConfig, ValidateArmAndWall
 from rrc_drake.plant.arm_model import MakeParser, ResolveModelFile
 from rrc_drake.plant.model_geometry import ParseModel
 from rrc_drake.plant.model_notes import ParseOnce
 from rrc_drake.scenario.schema import (
     ErrorCollector,
+    ReadScenario,
     Scenario,
     ScenarioError,
     ToolPose,
     ValidateScenario,
 )
 
-__all__ = ["CheckInput", "CheckModelNames", "ModelPlant"]
+__all__ = ["CheckModel", "CheckModelNames", "CheckedScenario", "LoadChecked", "ModelPlant"]
 
 
 def _names_of(config: PlantConfig, where: str, errors: ErrorCollector) -> None:
@@ -87,36 +94,107 @@ def CheckModelNames(scenario: Scenario) -> None:
 
 
 def ModelPlant(scenario: Scenario) -> MultibodyPlant:
-    """The arm's controller plant, after the model checks of the simulated plant (``AddArmAndWall``:
+    """The arm's controller plant, after the model checks of the simulated plant (``ValidateArmAndWall``:
     joints, actuators, the tip, the wall), or ScenarioError."""
     try:
-        AddArmAndWall(DiagramBuilder(), scenario.plant)
+        ValidateArmAndWall(scenario.plant)
         return MakeControllerPlant(scenario.plant)
     except ValueError as e:
         raise ScenarioError(str(e) if str(e).startswith("plant") else f"plant: {e}") from e
 
 
-def CheckInput(scenario: Scenario, log_folder: Path | str | None = None) -> np.ndarray:
-    """θ(0) of a scenario that passed every check before the run (module docstring), or every problem.
+@dataclass
+class CheckedScenario:
+    """A scenario that passed every check made before a run, with what the checks built, for the builders
+    and the run to reuse (:func:`LoadChecked`)."""
+
+    scenario: Scenario
+    theta0: np.ndarray
+    """θ(0): the scenario's vector, (29)'s optimum or the tool pose's inverse kinematics."""
+    num_joints: int
+    path: Path | None = None
+    """The YAML file it was loaded from (None: given as a Scenario)."""
+    stability: dict[str, dict] = field(default_factory=dict)
+    """The stability check's metrics by controller (empty: not checked)."""
+    loops: dict[str, ClosedLoop] = field(default_factory=dict)
+    """The fused closed loops the memory check built, by controller, for :meth:`closed_loop` to hand out."""
+
+    def check_stability(self, refuse: bool = True) -> dict[str, dict]:
+        """The stability check of every controller's sampled loop (:mod:`~rrc_drake.checks.stability`), kept
+        in :attr:`stability`; refuses an unstable loop (ScenarioError) unless ``refuse`` is False."""
+        self.stability = CheckStability(self.scenario, self.theta0, refuse=refuse)
+        return self.stability
+
+    def closed_loop(self, controller: str, meshcat: Meshcat | None = None, fused: bool = True) -> ClosedLoop:
+        """The named Diagram of ``controller`` at θ(0): the fused loop the checks built (once; without a
+        Meshcat), else a new one (``MakeClosedLoop``)."""
+        if fused and meshcat is None and controller in self.loops:
+            return self.loops.pop(controller)
+        return MakeClosedLoop(self.scenario, controller, self.theta0, meshcat=meshcat, fused=fused)
+
+
+def _model_stage(scenario: Scenario) -> int:
+    """Stage 2 (module docstring): the model's names and every field, reported together; then the model
+    (ModelPlant) and the fields that need its size n. Returns n."""
+    errors = ErrorCollector()
+    with errors.check():
+        CheckModelNames(scenario)
+    with errors.check():
+        ValidateScenario(scenario)
+    errors.raise_if_any()
+    n = ModelPlant(scenario).num_velocities()
+    ValidateScenario(scenario, num_joints=n)
+    CheckScenario(scenario)  # the gains' sizes against the task and n
+    return n
+
+
+def CheckModel(source: str | Path | Scenario) -> tuple[Scenario, int]:
+    """Stages 1 and 2 only (the schema, the model's names, the fields, the model): what ``rrc-drake pose``
+    needs, which does not use the file's θ(0). Returns (the scenario, n)."""
+    scenario = source if isinstance(source, Scenario) else ReadScenario(filename=source)
+    return scenario, _as_input_error(scenario, lambda: _model_stage(scenario))
+
+
+def _as_input_error(scenario: Scenario, check):
+    """``check()``, with an error of Drake or NumPy while the scenario's models are built reported as bad
+    input (a set-up the checks did not foresee is still bad input, not a crash)."""
+    try:
+        return check()
+    except ScenarioError:
+        raise
+    except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
+        raise ScenarioError(f"scenario {scenario.name!r} cannot be set up: {first_line(e)}") from e
+
+
+def LoadChecked(
+    source: str | Path | Scenario,
+    log_folder: Path | str | None = None,
+    stability: bool = True,
+    refuse_unstable: bool = True,
+) -> CheckedScenario:
+    """A scenario file (or a Scenario) through every check made before a run, once (module docstring):
+    what ``simulate``, ``reproduce``, ``sweep``, ``control``, ``sim-robot`` and ``hil`` run first.
 
     Args:
         log_folder: where its runs will stream their logs (the disk whose free space must hold them), or
             None: ``SimulateClosedLoop``'s default (``plausibility.LogPlace``).
+        stability: run the stability check of the sampled loop (:mod:`~rrc_drake.checks.stability`);
+            ``refuse_unstable`` False reports an unstable loop in the metrics instead of refusing it.
 
     Raises:
         ScenarioError: with one message per problem found (up to 20), each naming the field.
     """
-    errors = ErrorCollector()
-    n = None
-    with errors.check():
-        CheckModelNames(scenario)
-        n = ModelPlant(scenario).num_velocities()
-    with errors.check():
-        ValidateScenario(scenario, num_joints=n)
-    errors.raise_if_any()
-    CheckScenario(scenario)  # the gains' sizes against the task and n (validated above, so quiet)
-    theta0 = InitialConfiguration(scenario)
-    if isinstance(scenario.theta0, ToolPose):
-        print(f"{scenario.name}: theta0 from the tool pose: {shown(theta0)}", flush=True)
-    CheckPlausible(scenario, theta0, log_folder)
-    return theta0
+    path = None if isinstance(source, Scenario) else Path(source)
+    scenario, n = CheckModel(source)
+
+    def rest() -> CheckedScenario:
+        theta0 = InitialConfiguration(scenario)
+        if isinstance(scenario.theta0, ToolPose):
+            print(f"{scenario.name}: theta0 from the tool pose: {shown(theta0)}", flush=True)
+        checked = CheckedScenario(scenario, theta0, n, path)
+        CheckPlausible(scenario, theta0, log_folder, built=checked.loops)
+        if stability:
+            checked.check_stability(refuse=refuse_unstable)
+        return checked
+
+    return _as_input_error(scenario, rest)

@@ -48,6 +48,7 @@ from pydrake.multibody.tree import RevoluteJoint
 
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.diagrams.initial_pose import LIMIT_TOLERANCE, ScenarioKinematics
+from rrc_drake.diagrams.loop_parts import ClosedLoop
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME
 from rrc_drake.scenario.schema import (
@@ -91,7 +92,12 @@ MEMORY_SHARE = 0.5
 LOG_DISK_FACTOR = 2.0
 
 
-def CheckPlausible(scenario: Scenario, theta0: np.ndarray, log_folder: Path | str | None = None) -> None:
+def CheckPlausible(
+    scenario: Scenario,
+    theta0: np.ndarray,
+    log_folder: Path | str | None = None,
+    built: dict[str, ClosedLoop] | None = None,
+) -> None:
     """Refuses a validated scenario (``CheckScenario``) that cannot run sensibly (module docstring).
 
     Every problem is reported (:class:`~rrc_drake.scenario.schema.ErrorCollector`); a check that depends
@@ -102,6 +108,8 @@ def CheckPlausible(scenario: Scenario, theta0: np.ndarray, log_folder: Path | st
         theta0: θ(0) (``InitialConfiguration(scenario)``).
         log_folder: where the runs' logs will be streamed (``SimulateClosedLoop``'s ``log_folder``; it need
             not exist yet), or None: ``SimulateClosedLoop``'s default (:func:`LogPlace`).
+        built: if given, receives the fused closed loops that the memory estimate built (by controller),
+            for the runs to reuse (:class:`~rrc_drake.checks.input.CheckedScenario`).
 
     Raises:
         ScenarioError: naming the field and the reason, one message per problem.
@@ -130,7 +138,7 @@ def CheckPlausible(scenario: Scenario, theta0: np.ndarray, log_folder: Path | st
             _check_approach(scenario, plant, context)
     if errors.ok:
         with errors.check():
-            _check_memory(scenario, theta0, log_folder)
+            _check_memory(scenario, theta0, log_folder, built)
     errors.raise_if_any()
 
 
@@ -192,12 +200,14 @@ def _physical_memory() -> int | None:
         return None
 
 
-def LogSizes(scenario: Scenario, theta0: np.ndarray) -> dict[str, tuple[int, int]]:
+def LogSizes(
+    scenario: Scenario, theta0: np.ndarray, built: dict[str, ClosedLoop] | None = None
+) -> dict[str, tuple[int, int]]:
     """(stored rows, logged numbers per row) of each controller's run, by controller.
 
     The numbers per row are those of the loggers of the controller's fast closed loop (built, not run) and the
     time; the rows those a complete run stores (``logs.StoredRows``: one per controller sample, one in
-    ``simulator.log_decimation`` kept).
+    ``simulator.log_decimation`` kept). ``built``, if given, receives the loops (by controller).
     """
     sizes = {}
     for name, c in scenario.controllers.items():
@@ -208,6 +218,8 @@ def LogSizes(scenario: Scenario, theta0: np.ndarray) -> dict[str, tuple[int, int
         except (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgError) as e:
             text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
             raise ScenarioError(f"controllers.{name}: cannot be built at θ(0): {text}") from e
+        if built is not None:
+            built[name] = loop
         width = sum(sink.get_input_port().size() for sink in loop.loggers.values()) + 1  # + the time
         rows = StoredRows(scenario.duration, c.period, scenario.simulator.log_decimation)
         sizes[name] = (rows, width)
@@ -236,9 +248,11 @@ def _free_disk(folder: Path) -> tuple[Path, int] | None:
     return None
 
 
-def _check_memory(s: Scenario, theta0: np.ndarray, log_folder: Path | str | None = None) -> None:
+def _check_memory(
+    s: Scenario, theta0: np.ndarray, log_folder: Path | str | None = None, built: dict | None = None
+) -> None:
     in_memory, on_disk = [], {}  # (controller, rows, width); by folder
-    for name, (rows, width) in LogSizes(s, theta0).items():
+    for name, (rows, width) in LogSizes(s, theta0, built).items():
         folder = LogPlace(rows, log_folder)
         if folder is None:
             in_memory.append((name, rows, width))

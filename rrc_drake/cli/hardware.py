@@ -44,10 +44,10 @@ def _parser(command: str) -> argparse.ArgumentParser:
 
 
 def _load(args):
-    from rrc_drake.diagrams.initial_pose import InitialConfiguration
-    from rrc_drake.scenario.schema import LoadScenario, ScenarioError
+    from rrc_drake.checks.input import LoadChecked
+    from rrc_drake.scenario.schema import ReadScenario, ScenarioError
 
-    scenario = LoadScenario(filename=args.scenario)
+    scenario = ReadScenario(filename=args.scenario)
     if getattr(args, "lcm", None):
         scenario.hardware.lcm_url = args.lcm
     if args.duration is not None:
@@ -55,7 +55,9 @@ def _load(args):
             raise ScenarioError(f"--duration: a positive number of seconds, got {args.duration!r}")
         scenario.duration = args.duration
     name = getattr(args, "controller", None) or next(iter(scenario.controllers))
-    return scenario, name, InitialConfiguration(scenario)
+    # The checks simulate runs (the stability check of the robot's loop is not yet one of them).
+    checked = LoadChecked(scenario, stability=False)
+    return checked.scenario, name, checked.theta0
 
 
 def _stopped(reason: str, t: float) -> int:

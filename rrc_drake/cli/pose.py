@@ -22,17 +22,17 @@ def PrintToolPose(path: str, tool_position: list[float], tool_rpy: list[float], 
     Raises:
         ScenarioError: a bad scenario or model names, or a pose that no θ within the limits reaches.
     """
-    from rrc_drake.checks.input import CheckModelNames, ModelPlant
+    from rrc_drake.checks.input import CheckModel
     from rrc_drake.kinematics import TaskKinematics
-    from rrc_drake.scenario.schema import LoadScenario, WallSurfaceCoordinates
+    from rrc_drake.plant.arm_and_wall import MakeControllerPlant
+    from rrc_drake.scenario.schema import WallSurfaceCoordinates
 
-    scenario = LoadScenario(filename=path)
+    scenario, _ = CheckModel(path)  # the file's own θ(0) is not used
     pose = ToolPose(list(tool_position), list(tool_rpy), list(seed))
     for name, v in (("--tool-position", pose.tool_position), ("--tool-rpy", pose.tool_rpy), ("--seed", seed)):
         if not np.all(np.isfinite(v)):
             raise ScenarioError(f"{name} must be finite numbers, got {shown(v)}")
-    CheckModelNames(scenario)
-    plant = ModelPlant(scenario)
+    plant = MakeControllerPlant(scenario.plant)
     theta = SolveToolPose(plant, pose)
     kin = TaskKinematics(plant, TIP_FRAME_NAME, scenario.task_frame, theta)
     sample = kin.evaluate(theta)

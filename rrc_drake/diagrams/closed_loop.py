@@ -19,7 +19,7 @@ from rrc_drake.diagrams.fused_loop import MakeFusedClosedLoop
 from rrc_drake.diagrams.initial_pose import InitialConfiguration
 from rrc_drake.diagrams.loop_parts import CartesianController, ClosedLoop
 from rrc_drake.diagrams.modular_loop import MakeModularClosedLoop
-from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant
+from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, ValidateArmAndWall
 from rrc_drake.scenario.schema import (
     Scenario,
     ScenarioError,
@@ -40,8 +40,7 @@ def CheckScenario(scenario: Scenario) -> int:
     ValidateScenario(scenario)
     try:
         plant = MakeControllerPlant(scenario.plant)
-        builder = DiagramBuilder()
-        AddArmAndWall(builder, scenario.plant)  # the full model checks (tip frame, actuators, wall)
+        ValidateArmAndWall(scenario.plant)  # the full model checks (tip frame, actuators, wall)
     except ValueError as e:
         raise ScenarioError(f"plant: {e}") from e
     n = plant.num_velocities()

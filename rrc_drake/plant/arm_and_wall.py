@@ -12,6 +12,8 @@ The builder validates the whole configuration (parsing the model into a scratch 
 caller's DiagramBuilder, so a bad configuration raises and leaves no partial diagram behind.
 """
 
+import dataclasses
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -157,6 +159,31 @@ def _contact_material(stiffness: float, time_step: float, friction: float = 0.0)
     return props
 
 
+def ConfigKey(config) -> str:
+    """A text that equal configurations share (every field, nested dataclasses included): the key under
+    which what was built for a configuration is kept."""
+    return repr(dataclasses.asdict(config))
+
+
+#: The configurations whose model passed :func:`ValidateArmAndWall` in this process.
+_VALIDATED: set[str] = set()
+
+
+def ValidateArmAndWall(config: PlantConfig) -> None:
+    """The checks :func:`AddArmAndWall` makes before it touches a builder, once per configuration: the
+    wall's and the tip's numbers, and the arm built into a detached probe (:func:`_validate_model`).
+
+    Raises:
+        ValueError: naming the field.
+    """
+    config.__post_init__()
+    config.wall.__post_init__()
+    key = ConfigKey(config)
+    if key not in _VALIDATED:
+        _validate_model(config)
+        _VALIDATED.add(key)
+
+
 def _validate_model(config: PlantConfig) -> None:
     """Builds the arm into a detached plant and checks what the closed loop relies on.
 
@@ -243,9 +270,7 @@ def AddArmAndWall(
             frame, or bad numbers. Nothing is added to ``builder`` then.
     """
     config = config or PlantConfig()
-    config.__post_init__()
-    config.wall.__post_init__()
-    _validate_model(config)  # a failure must leave the caller's builder untouched
+    ValidateArmAndWall(config)  # a failure must leave the caller's builder untouched
     plant_config = MultibodyPlantConfig(
         time_step=config.time_step,
         # Outputs (contact results) from the current state, not from the last step's sample.
@@ -319,18 +344,31 @@ def AddSensors(
     return Sensors(kinematics, task, force)
 
 
+#: How many controller plants :func:`MakeControllerPlant` keeps (the least recently used one goes first).
+CONTROLLER_PLANTS_KEPT = 16
+_CONTROLLER_PLANTS: OrderedDict[str, MultibodyPlant] = OrderedDict()
+
+
 def MakeControllerPlant(config: PlantConfig | None = None) -> MultibodyPlant:
     """A separate, finalized plant of the arm alone (no wall, no SceneGraph), with the tip frame
     :data:`~rrc_drake.plant.arm_model.TIP_FRAME_NAME`.
 
     Used for kinematics by the model-free systems (positions only) and for the dynamic model by the
-    comparison maps (8), (15), (27) only.
+    comparison maps (8), (15), (27) only. Built once per configuration (:func:`ConfigKey`) and shared: a
+    finalized plant is not changed by its users, each of which keeps a Context of its own (parameters such
+    as ``mass_scale`` live there).
     """
     config = config or PlantConfig()
-    plant = MultibodyPlant(0.0)
-    AddArmModel(plant, config)
-    plant.mutable_gravity_field().set_gravity_vector(np.asarray(config.gravity, dtype=float))
-    plant.Finalize()
+    key = ConfigKey(config)
+    plant = _CONTROLLER_PLANTS.pop(key, None)
+    if plant is None:
+        plant = MultibodyPlant(0.0)
+        AddArmModel(plant, config)
+        plant.mutable_gravity_field().set_gravity_vector(np.asarray(config.gravity, dtype=float))
+        plant.Finalize()
+    _CONTROLLER_PLANTS[key] = plant
+    while len(_CONTROLLER_PLANTS) > CONTROLLER_PLANTS_KEPT:
+        _CONTROLLER_PLANTS.popitem(last=False)
     return plant
 
 
@@ -339,9 +377,11 @@ __all__ = [
     "AddSensors",
     "ArmAndWall",
     "BeforeFinalize",
+    "ConfigKey",
     "MakeControllerPlant",
     "PlantConfig",
     "Sensors",
     "TipConfig",
+    "ValidateArmAndWall",
     "WallConfig",
 ]

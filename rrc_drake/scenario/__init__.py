@@ -7,3 +7,7 @@ Loading a scenario reads and validates text only: it builds no plant (the model 
 May import: rrc_drake.plant (its configs), rrc_drake.systems (their Params), rrc_drake.objectives,
 rrc_drake.kinematics, rrc_drake.metrics, rrc_drake.console. Never a diagram, a check or a job.
 """
+
+from rrc_drake.scenario.schema import LoadScenario, ReadScenario, Scenario, ScenarioError
+
+__all__ = ["LoadScenario", "ReadScenario", "Scenario", "ScenarioError"]

@@ -4,3 +4,7 @@ the integrator of the scenario, the runtime monitor's stop), the streamed logs, 
 
 May import: rrc_drake.diagrams and everything below it. Never a check, the hardware path, figures or a job.
 """
+
+from rrc_drake.simulation.simulate import SimulateClosedLoop
+
+__all__ = ["SimulateClosedLoop"]

@@ -30,17 +30,14 @@ Mapper = Callable[[Callable[[str], str | None], list[str]], Iterable[str | None]
 
 
 def check_scenario_text(text: str) -> str | None:
-    """None if the scenario YAML text passes the checks made before a run (LoadScenario, CheckScenario,
-    θ(0), CheckPlausible), else the one-line reason (line numbers of the generated text left out)."""
-    from rrc_drake.checks.input import CheckScenario
-    from rrc_drake.checks.plausibility import CheckPlausible
-    from rrc_drake.diagrams.initial_pose import InitialConfiguration
-    from rrc_drake.scenario.schema import LoadScenario
+    """None if the scenario YAML text passes the checks made before a run (``LoadChecked``, as
+    ``rrc-drake simulate`` runs them, without the stability check), else the one-line reason (line numbers
+    of the generated text left out)."""
+    from rrc_drake.checks.input import LoadChecked
+    from rrc_drake.scenario.schema import ReadScenario
 
     try:
-        scenario = LoadScenario(data=text)
-        CheckScenario(scenario)
-        CheckPlausible(scenario, InitialConfiguration(scenario))
+        LoadChecked(ReadScenario(data=text), stability=False)
     except Exception as e:  # ScenarioError, or anything else that would stop the run before it starts
         lines = str(e).strip().splitlines()
         message = lines[0] if lines else type(e).__name__

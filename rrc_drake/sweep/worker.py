@@ -5,7 +5,7 @@ Workers get plain parameters and build everything themselves (no Drake object cr
 steps are those of :func:`rrc_drake.reproduce.run_scenario` without its files (logs, diagrams, figures):
 the fast integration with the scenario's log period, θ(0), the fused closed loop, the simulation, w/w_max
 for a scenario with a manipulability objective, :func:`~rrc_drake.metrics.compute_metrics` with the
-controller plant's effort limits, ``"configuration": "fast"`` and the controller's ``expected_status``
+controller plant's effort limits, ``"configuration": "fused"`` and the controller's ``expected_status``
 (tests/test_sweep.py checks that a row equals simulate's metrics.json).
 
 w_max(x_d(t)) (101 optimizations along the trajectory, several times a run's cost) depends only on the
@@ -107,15 +107,17 @@ def _manipulability(scenario, run, theta0: np.ndarray) -> tuple[np.ndarray | Non
 
 def simulate_metrics(text: str, controller: str) -> dict:
     """The metrics of one controller of the scenario YAML ``text``, as ``rrc-drake simulate`` writes them."""
+    from rrc_drake.checks.input import CheckModel
     from rrc_drake.diagrams.closed_loop import MakeClosedLoop
     from rrc_drake.diagrams.initial_pose import InitialConfiguration
     from rrc_drake.metrics import acceptance_verdict, compute_metrics
     from rrc_drake.plant.arm_and_wall import MakeControllerPlant
     from rrc_drake.plant.arm_model import ArmModelNotes, EffortLimits
-    from rrc_drake.scenario.schema import FAST_SIMULATOR, ControllerAcceptance, LoadScenario
+    from rrc_drake.scenario.schema import FAST_SIMULATOR, ControllerAcceptance, ReadScenario
     from rrc_drake.simulation.simulate import SimulateClosedLoop
 
-    scenario = LoadScenario(data=text)
+    # The sweep checked this text (LoadChecked, in sweep.validate) before any worker ran it.
+    scenario, _ = CheckModel(ReadScenario(data=text))
     theta0 = InitialConfiguration(scenario)
     fast = dataclasses.replace(FAST_SIMULATOR, log_period=scenario.simulator.log_period)
     scenario = dataclasses.replace(scenario, simulator=fast)
@@ -125,7 +127,7 @@ def simulate_metrics(text: str, controller: str) -> dict:
     limits = EffortLimits(MakeControllerPlant(scenario.plant))
     metrics = {
         **compute_metrics(run, w, wmax, scenario.settle_time, limits),
-        "configuration": "fast",
+        "configuration": "fused",
         "expected_status": scenario.controllers[controller].expected_status,
         "model_notes": list(ArmModelNotes(scenario.plant)),
     }
