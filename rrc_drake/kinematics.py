@@ -295,6 +295,21 @@ class TaskKinematics:
             )
             self._chain = None
 
+    @property
+    def chain(self) -> ChainConstants | None:
+        """The serial-chain kernel's constants (:mod:`rrc_drake.kernels.chain`), or None where Drake's
+        kinematics serve (the kernel does not cover the model)."""
+        return self._chain
+
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(R_CW, p_WCo, R_OW, R_d): the task frame's constants that
+        :func:`rrc_drake.kernels.chain.task_coordinates` takes (R_d = I without orientation rows)."""
+        return self._R_CW, self._p_WCo, self._R_OW, self._R_d_kernel
+
+    def forget(self) -> None:
+        """Drops the memoized sample (after evaluating at poses that are not the run's)."""
+        self._key = None
+
     def evaluate(self, q: np.ndarray) -> KinematicsSample:
         """The tip kinematics at θ = q [rad], memoized on the last q (shared arrays: do not modify them)."""
         q = np.asarray(q, dtype=float)

@@ -134,7 +134,7 @@ def test_the_constraint_is_compiled_and_its_fallback_gives_the_same_run(name: st
     (sim2: manipulability, basis (24); the Panda: posture with orientation rows, the projected basis). A
     sample the kernel hands back (here every sample: its cheap bound on cond J₁ is set to 1, or a
     manipulability floor no pose passes) is decided by the Python constraint: the same run to rounding."""
-    from rrc_drake.kernels import step as K  # noqa: N812 (the layout's indices, as in systems.fused)
+    from rrc_drake.kernels import layout as K  # noqa: N812 (the packed layout, as in systems.fused)
 
     scenario = _scenario(name)
     scenario.duration = 0.05

@@ -77,7 +77,7 @@ class LinearLoop:
 
         cart = CartesianController(frame, config)
         laws, F0 = [], []
-        for law in cart._laws:
+        for law in cart.laws:
             if law.output_name == "F_p":
                 sigma0 = TrackingOperatingRegressor(law, x_d, xdot_d, xddot_d)
                 laws.append(_Law("position", law, rows(J[:l_p]), sigma0))

@@ -10,11 +10,11 @@ flow (no equation is written here a second time):
 with ψ = g and ∂g/∂θ (23) of map (18) computed just before by :func:`constraint_step`, a second compiled call
 that only runs of map (18) compile.
 
-Everything constant is packed at build time (:class:`rrc_drake.systems.fused.StepConstants`) into one float
-array ``cf`` and one int array ``ci``: ``ci[:HEADER]`` holds the sizes and choices (the ``I_*`` indices
-below), then one (offset, size) pair per named float block of ``cf`` (the ``B_*`` indices). The per-sample
-inputs are the plant's vectors as Drake gives them; the new discrete state is written into ``x_new`` in
-place, in the layout of :class:`~rrc_drake.systems.fused.FusedControlSystem`.
+Everything constant is packed at build time into one float array ``cf`` and one int array ``ci``, whose
+layout (the ``I_*`` header indices, the ``B_*`` float blocks) and status codes are named in
+:mod:`rrc_drake.kernels.layout`, with their writer, :class:`~rrc_drake.kernels.layout.StepConstants`. The
+per-sample inputs are the plant's vectors as Drake gives them; the new discrete state is written into
+``x_new`` in place, in the layout of :class:`~rrc_drake.systems.fused.FusedControlSystem`.
 
 The contact force from the generalized contact forces (force mode 0): τ_c = J_cᵀ f with f the force on the
 tip body at its contact sphere's centre (a frictionless sphere's normal force passes through it) and
@@ -22,8 +22,9 @@ J_c = R_c J_v, R_c (k×3) the orthonormal rows spanning the tip's translational 
 arm, 3 otherwise), so f_c = (J_c J_cᵀ)⁻¹ J_c τ_c, f_W = R_cᵀ f_c and P = R_f(−f_W) (the force the tip exerts,
 as :class:`~rrc_drake.systems.sensors.ContactForceSensor` reads it from the contact results).
 
-Status: 0 success; 1, 2, 3: the monitor's joint speed, torque norm, contact force limit passed; 4: the joint
-state is not finite; 10 + s: a model-based map's kernel failed with status s (:mod:`rrc_drake.kernels.maps`);
+Status (:mod:`rrc_drake.kernels.layout`): STATUS_OK; STATUS_JOINT_SPEED, STATUS_TORQUE_NORM,
+STATUS_CONTACT_FORCE: the monitor's limit passed; STATUS_NOT_FINITE: the joint state is not finite;
+STATUS_MAP_FAILED + s: a model-based map's kernel failed with status s (:mod:`rrc_drake.kernels.maps`);
 STATUS_CHATTER · kind + joint: the chatter check (:mod:`rrc_drake.kernels.monitor`) stopped it.
 """
 
@@ -34,55 +35,80 @@ from rrc_drake.kernels import maps
 from rrc_drake.kernels.chain import chain_kinematics, task_coordinates
 from rrc_drake.kernels.constraint import optimality_constraint
 from rrc_drake.kernels.laws import force_law, tracking_law
-from rrc_drake.kernels.linalg import cholesky_solve, matvec, put
-from rrc_drake.kernels.monitor import chatter_step, worst_sample
-from rrc_drake.kernels.trajectory import circle_profile, cosine_profile
-
-# Header of ``ci``: sizes and choices.
-I_N, I_M, I_LP, I_LO, I_J, I_R, I_K = 0, 1, 2, 3, 4, 5, 6
-I_MAP, I_GRAVITY, I_CLIP, I_FORCE, I_TRAJ, I_MEASURED, I_CHAIN, I_NOISE = 7, 8, 9, 10, 11, 12, 13, 14
-I_CIRCLE_A, I_CIRCLE_B = 15, 16
-# Offsets in the discrete state (T is at 0).
-I_Y, I_YDOT, I_P, I_PSI, I_CTRL, I_CON, I_MON = 17, 18, 19, 20, 21, 22, 23
-I_KINDS = 24  # offset in ci of the joints' kinds (n ints, after the block table)
-# Map (18)'s constraint (constraint_step): its objective's term count, its null-space basis, whether the task
-# has orientation rows.
-I_CON_TERMS, I_CON_NULL, I_CON_ORIENT = 25, 26, 27
-HEADER = 28
-# Float blocks of ``cf`` (their (offset, size) at ci[HEADER + 2b], ci[HEADER + 2b + 1]).
-(
-    B_XPRE,
+from rrc_drake.kernels.layout import (
     B_AXES,
-    B_XPOST,
-    B_XTIP,
-    B_RCW,
-    B_PWC,
-    B_ROW,
-    B_RD,
-    B_RC,
-    B_RF,
-    B_TRAJ,
-    B_PD0,
-    B_PDOT,
-    B_LAW_P,
-    B_LAW_O,
-    B_LAW_F,
-    B_LAW_C,
-    B_LIMITS,
-    B_EFFORT,
-    B_RHO,
     B_CHATTER,
+    B_CON_B,
+    B_CON_MAXCOND,
     B_CON_SV,
     B_CON_SW,
     B_CON_TERMS,
-    B_CON_B,
-    B_CON_MAXCOND,
-) = range(26)
-NUM_BLOCKS = 26
-#: A chatter stop's status: STATUS_CHATTER · kind + joint (kind of rrc_drake.kernels.monitor, joint 0-based).
-STATUS_CHATTER = 1000
-# Map choices (I_MAP).
-MAP_JT, MAP_CONSTRAINED, MAP_MIN_TORQUE, MAP_MIN_KE, MAP_WP = 0, 1, 2, 3, 4
+    B_EFFORT,
+    B_LAW_C,
+    B_LAW_F,
+    B_LAW_O,
+    B_LAW_P,
+    B_LIMITS,
+    B_PD0,
+    B_PDOT,
+    B_PWC,
+    B_RC,
+    B_RCW,
+    B_RD,
+    B_RF,
+    B_RHO,
+    B_ROW,
+    B_TRAJ,
+    B_XPOST,
+    B_XPRE,
+    B_XTIP,
+    HEADER,
+    I_CHAIN,
+    I_CIRCLE_A,
+    I_CIRCLE_B,
+    I_CLIP,
+    I_CON,
+    I_CON_NULL,
+    I_CON_ORIENT,
+    I_CON_TERMS,
+    I_CTRL,
+    I_FORCE,
+    I_GRAVITY,
+    I_J,
+    I_K,
+    I_KINDS,
+    I_LO,
+    I_LP,
+    I_M,
+    I_MAP,
+    I_MEASURED,
+    I_MON,
+    I_N,
+    I_NOISE,
+    I_P,
+    I_PSI,
+    I_R,
+    I_TRAJ,
+    I_Y,
+    I_YDOT,
+    MAP_CONSTRAINED,
+    MAP_JT,
+    MAP_MIN_KE,
+    MAP_MIN_TORQUE,
+    STATUS_CHATTER,
+    STATUS_CONTACT_FORCE,
+    STATUS_JOINT_SPEED,
+    STATUS_MAP_FAILED,
+    STATUS_NOT_FINITE,
+    STATUS_OK,
+    STATUS_TORQUE_NORM,
+    TRAJ_CIRCLE,
+    TRAJ_COSINE,
+    TRAJ_WAYPOINTS,
+)
+from rrc_drake.kernels.linalg import cholesky_solve, matvec, put
+from rrc_drake.kernels.monitor import chatter_step, worst_sample
+from rrc_drake.kernels.trajectory import circle_profile, cosine_profile
 
 
 # inline="always" (numba IR): called with a constant b, a compiled callee would be specialized (compiled
@@ -198,9 +224,9 @@ def _trajectory(t, cf, ci, x_d, xdot_d, xddot_d, P_d):  # pragma: no cover
     """x_d, ẋ_d, ẍ_d (cosine or circle profile; 2: given in x_d… by the caller) and P_d = P_d0 + Ṗ_d t."""
     l_p = ci[I_LP]
     data = _block(cf, ci, B_TRAJ)
-    if ci[I_TRAJ] == 0:
+    if ci[I_TRAJ] == TRAJ_COSINE:
         cosine_profile(t, data[:l_p], data[l_p : 2 * l_p], data[2 * l_p : 3 * l_p], x_d, xdot_d, xddot_d)
-    elif ci[I_TRAJ] == 1:
+    elif ci[I_TRAJ] == TRAJ_CIRCLE:
         c = data[l_p:]
         circle_profile(
             t,
@@ -316,11 +342,11 @@ def _monitor(cf, ci, v, T, P, x, x_new):  # pragma: no cover
     limits = _block(cf, ci, B_LIMITS)
     speed, torque, force = worst_sample(v, T, P)
     if not speed <= limits[0]:  # also true for NaN
-        return 1
+        return STATUS_JOINT_SPEED
     if not torque <= limits[1]:
-        return 2
+        return STATUS_TORQUE_NORM
     if not force <= limits[2]:
-        return 3
+        return STATUS_CONTACT_FORCE
     n = ci[I_N]
     chatter = _block(cf, ci, B_CHATTER)  # [window, check saturation, check flips, effort (n)]
     o = ci[I_MON]
@@ -330,7 +356,7 @@ def _monitor(cf, ci, v, T, P, x, x_new):  # pragma: no cover
     kind, joint = chatter_step(T, x[:n], chatter[3:], counts, counts_new, chatter[0], flags[0], flags[1])
     if kind:
         return STATUS_CHATTER * kind + joint
-    return 0
+    return STATUS_OK
 
 
 @njit(cache=True)
@@ -349,7 +375,7 @@ def control_step(t, s, sm, tau, tau_m, noise, model, gdg, kin_in, x, x_new, cf, 
     n, m, j, r = ci[I_N], ci[I_M], ci[I_J], ci[I_R]
     for i in range(2 * n):  # NaN or inf: stop before anything is computed from it
         if not np.isfinite(s[i]):
-            return 4
+            return STATUS_NOT_FINITE
     y, ydot, J, Jv, P = np.empty(m), np.empty(m), np.empty((m, n)), np.empty((3, n)), np.empty(j)
     kin_size = m + m * n + 3 * n
     _motion(s, cf, ci, kin_in[:kin_size], y, ydot, J, Jv)
@@ -370,7 +396,9 @@ def control_step(t, s, sm, tau, tau_m, noise, model, gdg, kin_in, x, x_new, cf, 
             P[i] += noise[i]
     l_p = ci[I_LP]
     x_d, xdot_d, xddot_d, P_d = np.empty(l_p), np.empty(l_p), np.empty(l_p), np.empty(j)
-    if ci[I_TRAJ] == 2:  # a waypoint spline, sampled by the caller: [x_d | ẋ_d | ẍ_d] in kin_in's tail
+    if (
+        ci[I_TRAJ] == TRAJ_WAYPOINTS
+    ):  # a waypoint spline, sampled by the caller: [x_d | ẋ_d | ẍ_d] in kin_in's tail
         w = kin_in[2 * kin_size : 2 * kin_size + 3 * l_p]
         put(x_d, 0, w[:l_p])
         put(xdot_d, 0, w[l_p : 2 * l_p])
@@ -391,7 +419,7 @@ def control_step(t, s, sm, tau, tau_m, noise, model, gdg, kin_in, x, x_new, cf, 
     T = np.empty(n)
     status = _map(cf, ci, J, F, v, model, dg, F_c, T)
     if status:
-        return 10 + status
+        return STATUS_MAP_FAILED + status
     put(x_new, 0, T)
     return _monitor(cf, ci, v_true, T, P_true, x, x_new)
 

@@ -434,6 +434,11 @@ class _TrackingLaw:
         self._args = (self.W_p, self.W_v, law.G0, law.k1, law.k2, law.decay, law.h)
         self.gain_prefix = "o_" if output_name == "F_o" else ""
 
+    def kernel_args(self) -> tuple:
+        """(W_p, W_v, G0, k1, k2, decay, h): the constants :func:`rrc_drake.kernels.laws.tracking_law` takes
+        after its per-sample inputs (the fused step packs them)."""
+        return self._args
+
     def update(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
         """Reads the inputs at t_k and the block z; writes the new block into z_new; returns u_k.
 
@@ -481,6 +486,11 @@ class _ForceLaw:
         law = self.law
         self._args = (self.W_pf, self.W_If, law.G0, law.k1, law.k2, law.decay, law.h)
         self.gain_prefix = ""
+
+    def kernel_args(self) -> tuple:
+        """(W_pf, W_If, G0, k1, k2, decay, h): the constants :func:`rrc_drake.kernels.laws.force_law` takes
+        after its per-sample inputs (the fused step packs them)."""
+        return self._args
 
     def update(self, inputs: list[np.ndarray], z: np.ndarray, z_new: np.ndarray) -> np.ndarray:
         """Reads the inputs at t_k and the block z; writes the new block into z_new; returns u_k (+ P_d).
@@ -589,6 +599,11 @@ class _AdaptiveLawSystem(LeafSystem):
     def period(self) -> float:
         """The sampling period h [s]."""
         return self._h
+
+    @property
+    def laws(self) -> tuple[_TrackingLaw | _ForceLaw, ...]:
+        """The laws, in the order of the state layout (module docstring)."""
+        return self._laws
 
     def _MakeSliceCalc(self, sl: slice):
         def calc(context: Context, output: BasicVector) -> None:

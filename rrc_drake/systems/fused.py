@@ -7,9 +7,10 @@ every one of them costs a callback and port crossings per sample. :class:`FusedC
 :class:`~rrc_drake.systems.trajectory.DesiredTrajectory`, the adaptive laws of an
 :class:`~rrc_drake.systems.adaptive.AdaptiveCartesianController` (and of an
 :class:`~rrc_drake.systems.adaptive.AdaptiveConstraintController`), the map system — packs their constants
-into two arrays at build time (:class:`StepConstants`), and runs the whole update at each sample as ONE
-compiled call, :func:`rrc_drake.kernels.step.control_step`, which composes the same kernels in the order the
-diagram's data flow implies (a test compares the two configurations sample by sample).
+into two arrays at build time (:class:`~rrc_drake.kernels.layout.StepConstants`), and runs the whole update
+at each sample as ONE compiled call, :func:`rrc_drake.kernels.step.control_step`, which composes the same
+kernels in the order the diagram's data flow implies (a test compares the two configurations sample by
+sample).
 
 At each sample t_k (period h) the update reads the vector inputs once, computes
 
@@ -41,14 +42,16 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, EventStatus, LeafSystem
 
-from rrc_drake.kernels import step as K  # noqa: N812 (the layout's indices: K.I_*, K.B_*)
+from rrc_drake.kernels import layout as K  # noqa: N812 (the packed layout's names: K.I_*, K.B_*)
+from rrc_drake.kernels.layout import StepConstants
+from rrc_drake.kernels.step import constraint_step, control_step, force_from_generalized
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
 from rrc_drake.objectives.constraint import pack_constraint
 from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
 from rrc_drake.systems.dynamics_model import DynamicsConstants, dynamics_constants
 from rrc_drake.systems.maps import (
-    _KERNEL_FAILURES,
+    KERNEL_FAILURES,
     ConstrainedMap,
     FTMapSystem,
     MinKineticEnergyMap,
@@ -77,48 +80,14 @@ def motion_rows(kinematics: TaskKinematics, tolerance: float = 1e-9) -> np.ndarr
     stacked = np.hstack(
         [kinematics.evaluate(rng.uniform(-np.pi, np.pi, kinematics.n)).Jv_WE for _ in range(3)]
     )
-    kinematics._key = None  # the memo held a random pose: forget it
+    kinematics.forget()  # the memo held a random pose
     U, sv, _ = np.linalg.svd(stacked)
     return np.ascontiguousarray(U[:, sv > tolerance * sv[0]].T)
 
 
-class StepConstants:
-    """Everything constant of one fused update, packed for :func:`~rrc_drake.kernels.step.control_step`:
-    ``cf`` (floats) and ``ci`` (ints; its layout: :mod:`rrc_drake.kernels.step`)."""
-
-    def __init__(self) -> None:
-        self.ints = np.zeros(K.HEADER + 2 * K.NUM_BLOCKS, dtype=np.int64)
-        self._floats: list[np.ndarray] = []
-        self._size = 0
-        self._tail: list[np.ndarray] = []
-
-    def header(self, index: int, value: int) -> None:
-        self.ints[index] = int(value)
-
-    def block(self, b: int, *values) -> None:
-        """Float block b: the values (arrays, numbers), flattened row-major and concatenated."""
-        flat = (
-            np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in values]) if values else np.zeros(0)
-        )
-        self.ints[K.HEADER + 2 * b] = self._size
-        self.ints[K.HEADER + 2 * b + 1] = flat.size
-        self._floats.append(flat)
-        self._size += flat.size
-
-    def int_tail(self, values: np.ndarray) -> int:
-        """Appends ints after the block table; returns their offset in ``ci``."""
-        offset = self.ints.size + sum(t.size for t in self._tail)
-        self._tail.append(np.asarray(values, dtype=np.int64))
-        return offset
-
-    def pack(self) -> tuple[np.ndarray, np.ndarray]:
-        cf = np.concatenate(self._floats) if self._floats else np.zeros(0)
-        return np.ascontiguousarray(cf), np.ascontiguousarray(np.concatenate([self.ints, *self._tail]))
-
-
 def _law_block(law) -> list:
     """[W_1, W_2, decay, h | G0 | k1 | k2] of a _TrackingLaw/_ForceLaw (their kernel arguments)."""
-    W1, W2, G0, k1, k2, decay, h = law._args
+    W1, W2, G0, k1, k2, decay, h = law.kernel_args()
     return [[W1, W2, decay, h], G0, k1, k2]
 
 
@@ -252,7 +221,8 @@ class FusedControlSystem(LeafSystem):
         self._force_noise = self.DeclareVectorInputPort(name="force_noise", size=j) if force_noise else None
 
     def _pack(self, kin, traj, controller, ftot_map, constraint_controller) -> tuple[np.ndarray, np.ndarray]:
-        """The constants of the step (:class:`StepConstants`), read off the objects once."""
+        """The constants of the step (:class:`~rrc_drake.kernels.layout.StepConstants`), handed over by the
+        objects' public ``kernel_args()`` (and kinematics' ``chain``) once."""
         n, j = self.n, self.j
         c = StepConstants()
         for index, value in (
@@ -266,7 +236,7 @@ class FusedControlSystem(LeafSystem):
                             ("controller", K.I_CTRL), ("monitor", K.I_MON)):  # fmt: skip
             c.header(index, self.slices[name].start)
         c.header(K.I_CON, self.slices.get("constraint_controller", slice(0, 0)).start)
-        chain = kin._chain  # the serial-chain kernel's constants (None: Drake's kinematics, per sample)
+        chain = kin.chain  # the serial-chain kernel's constants (None: Drake's kinematics, per sample)
         c.header(K.I_CHAIN, chain is not None)
         if chain is not None:
             c.block(K.B_XPRE, chain.X_pre)
@@ -277,18 +247,19 @@ class FusedControlSystem(LeafSystem):
         else:
             for b in (K.B_XPRE, K.B_AXES, K.B_XPOST, K.B_XTIP):
                 c.block(b)
-        c.block(K.B_RCW, kin._R_CW)
-        c.block(K.B_PWC, kin._p_WCo)
-        c.block(K.B_ROW, kin._R_OW)
-        c.block(K.B_RD, kin._R_d_kernel)
+        R_CW, p_WCo, R_OW, R_d = kin.kernel_args()
+        c.block(K.B_RCW, R_CW)
+        c.block(K.B_PWC, p_WCo)
+        c.block(K.B_ROW, R_OW)
+        c.block(K.B_RD, R_d)
         c.block(K.B_RC, self._R_c)
         c.block(K.B_RF, self._R_f)
         self._pack_trajectory(c, traj)
-        laws = {law.output_name: law for law in controller._laws}
+        laws = {law.output_name: law for law in controller.laws}
         for name, b in (("F_p", K.B_LAW_P), ("F_o", K.B_LAW_O), ("F_f", K.B_LAW_F)):
             c.block(b, *(_law_block(laws[name]) if name in laws else []))
         if constraint_controller is not None:
-            c.block(K.B_LAW_C, *_law_block(constraint_controller._laws[0]))
+            c.block(K.B_LAW_C, *_law_block(constraint_controller.laws[0]))
         else:
             c.block(K.B_LAW_C)
         lim = self.limits
@@ -320,21 +291,21 @@ class FusedControlSystem(LeafSystem):
         c.block(K.B_CON_MAXCOND, [packed.max_condition])
 
     def _pack_trajectory(self, c: StepConstants, traj: DesiredTrajectory) -> None:
-        profile = traj._profile  # the profile's kernel arguments
+        profile, P_d0, Pdot_d = traj.kernel_args()
         if traj.profile == "circle":
-            hold, a, b, *numbers = profile._args
-            c.header(K.I_TRAJ, 1)
+            hold, a, b, *numbers = profile
+            c.header(K.I_TRAJ, K.TRAJ_CIRCLE)
             c.header(K.I_CIRCLE_A, a)
             c.header(K.I_CIRCLE_B, b)
             c.block(K.B_TRAJ, hold, numbers)
         elif traj.profile == "waypoints":  # Drake's spline, sampled in Python
-            c.header(K.I_TRAJ, 2)
+            c.header(K.I_TRAJ, K.TRAJ_WAYPOINTS)
             c.block(K.B_TRAJ)
         else:
-            c.header(K.I_TRAJ, 0)
-            c.block(K.B_TRAJ, *profile._args)
-        c.block(K.B_PD0, traj._P_d0)
-        c.block(K.B_PDOT, traj._Pdot_d)
+            c.header(K.I_TRAJ, K.TRAJ_COSINE)
+            c.block(K.B_TRAJ, *profile)
+        c.block(K.B_PD0, P_d0)
+        c.block(K.B_PDOT, Pdot_d)
 
     def _pack_map(self, c: StepConstants, ftot_map: FTMapSystem) -> None:
         if isinstance(ftot_map, ConstrainedMap):
@@ -355,12 +326,12 @@ class FusedControlSystem(LeafSystem):
         """The controller model's H, V_cc, G by the compiled kernel (rrc_drake.kernels.dynamics) where it
         covers the controller plant, else Drake's queries (``dynamics_note`` says why; reproduce prints it).
         """
-        chain = self._kin._chain
+        chain = self._kin.chain
         if model is None:
             return None, ""
         if chain is None:
             return None, "the serial-chain kernel does not cover the arm"
-        return dynamics_constants(model.plant, model._context, chain)
+        return dynamics_constants(model.plant, model.context, chain)
 
     def _model_terms(self, q: np.ndarray, v: np.ndarray) -> None:
         """[H | V_cc | V_f | G] at (q, v) into the step's model input: the compiled kernel, or Drake."""
@@ -372,7 +343,7 @@ class FusedControlSystem(LeafSystem):
             else:
                 buf[n * n + 2 * n :] = self._gravity.gravity(q)
             return
-        self._dynamics.evaluate(self._kin._chain, q, v, *self._model_views)
+        self._dynamics.evaluate(self._kin.chain, q, v, *self._model_views)
         if self._model is not None:
             np.multiply(self._model.damping, v, out=buf[n * n + n : n * n + 2 * n])  # V_f
 
@@ -385,7 +356,7 @@ class FusedControlSystem(LeafSystem):
         self._gdg = np.zeros(r + r * n)
         self._kin_size = m + m * n + 3 * n
         python_kin = not self._ci[K.I_CHAIN]
-        waypoints = self._ci[K.I_TRAJ] == 2
+        waypoints = self._ci[K.I_TRAJ] == K.TRAJ_WAYPOINTS
         self._kin_in = np.zeros(2 * self._kin_size + 3 * l_p if (python_kin or waypoints) else 0)
         python_constraint = self._constraint is not None and not self.constraint_compiled
         self._python_per_sample = bool(self._model_buf.size or python_constraint or self._kin_in.size)
@@ -431,7 +402,7 @@ class FusedControlSystem(LeafSystem):
                 for offset, state in ((0, s), (size, sm)):
                     k = self._kin.evaluate(state[:n])
                     self._kin_in[offset : offset + size] = np.concatenate((k.y, k.J.ravel(), k.Jv_WE.ravel()))
-            if self._ci[K.I_TRAJ] == 2:
+            if self._ci[K.I_TRAJ] == K.TRAJ_WAYPOINTS:
                 self._kin_in[2 * size :] = np.concatenate(self._traj.sample(context.get_time())[:3])
 
     def _given_constraint(self, q: np.ndarray) -> None:
@@ -443,7 +414,7 @@ class FusedControlSystem(LeafSystem):
     def _compiled_constraint(self, q: np.ndarray) -> None:
         """ψ, ∂g/∂θ at θ = q by the compiled constraint (K.constraint_step); a sample its kernel hands back
         (rrc_drake.kernels.constraint's FALLBACK_*) is decided by the Python constraint."""
-        if K.constraint_step(q, self._cf, self._ci, self._gdg):
+        if constraint_step(q, self._cf, self._ci, self._gdg):
             self._given_constraint(q)
 
     def _Update(self, context: Context, discrete_state: DiscreteValues) -> EventStatus:
@@ -461,7 +432,7 @@ class FusedControlSystem(LeafSystem):
             if not all_finite(sm):
                 return EventStatus.ReachedTermination(self, "the joint state is not finite (NaN or inf)")
             self._compiled_constraint(sm[: self.n])
-        status = K.control_step(
+        status = control_step(
             context.get_time(), s, sm, tau, tau_m, noise, self._model_buf, self._gdg, self._kin_in,
             x, x_new, self._cf, self._ci,
         )  # fmt: skip
@@ -471,13 +442,13 @@ class FusedControlSystem(LeafSystem):
 
     def _stopped(self, status: int, s: np.ndarray, x_new: np.ndarray) -> EventStatus:
         """The EventStatus (or the map's error) for a step's nonzero status."""
-        if status == 4:
+        if status == K.STATUS_NOT_FINITE:
             return EventStatus.ReachedTermination(self, "the joint state is not finite (NaN or inf)")
-        if status >= K.STATUS_CHATTER:  # K.STATUS_CHATTER · kind + joint (kernels.step)
+        if status >= K.STATUS_CHATTER:  # K.STATUS_CHATTER · kind + joint (kernels.layout)
             kind, joint = divmod(status, K.STATUS_CHATTER)
             return EventStatus.ReachedTermination(self, self._chatter.reason(kind, joint))
-        if status >= 10:
-            raise ValueError(_KERNEL_FAILURES[status - 10])
+        if status >= K.STATUS_MAP_FAILED:
+            raise ValueError(KERNEL_FAILURES[status - K.STATUS_MAP_FAILED])
         reason = limit_violation(self.limits, s[self.n :], x_new[self.slices["T"]], x_new[self.slices["P"]])
         return EventStatus.ReachedTermination(self, reason)
 
@@ -488,7 +459,7 @@ class FusedControlSystem(LeafSystem):
         if self.force_source == "generalized_contact_forces":
             P = np.empty(self.j)
             tau = self._force.Eval(context)
-            if not K.force_from_generalized(self._kin.evaluate(q).Jv_WE, self._R_c, self._R_f, tau, P):
+            if not force_from_generalized(self._kin.evaluate(q).Jv_WE, self._R_c, self._R_f, tau, P):
                 P[:] = np.nan
             return P
         return self._read_force(context)[0].copy()

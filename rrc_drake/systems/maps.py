@@ -163,7 +163,7 @@ def constrained_map(
 # The model-based maps (8), (15), (27) run as compiled kernels (rrc_drake.kernels.maps), shared by the plain
 # functions below and by the map systems. Arguments: J (m×n), H (n×n), F (m), the model's V_cc, V_f, G (n).
 
-_KERNEL_FAILURES = {
+KERNEL_FAILURES = {
     1: "the inertia matrix H is singular or not positive definite",
     2: "J H⁻¹ Jᵀ is singular: J has lost rank (the arm is at a singularity)",
     3: "J H⁻² Jᵀ is singular: J has lost rank (the arm is at a singularity)",
@@ -172,7 +172,7 @@ _KERNEL_FAILURES = {
 
 def _checked(status: int, T: np.ndarray) -> np.ndarray:
     if status:
-        raise ValueError(_KERNEL_FAILURES[status])
+        raise ValueError(KERNEL_FAILURES[status])
     return T
 
 
@@ -280,6 +280,12 @@ class ControllerModel:
         self._context = plant.CreateDefaultContext()
         if configure is not None:
             configure(plant, self._context)
+
+    @property
+    def context(self) -> Context:
+        """The controller plant's own Context, with the model's parameters (``configure``) applied: what the
+        compiled dynamics kernel's constants are read from (:mod:`rrc_drake.systems.dynamics_model`)."""
+        return self._context
 
     def terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(H (n×n), V_cc (n,), V_f (n,), G (n,)) at θ = q, θ̇ = v."""

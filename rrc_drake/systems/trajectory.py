@@ -244,9 +244,9 @@ class DesiredTrajectoryParams:
             ValueError: naming the field, for a wrong number of entries, a non-finite value, an unknown
                 profile or a bad profile parameter.
         """
-        return self._validated(l, j)[0]
+        return self.validated(l, j)[0]
 
-    def _validated(self, l: int, j: int) -> tuple[dict[str, np.ndarray], object]:
+    def validated(self, l: int, j: int) -> tuple[dict[str, np.ndarray], object]:
         """(:meth:`vectors`, the profile's validated parameters (:meth:`_profile_data`))."""
         if isinstance(l, bool) or not isinstance(l, (int, np.integer)) or l < 0:
             raise ValueError(f"l = {l!r} must be an integer ≥ 0")
@@ -302,6 +302,10 @@ class _Cosine(_Profile):
         self._args = (np.ascontiguousarray(x0), np.ascontiguousarray(A0), np.ascontiguousarray(omega))
         self._l = x0.size
 
+    def kernel_args(self) -> tuple:
+        """(x0, A0, ω): what :func:`rrc_drake.kernels.trajectory.cosine_profile` takes after t."""
+        return self._args
+
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         x, xdot, xddot = np.empty(self._l), np.empty(self._l), np.empty(self._l)
         cosine_profile(float(t), *self._args, x, xdot, xddot)
@@ -325,6 +329,11 @@ class _Circle(_Profile):
             float(data["ramp_time"]),
         )
         self._l = x0.size
+
+    def kernel_args(self) -> tuple:
+        """(x0, a, b, centre, radius, phase0, 2π/period, ramp time): what
+        :func:`rrc_drake.kernels.trajectory.circle_profile` takes after t."""
+        return self._args
 
     def _angle(self, t: float) -> tuple[float, float, float]:
         """(φ, φ̇, φ̈) at t."""
@@ -389,7 +398,7 @@ class DesiredTrajectory(LeafSystem):
     def __init__(self, l: int, j: int, params: DesiredTrajectoryParams | None = None):
         super().__init__()
         params = DesiredTrajectoryParams() if params is None else params
-        v, data = params._validated(l, j)
+        v, data = params.validated(l, j)
         if params.profile == "circle":
             self._profile = _Circle(v["x0"], data)  # type: ignore[arg-type]
         elif params.profile == "waypoints":
@@ -412,6 +421,12 @@ class DesiredTrajectory(LeafSystem):
             name="xddot_d", size=int(l), calc=self._CalcXddot, prerequisites_of_calc=time
         )
         self.DeclareVectorOutputPort(name="P_d", size=int(j), calc=self._CalcPd, prerequisites_of_calc=time)
+
+    def kernel_args(self) -> tuple[tuple, np.ndarray, np.ndarray]:
+        """(the profile's kernel arguments (empty for waypoints, a spline sampled in Python), P_d(0), Ṗ_d):
+        the constants the fused step packs."""
+        profile = self._profile.kernel_args() if self.profile != "waypoints" else ()
+        return profile, self._P_d0, self._Pdot_d
 
     def x_d(self, t: float) -> np.ndarray:
         """x_d(t) [m]."""
