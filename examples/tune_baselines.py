@@ -1,4 +1,4 @@
-"""The baselines' tuning on the Panda circle task (issue 18, item 3): one run per gain set, its bounds.
+"""The baselines' tuning on the Panda circle task: one run per gain set, its bounds.
 
     python examples/tune_baselines.py CONTROLLER 'section.field=value;...' [...] [--duration S]
 

@@ -19,7 +19,7 @@ def _data_dir(name: str) -> Path:
     return Path(__file__).resolve().parent / "data" / name
 
 
-#: The four-link arm of the paper's section 5 (SPEC §2): models/four_link.urdf.
+#: The four-link arm of the paper's section 5 (docs/frames-and-signs.md): models/four_link.urdf.
 FOUR_LINK_URDF: Path = _data_dir("models") / "four_link.urdf"
 
 #: The paper's scenarios: examples/sim1a.yaml, sim1b.yaml, sim2.yaml.

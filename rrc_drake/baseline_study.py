@@ -1,4 +1,4 @@
-"""The baselines study's table and figures (examples/sweeps/baselines.yaml, issue 18 item 4).
+"""The baselines study's table and figures (examples/sweeps/baselines.yaml).
 
     python -m rrc_drake.baseline_study OUT_DIR    # the sweep's --out directory (its results.jsonl)
 

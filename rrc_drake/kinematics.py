@@ -1,15 +1,15 @@
 """Task-space kinematics in the constraint frame: y = f(θ) (1), ẏ = J θ̇ (2), and J̇θ̇.
 
-Everything here is kinematics only (SPEC §3): a private context of a MultibodyPlant is used for positions
-and frames; no mass, inertia, friction or contact parameter is ever read. The model-free controller is
-therefore allowed to use it.
+Everything here is kinematics only (docs/paper.md): a private context of a MultibodyPlant is used for
+positions and frames; no mass, inertia, friction or contact parameter is ever read. The model-free controller
+is therefore allowed to use it.
 
 Notation (monogram, as in Drake): W world, C constraint frame, E the end-effector (tip) point.
 The constraint frame C of the paper's section 2.1 is given by the rows of R_CW (m×3): the world-frame unit
 vectors of C's task axes, the l position-subspace axes first and the j force-subspace axes after them, and
 by its origin p_WCo. Task coordinates are y_C = R_CW (p_WE − p_WCo), so J_C = R_CW J_v,WE.
-For the paper (SPEC §1): R_CW = [[1, 0, 0], [0, 0, −1]], l = 1, i.e. y_C = [x; −z] with z_C pointing into
-the wall.
+For the paper (docs/frames-and-signs.md): R_CW = [[1, 0, 0], [0, 0, −1]], l = 1, i.e. y_C = [x; −z] with z_C
+pointing into the wall.
 
 Orientation rows (spatial tasks): with R_OW (l_o×3) the orientation axes and R_d the desired tip
 orientation, the orientation coordinate is x_o = R_OW·rotvec(R_WE(θ) R_dᵀ) [rad], so the orientation error

@@ -1,4 +1,4 @@
-"""The metrics of one run (SPEC §8, issue 9): tracking errors, torques, contact, joint motion, saturation.
+"""The metrics of one run (docs/paper.md): tracking errors, torques, contact, joint motion, saturation.
 
 Every metric is computed from the aligned logs of :func:`~rrc_drake.simulation.simulate.SimulateClosedLoop`
 (row k: the sample t_k and what was applied over [t_k, t_{k+1})). Units: m, rad, N, N·m, rad/s, s.
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 #: The paper's scenarios' start-up window: metrics "after 0.1 s" exclude the transient of the initial 10 N
-#: force error (SPEC §8). A scenario's ``settle_time`` sets its own.
+#: force error (docs/paper.md). A scenario's ``settle_time`` sets its own.
 SETTLE_S = 0.1
 
 
@@ -154,7 +154,7 @@ def compute_metrics(
     settle_time: float = SETTLE_S,
     effort_limits: np.ndarray | None = None,
 ) -> dict:
-    """The metrics of SPEC §8 and issue 9 for one run (units: m, rad, N, N·m, rad/s, s).
+    """The metrics of docs/paper.md for one run (units: m, rad, N, N·m, rad/s, s).
 
     Keys ``*_after_{T}s`` (T = ``settle_time``, %g) cover t ≥ T and are null for a run that ends sooner; a
     key whose subspace is empty (no position, orientation or force rows) is null. ``saturated_fraction`` is

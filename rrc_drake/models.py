@@ -1,4 +1,5 @@
-"""Planar n-link arm models, generated with the conventions of ``models/four_link.urdf`` (SPEC §1, §2).
+"""Planar n-link arm models, generated with the conventions of ``models/four_link.urdf``
+(docs/frames-and-signs.md).
 
 Each link i = 1…n: length l_i [m], mass m_i [kg] with the centre of mass at mid-link, the inertia of a thin
 uniform rod (I_yy = I_zz = m_i l_i²/12 [kg·m²] about the COM, I_xx = 0). A base link welded to the world;

@@ -8,7 +8,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 @pytest.fixture
 def forbid_dynamics(monkeypatch):
     """A function that, once called, makes every MultibodyPlant dynamics query (and the joints' damping)
-    raise AssertionError("… dynamic model"): what a model-free controller must never read (SPEC §3)."""
+    raise AssertionError("… dynamic model"): what a model-free controller must never read (docs/paper.md)."""
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.multibody.tree import RevoluteJoint
 

@@ -195,7 +195,7 @@ def _settling_time(t: np.ndarray, e: np.ndarray, tol: float) -> float:
 
 
 def test_defaults_match_spec_table():
-    """SPEC §4's table, transcribed: (initial, k1, k2) per gain and the weights of r."""
+    """docs/adaptation-law.md's table, transcribed: (initial, k1, k2) per gain and the weights of r."""
     p = PositionLawParams()
     assert (p.W_p, p.W_v) == (1.0, 0.0882)
     expected = {

@@ -1,4 +1,4 @@
-"""The baseline controllers (issue 18): each law against a plain numpy transcription of its anchor's code as
+"""The baseline controllers: each law against a plain numpy transcription of its anchor's code as
 written, at random states of the Panda, and a short closed-loop run of each on the Panda table task.
 
 The transcriptions are independent of the project's kinematics, kernels and selection matrices: Drake's

@@ -62,8 +62,8 @@ def test_folded_pose_puts_the_tip_on_the_wall() -> None:
 
 
 RUN_KEYS = {"sim1b_proposed", "sim1b_wp", "sim2_proposed", "sim2_wp", "panda_proposed", "xarm7_proposed"}
-NEW_KEYS = {"closed_loop_vs_plant_sim1b", "jit_compile_s"}  # issue 10, item 5
-HIL_KEYS = {  # issue 19, item 7: the loop timing of the real-time HIL run over memq
+NEW_KEYS = {"closed_loop_vs_plant_sim1b", "jit_compile_s"}  # compile time, loop vs plant
+HIL_KEYS = {  # the loop timing of the real-time HIL run over memq
     "cycles", "update_us_p50", "update_us_p99", "update_us_max", "late_cycles", "status_age_ms_p50",
     "status_age_ms_p99", "status_age_ms_max", "status", "sim_time_s",
 }  # fmt: skip
@@ -236,7 +236,7 @@ def test_new_keys_of_issue_10(quick_bench: tuple[dict, dict, str]) -> None:
     # The Panda's runs are cut to the quick duration too.
     assert saved["profile"]["runs"]["fast"]["panda_proposed"]["sim_s"] == pytest.approx(QUICK.run_duration)
     assert "closed loop / plant alone" in text and "jit_compile_s" in text and "plant_only_sim1b" in text
-    assert "targets (issue 10, item 6; fast configuration):" in text
+    assert "targets (docs/performance.md; fused configuration):" in text
 
 
 def test_fast_vs_reference_on_short_runs(tmp_path: Path) -> None:
@@ -356,7 +356,7 @@ def test_verdicts_of_the_targets() -> None:
     assert met["closed loop vs plant alone, sim1b"] and met["cold numba compile [s]"]
     assert not met["constrained update, n = 32 / n = 4 [×]"]
     text = format_table(result)
-    assert "targets (issue 10, item 6; fast configuration): 4 of 9 met" in text
+    assert "targets (docs/performance.md; fused configuration): 4 of 9 met" in text
     assert "≤  15  met" in text and "≤  20  NOT MET" in text and "≥  25  met" in text
     assert "closed loop / plant alone        0.75" in text and "≥ 0.7  met" in text
     assert "fast constrained n = 32 / n = 4: 2.50× (target ≤ 2×: NOT MET)" in text

@@ -189,7 +189,8 @@ def test_fast_configuration_metrics_match_the_reference(controller):
 @pytest.mark.parametrize("fused", [False, True])
 @pytest.mark.parametrize("name", ["sim1b", "sim2"])
 def test_model_free_controllers_never_read_the_dynamics(forbid_dynamics, name, fused):
-    """SPEC §3: the proposed controllers (maps (16), (18)) run without H, C(q,v)v, gravity or damping."""
+    """docs/paper.md: the proposed controllers (maps (16), (18)) run without H, C(q,v)v, gravity or
+    damping."""
     scenario = LoadScenario(filename=EXAMPLES / f"{name}.yaml")
     scenario.duration = 0.05
     from rrc_drake.diagrams.initial_pose import InitialConfiguration

@@ -1,6 +1,7 @@
 """The closed loop against an independent simulation in plain numpy, without rrc_drake or Drake code.
 
-SPEC §2's closed-form H and V_cc, P = k·max(0, −z), SPEC §4's laws at 1 ms, RK4 at 50 µs.
+docs/frames-and-signs.md's closed-form H and V_cc, P = k·max(0, −z), docs/adaptation-law.md's laws at 1 ms,
+RK4 at 50 µs.
 """
 
 from pathlib import Path
@@ -45,7 +46,7 @@ def acceleration(q, v, T):
 
 
 class Law:
-    """K = K(0) + k1 Σ h r s + k2 r s for a stack of scalar gains (SPEC §4)."""
+    """K = K(0) + k1 Σ h r s + k2 r s for a stack of scalar gains (docs/adaptation-law.md)."""
 
     def __init__(self, G0, k1, k2):
         self.G0, self.k1, self.k2 = (np.array(x, float) for x in (G0, k1, k2))

@@ -1,4 +1,4 @@
-"""θ(0) from a tool pose (issue 16, item 4) and the refusals of a θ(0) that cannot start a run, on the
+"""θ(0) from a tool pose and the refusals of a θ(0) that cannot start a run, on the
 Panda of examples/panda_table.yaml: the inverse kinematics against Drake's forward kinematics, the
 optimality of the solution (nearest to the seed), the YAML mapping, ``rrc-drake pose``, and each refusal
 (exit 2 with its reason, before anything is written)."""

@@ -1,4 +1,4 @@
-"""The F→T maps (8), (15), (16), (18), (27) and their LeafSystems (SPEC §5).
+"""The F→T maps (8), (15), (16), (18), (27) and their LeafSystems (docs/paper.md).
 
 Physics checks: M T = F (7) for every map, (8) is the minimum-norm solution, and the accelerations that
 Drake's forward dynamics produce under (27) and (15) are the paper's (26) and (14).
@@ -34,7 +34,7 @@ from rrc_drake.systems.maps import (
     weighted_pseudoinverse_map,
 )
 
-SPEC_GRAVITY = [0.0, -9.81, 0.0]  # SPEC §1: orthogonal to the plane, G = 0
+SPEC_GRAVITY = [0.0, -9.81, 0.0]  # docs/frames-and-signs.md: orthogonal to the plane, G = 0
 IN_PLANE_GRAVITY = [0.0, 0.0, -9.81]  # Drake's default: exercises G ≠ 0
 
 
@@ -60,7 +60,7 @@ class Arm:
         self.context = self.plant.CreateDefaultContext()
 
     def terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
-        """(J, H, V_cc, V_f, G) with V_f = 40 θ̇ (SPEC §2)."""
+        """(J, H, V_cc, V_f, G) with V_f = 40 θ̇ (docs/frames-and-signs.md)."""
         self.plant.SetPositions(self.context, q)
         self.plant.SetVelocities(self.context, v)
         H = self.plant.CalcMassMatrix(self.context)

@@ -1,5 +1,5 @@
 """Model geometry the run does not use never blocks a model; Drake's warnings about a model once, in words;
-the motors' reflected inertia (issue 16, items 1 and 2)."""
+the motors' reflected inertia."""
 
 from __future__ import annotations
 

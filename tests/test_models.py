@@ -1,4 +1,5 @@
-"""Generated planar n-link arms: same conventions and dynamics as models/four_link.urdf (SPEC §2)."""
+"""Generated planar n-link arms: same conventions and dynamics as models/four_link.urdf
+(docs/frames-and-signs.md)."""
 
 from __future__ import annotations
 
@@ -26,7 +27,8 @@ def _plant(urdf: str | Path) -> MultibodyPlant:
 
 
 def _closed_form_H(theta: np.ndarray, length=1.0, mass=10.0) -> np.ndarray:
-    """SPEC §2: H = Sᵀ[M_ab cos(φ_a − φ_b)]S for a chain of thin rods (length, mass: one or one per link).
+    """docs/frames-and-signs.md: H = Sᵀ[M_ab cos(φ_a − φ_b)]S for a chain of thin rods (length, mass: one or
+    one per link).
 
     With c_a = L_a/2, I_a = m_a L_a²/12 and the mass beyond link a, μ_a = Σ_{k>a} m_k:
     M_aa = I_a + m_a c_a² + L_a² μ_a, M_ab = L_a (m_b c_b + L_b μ_b) for a < b.

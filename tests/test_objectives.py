@@ -1,6 +1,7 @@
 """Kinematic objectives, null-space bases, g = A ∂G/∂θ (23)–(24) and the optimal configuration (29).
 
-Every analytic derivative is checked against central differences; the optimum against the paper and SPEC §6.
+Every analytic derivative is checked against central differences; the optimum against the paper and
+docs/manipulability.md.
 """
 
 from __future__ import annotations
@@ -225,7 +226,8 @@ def test_objective_gradient_and_hessian(request: pytest.FixtureRequest, arm: str
 
 
 def test_manipulability_conventions(kin4: TaskKinematics) -> None:
-    """w = √det(JJᵀ) and w = √det(J S⁻¹ S⁻ᵀ Jᵀ) (SPEC §6); at the paper's θ* the absolute one is isotropic."""
+    """w = √det(JJᵀ) and w = √det(J S⁻¹ S⁻ᵀ Jᵀ) (docs/manipulability.md); at the paper's θ* the absolute one
+    is isotropic."""
     chain = SerialChainKinematics(kin4)
     S_inv = np.linalg.inv(np.tril(np.ones((4, 4))))
     for q in [*_random_poses(4, 3, seed=6), THETA_PAPER]:
@@ -322,7 +324,8 @@ def test_constraint_jacobian(request: pytest.FixtureRequest, arm: str, measure: 
 
 
 def test_constraint_at_the_papers_pose(kin4: TaskKinematics) -> None:
-    """SPEC §6: at the paper's θ*, g ≈ 0 with the absolute-angle measure and g ≈ [−0.53, 0.20] with the
+    """docs/manipulability.md: at the paper's θ*, g ≈ 0 with the absolute-angle measure and g ≈ [−0.53, 0.20]
+    with the
     joint-angle one."""
     g_abs, _ = OptimalityConstraint(kin4, Manipulability("absolute"))(THETA_PAPER)
     g_joint, _ = OptimalityConstraint(kin4, Manipulability("joint"))(THETA_PAPER)

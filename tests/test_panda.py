@@ -262,7 +262,7 @@ def test_panda_fused_equals_modular():
 
 @pytest.mark.parametrize("fused", [False, True], ids=["modular", "fused"])
 def test_panda_model_free_controllers_never_read_the_dynamics(forbid_dynamics, fused):
-    """SPEC §3 on the Panda under gravity: 'proposed' (18) and 'jt' (16) run without H, C(q,v)v, gravity
+    """docs/paper.md on the Panda under gravity: 'proposed' (18) and 'jt' (16) run without H, C(q,v)v, gravity
     or damping; the same controller with gravity_compensation fails under the same patch."""
     scenario = _panda_scenario(0.02)
     forbid_dynamics()

@@ -1,4 +1,5 @@
-"""The four-link arm and its wall (SPEC §2): dynamics against the closed form, contact force, sensing."""
+"""The four-link arm and its wall (docs/frames-and-signs.md): dynamics against the closed form, contact
+force, sensing."""
 
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ THETA_SIM1 = np.array([np.pi / 3, -2 * np.pi / 3, 2 * np.pi / 3, -2 * np.pi / 3]
 
 
 def closed_form_M() -> np.ndarray:
-    """M_ab of SPEC §2 for the planar chain in absolute link angles."""
+    """M_ab of docs/frames-and-signs.md for the planar chain in absolute link angles."""
     M = np.zeros((N, N))
     for a in range(N):
         M[a, a] = I_COM[a] + MASS[a] * C[a] ** 2 + L[a] ** 2 * MASS[a + 1 :].sum()

@@ -1,4 +1,4 @@
-"""Reliability of the command line (issue 12): every kind of bad input, bad --out, impossible set-up and
+"""Reliability of the command line: every kind of bad input, bad --out, impossible set-up and
 interruption found by the issue's hostile-but-fair user, as regression tests, and a property-based test that
 feeds ``simulate`` scenario documents with random bad values (each either runs or exits 2, never a
 traceback)."""

@@ -1,4 +1,4 @@
-"""The sweep engine (issue 11, items 3-5): grid expansion and stable ids, overrides at dotted paths, every
+"""The sweep engine: grid expansion and stable ids, overrides at dotted paths, every
 run checked before the first starts, the rows of results.jsonl, resuming, failed runs, and a row's metrics
 equal to what ``rrc-drake simulate`` writes for the same scenario and controller. Runs are 0.05-0.1 s long,
 on at most 2 workers."""

@@ -1,4 +1,4 @@
-"""Sweeps that lose nothing (issue 20, item 2): every unclean case found by trying the sweep as a new user
+"""Sweeps that lose nothing: every unclean case found by trying the sweep as a new user
 would is a regression test here. Bad input (limits, messages, the command line, --out) exits 2 with one
 line before any cluster starts; an --out that is not the sweep's own, of another spec or in use is refused;
 results.jsonl survives SIGKILL, torn and edited lines; a killed worker's run is retried once, then failed;

@@ -1,4 +1,4 @@
-"""Physical variations (issue 11): payload, mass and damping scales, wall friction, sensor noise and delay,
+"""Physical variations: payload, mass and damping scales, wall friction, sensor noise and delay,
 and the nominal controller model of the model-based maps."""
 
 import dataclasses

@@ -1,7 +1,7 @@
 """Benchmark: the cost of one controller update, real-time factors of whole runs, and where the time goes.
 
 ``rrc-drake bench --out DIR`` (or ``python -m rrc_drake.bench --out DIR``) writes ``DIR/bench.json`` and
-prints a table. Every number is wall time on this machine (the targets of issue 10, item 6, are for 2 cores;
+prints a table. Every number is wall time on this machine (the targets, docs/performance.md, are for 2 cores;
 :func:`~rrc_drake.bench.table.targets` lists them, and the table prints each verdict next to its value).
 
 Two configurations of the closed loop are measured (``configuration`` in bench.json):

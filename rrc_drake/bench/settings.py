@@ -14,7 +14,7 @@ EXAMPLES = EXAMPLES_DIR
 #: integration step where the arm allows it, chosen by the integrator table below (:data:`FAST_TOLERANCE`).
 FAST_SIMULATOR = _FAST_SIMULATOR  # the fast configuration (rrc_drake.scenario.schema)
 
-#: The targets of issue 17 (issue 10's, tightened), for the fast configuration: update medians [µs] (≤) ...
+#: The performance targets (docs/performance.md), for the fused configuration: update medians [µs] (≤) ...
 UPDATE_TARGET_US = {"proposed": 15.0, "wp": 20.0, "constrained": 25.0}
 #: ... real-time factors [×] (≥) ...
 RTF_TARGET = {"sim1b_proposed": 25.0, "sim1b_wp": 20.0, "sim2_proposed": 18.0}
@@ -27,7 +27,7 @@ SCALING_TARGET_CONTROLLER = "constrained"
 #: ... and the first run's compile time from a cold numba cache [s] (≤).
 JIT_COMPILE_TARGET_S = 10.0
 
-#: The integrator table (``rrc-drake bench``, issue 17): (name, settings) on the fast configuration. "Fixed
+#: The integrator table (``rrc-drake bench``): (name, settings) on the fast configuration. "Fixed
 #: step" RK3 is Drake's error-controlled RK3 with its error control off (accuracy 1: no step is shrunk; the
 #: first steps grow from h/10 to max_step); at 1e-4 with max_step 1e-2 each 1 ms period is one step too.
 INTEGRATORS = (
@@ -40,7 +40,7 @@ INTEGRATORS = (
     ("rk3_1e-4", SimulatorSettings(integrator="runge_kutta3", accuracy=1e-4, max_step=1e-2)),
 )
 #: The fast configuration's metrics agree with the reference-accuracy runs within this relative difference
-#: (issue 17): WP's runs leave the wall and their peaks are sensitive, so they get the wider one. The
+#:: WP's runs leave the wall and their peaks are sensitive, so they get the wider one. The
 #: integrator table chooses the fast configuration's integrator under the same bound.
 FAST_TOLERANCE = {"proposed": 5e-3, "wp": 3e-2}
 INTEGRATOR_TOLERANCE = FAST_TOLERANCE

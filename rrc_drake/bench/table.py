@@ -1,5 +1,5 @@
 """The printed report of the benchmark: one short function per section of :func:`format_table`, the targets
-of issue 10 (item 6) with their verdicts (:func:`targets`)."""
+(docs/performance.md) with their verdicts (:func:`targets`)."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def verdict(ok: bool | None) -> str:
 
 @dataclass(frozen=True)
 class Target:
-    """A target of issue 10: ``value ≤ bound`` (``at_most``) or ``value ≥ bound``."""
+    """A performance target (docs/performance.md): ``value ≤ bound`` (``at_most``) or ``value ≥ bound``."""
 
     label: str
     bound: float
@@ -66,7 +66,7 @@ def _scaling_label(result: dict) -> str:
 
 
 def targets(result: dict) -> list[tuple[Target, float | None]]:
-    """Every target of issue 10 (item 6) with the fast configuration's measured value (None: not measured)."""
+    """Every performance target with the fused configuration's measured value (None: not measured)."""
     rows: list[tuple[Target, float | None]] = []
     for key, bound in UPDATE_TARGET_US.items():
         stats = result.get("update_us", {}).get(key)
@@ -333,7 +333,7 @@ def _hil_lines(result: dict) -> list[str]:
 def _target_lines(result: dict) -> list[str]:
     rows = targets(result)
     met = sum(t.met(v) is True for t, v in rows)
-    lines = ["", f"targets (issue 10, item 6; fast configuration): {met} of {len(rows)} met"]
+    lines = ["", f"targets (docs/performance.md; fused configuration): {met} of {len(rows)} met"]
     for target, value in rows:
         lines.append(f"  {target.label:<40s}{_num(value, 10, 2)}   " + target.cell(value))
     return lines

@@ -63,7 +63,8 @@ def ControllerPlantFor(config: ControllerConfig, scenario: Scenario) -> Multibod
     return None
 
 
-#: The maps that use the dynamic model (SPEC §3): they, and ``gravity_compensation``, get a controller plant.
+#: The maps that use the dynamic model (docs/paper.md): they, and ``gravity_compensation``, get a
+#: controller plant.
 MODEL_BASED_MAPS = ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse")
 
 

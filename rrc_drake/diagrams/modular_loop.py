@@ -8,12 +8,12 @@ Data flow (every signal on a port)::
     plant.state ──► sample_and_hold (1 ms) ──► joint_state ─────────────────► ftot_map ──► T ──► plant
     [map (18) only]  plant.state ──► kinematic_constraint ──► ψ, ψ̇ ──► constraint_controller (19) ──► F_c
 
-Sampling (SPEC §2): the controllers' periodic discrete updates at t_k read the measurements at t_k and store
-their outputs, which are held until t_{k+1}; the map reads the held F (and F_c) and the joint state held by a
-ZeroOrderHold that samples at the same instants, so T is constant between samples and computed from the
-same θ_k as F (no one-sample delay; the kinematics objects memoize on θ, so θ_k's kinematics are computed
-once per sample although two systems ask for them). F (and F_c) reach the map as the first entries of the
-controllers' state, cut by C++ Selectors.
+Sampling (docs/frames-and-signs.md): the controllers' periodic discrete updates at t_k read the measurements
+at t_k and store their outputs, which are held until t_{k+1}; the map reads the held F (and F_c) and the
+joint state held by a ZeroOrderHold that samples at the same instants, so T is constant between samples and
+computed from the same θ_k as F (no one-sample delay; the kinematics objects memoize on θ, so θ_k's
+kinematics are computed once per sample although two systems ask for them). F (and F_c) reach the map as the
+first entries of the controllers' state, cut by C++ Selectors.
 """
 
 from __future__ import annotations

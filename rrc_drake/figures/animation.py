@@ -1,4 +1,4 @@
-"""The view a Meshcat animation opens on (``rrc-drake reproduce --animate``, issue 13).
+"""The view a Meshcat animation opens on (``rrc-drake reproduce --animate``).
 
 Meshcat's default camera looks from far along the world x axis, so it sees the paper's planar arm (which
 moves in the world x–z plane) obliquely. :func:`FrameCamera` sets a view that shows the motion:

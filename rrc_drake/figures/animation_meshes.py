@@ -1,4 +1,4 @@
-"""Light visual meshes for the saved Meshcat pages (issue 20): Collada visuals decimated once per process.
+"""Light visual meshes for the saved Meshcat pages: Collada visuals decimated once per process.
 
 Why: Meshcat embeds each visual mesh file in every page (``Meshcat.StaticHtml``), once per geometry: the
 Panda's ten ``.dae`` files (10.5 MB, 134 000 triangles, the finger twice) made a 16.6 MB page that a browser

@@ -1,6 +1,6 @@
-"""Figures mirroring the paper's Figures 2a–2e and 3a–3d, plus position error per scenario (SPEC §8).
+"""Figures mirroring the paper's Figures 2a–2e and 3a–3d, plus position error per scenario (docs/paper.md).
 
-Every figure follows the same rules (issue 13), so that a reader of the paper can read it:
+Every figure follows the same rules, so that a reader of the paper can read it:
 
 - titles name the figure and the simulation as the paper does ("Fig. 2b — … Simulation 1 (A₀ = 0.5,
   ω = 0.25)"), not the scenario's file name (:func:`scenario_caption`);

@@ -1,6 +1,6 @@
 """Kinematic objectives G(θ), the null-space constraint g = A ∂G/∂θ (23)–(24), optimal configurations (29).
 
-Everything here is kinematics only (SPEC §3): joint axes, the tip Jacobian and its derivatives. No mass,
+Everything here is kinematics only (docs/paper.md): joint axes, the tip Jacobian and its derivatives. No mass,
 inertia, friction or contact parameter is read, so the model-free controller may use all of it.
 
 Modules, each importing only the ones before it:

@@ -4,9 +4,9 @@
 Objectives (the abr_control shape: small interchangeable objects), each giving G, ∂G/∂θ and ∂²G/∂θ²:
 
 - :class:`Manipulability` (28), w = √det(J W Jᵀ) = √det(J̃ J̃ᵀ) with J̃ = J L, W = L Lᵀ. Two conventions
-  (SPEC §6): ``"joint"`` L = I (the joint-angle Jacobian), ``"absolute"`` L = S⁻¹ (J_φ = J S⁻¹, the Jacobian
-  with respect to the absolute link angles φ = Sθ of a planar serial arm; S lower-triangular ones). With
-  Q = J̃J̃ᵀ, P = J̃ᵀQ⁻¹, K_k = ∂J̃/∂θ_k P (m×m), u_k = tr K_k = ∂ln w/∂θ_k::
+  (docs/manipulability.md): ``"joint"`` L = I (the joint-angle Jacobian), ``"absolute"`` L = S⁻¹ (J_φ = J
+  S⁻¹, the Jacobian with respect to the absolute link angles φ = Sθ of a planar serial arm; S
+  lower-triangular ones). With Q = J̃J̃ᵀ, P = J̃ᵀQ⁻¹, K_k = ∂J̃/∂θ_k P (m×m), u_k = tr K_k = ∂ln w/∂θ_k::
 
       ∂w/∂θ_k       = w u_k
       ∂²w/∂θ_k∂θ_q  = w [u_k u_q − tr(K_k K_q) − tr(K_qᵀ Q⁻¹K_k Q) + tr(Q⁻¹ ∂J̃/∂θ_k ∂J̃/∂θ_qᵀ)
@@ -71,9 +71,9 @@ class Manipulability(KinematicObjective):
     Args:
         measure: ``"joint"``: J the joint-angle Jacobian (W = I). ``"absolute"`` (planar arms only): J_φ =
             J S⁻¹, the Jacobian with respect to the absolute link angles of a planar serial arm
-            (W = S⁻¹S⁻ᵀ); the paper's Simulation 2 used this one (SPEC §6). The absolute link angles
-            φ = Sθ (:func:`planar_absolute_angle_transform`) mean nothing for a spatial chain, where this
-            measure is only a weighted ``"joint"`` one; it is not checked.
+            (W = S⁻¹S⁻ᵀ); the paper's Simulation 2 used this one (docs/manipulability.md). The absolute link
+            angles φ = Sθ (:func:`planar_absolute_angle_transform`) mean nothing for a spatial chain, where
+            this measure is only a weighted ``"joint"`` one; it is not checked.
         min_value: w below which the arm counts as singular (the gradient of √det is undefined at w = 0).
     """
 

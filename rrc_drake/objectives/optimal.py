@@ -275,7 +275,7 @@ def max_manipulability_along(
     The first optimum starts from ``theta0``; each next one from the previous optimum. Every
     ``check_every``-th point is re-solved from ``num_starts`` random poses (uniform in (−π, π]ⁿ, seeded) and
     the best value found is compared with the continuation's (relative tolerance ``rtol``). Continuation
-    can stay on a branch of local maxima (see the report of issue 4: it does for the absolute-angle measure
+    can stay on a branch of local maxima (docs/manipulability.md: it does for the absolute-angle measure
     of the four-link arm at some x); :attr:`ObjectiveProfile.best_values` takes the larger of the two.
 
     Args:

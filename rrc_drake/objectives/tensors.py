@@ -16,7 +16,7 @@ Array layouts: J (m×n); dJ (m×n×n) with dJ[i, j, k] = ∂J[i, j]/∂θ_k; d2J
 d2J[i, j, k, q] = ∂²J[i, j]/∂θ_k∂θ_q; grad (n,), hess (n×n); A (r×n); dA (r×n×n) with
 dA[a, j, k] = ∂A[a, j]/∂θ_k; dg_dtheta (r×n).
 
-Everything here is kinematics only (SPEC §3): joint axes and the tip Jacobian; :class:`ChainState` holds
+Everything here is kinematics only (docs/paper.md): joint axes and the tip Jacobian; :class:`ChainState` holds
 one θ's evaluation and :class:`SerialChainKinematics` builds it from a
 :class:`~rrc_drake.kinematics.TaskKinematics`.
 """

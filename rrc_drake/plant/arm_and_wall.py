@@ -1,12 +1,13 @@
-"""The plant: a serial arm (default: the paper's four-link arm) and a compliant, frictionless wall (SPEC §2).
+"""The plant: a serial arm (default: the paper's four-link arm) and a compliant, frictionless wall
+(docs/frames-and-signs.md).
 
-Drake model (SPEC §2, "recommended"): a continuous MultibodyPlant (time_step = 0) with compliant point
-contact between the tip's collision sphere and a half-space. Point-contact stiffnesses combine in series,
-k = k₁k₂/(k₁+k₂), so each of the two geometries gets 2k; Hunt–Crossley dissipation 0; Coulomb friction 0.
-The half-space surface is placed one sphere radius beyond the wall surface, so that the penetration equals
-the tip point's depth below the wall surface and P = k·max(0, depth) exactly. The discrete option uses SAP
-with relaxation_time = 0 (any other value adds contact damping). Gravity is along −y, orthogonal to the
-plane of motion.
+Drake model (docs/frames-and-signs.md, "recommended"): a continuous MultibodyPlant (time_step = 0) with
+compliant point contact between the tip's collision sphere and a half-space. Point-contact stiffnesses
+combine in series, k = k₁k₂/(k₁+k₂), so each of the two geometries gets 2k; Hunt–Crossley dissipation 0;
+Coulomb friction 0. The half-space surface is placed one sphere radius beyond the wall surface, so that the
+penetration equals the tip point's depth below the wall surface and P = k·max(0, depth) exactly. The discrete
+option uses SAP with relaxation_time = 0 (any other value adds contact damping). Gravity is along −y,
+orthogonal to the plane of motion.
 
 The builder validates the whole configuration (parsing the model into a scratch plant) before it touches the
 caller's DiagramBuilder, so a bad configuration raises and leaves no partial diagram behind.

@@ -10,7 +10,7 @@ in Python's terms. Every problem is a :class:`ScenarioError` whose one-line mess
 dotted path (``controllers.proposed.position.K_pp.k1``) and says what is expected. The named controllers are
 exactly those of the file (Drake's default would merge them with the default "proposed" controller).
 
-The paper's three scenarios (section 5, SPEC §7) are `examples/sim1a.yaml`, `sim1b.yaml`, `sim2.yaml`.
+The paper's three scenarios (section 5, docs/paper.md) are `examples/sim1a.yaml`, `sim1b.yaml`, `sim2.yaml`.
 """
 
 import math
@@ -102,8 +102,8 @@ class ControllerConfig:
         expected_status: the outcome the scenario documents for this controller, "complete" (default) or
             "diverged" (a comparison controller shown failing, e.g. JᵀF alone on the Panda): a run whose
             status differs makes ``rrc-drake simulate``/``reproduce`` exit 3.
-        position, orientation, force, constraint: the adaptive laws' parameters (SPEC §4 defaults;
-            orientation: :class:`~rrc_drake.systems.adaptive.OrientationLawParams`).
+        position, orientation, force, constraint: the adaptive laws' parameters (docs/adaptation-law.md
+        defaults;     orientation: :class:`~rrc_drake.systems.adaptive.OrientationLawParams`).
         acceptance: this controller's bounds, added to the scenario's ``acceptance`` (a metric in both
             takes this one's bound). A controller with ``expected_status: diverged`` is judged by these
             only: the scenario's bounds are for runs that complete.

@@ -51,7 +51,7 @@ WMAX_SAMPLES = 101
 def wmax_series(
     scenario: Scenario, kin: TaskKinematics, objective: KinematicObjective, run: RunResult, theta0: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(sample indices, w_max) along x_d(t) with the tip on the wall (SPEC §6, Figure 3d).
+    """(sample indices, w_max) along x_d(t) with the tip on the wall (docs/manipulability.md, Figure 3d).
 
     w_max(x) is the largest w over all θ with the tip at (x, wall): continuation of the optimum from θ(0)
     along x, checked by multi-start at every tenth point (:func:`max_manipulability_along`).

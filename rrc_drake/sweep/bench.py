@@ -1,4 +1,4 @@
-"""How well the sweep engine scales: the same sweep with 1 and with N workers (issue 11, item 5).
+"""How well the sweep engine scales: the same sweep with 1 and with N workers.
 
 Each pass runs the whole sweep into a fresh temporary folder on a new LocalCluster; the worker counts take
 turns, several times, and the fastest pass of each is reported (all of them are in bench.json). Timed is

@@ -1,7 +1,8 @@
 r"""Seraji's adaptive Cartesian position, force and constraint controllers (eqs (4), (5), (6), (19)).
 
 Step 1 of the paper's partition: compute the Cartesian control input F = [F_p; F_f] from task-space signals,
-the desired trajectory and the force sensor only. Nothing here reads a plant or a dynamic model (SPEC §3).
+the desired trajectory and the force sensor only. Nothing here reads a plant or a dynamic model
+(docs/paper.md).
 
 Position law (4), l = size of the position subspace (units: m, N, s)::
 
@@ -21,7 +22,7 @@ Force law (5), j = size of the force subspace::
 Cartesian input (6): F = [F_p; F_f] ∈ R^m, m = l + j.
 
 Every gain K multiplying a regressor s (and the auxiliary signal d, whose regressor is 1) follows Seraji's
-integral-plus-proportional adaptation law (SPEC §4)::
+integral-plus-proportional adaptation law (docs/adaptation-law.md)::
 
     K(t) = K(0) + k1 ∫₀ᵗ r sᵀ dt + k2 r sᵀ,      d(t) = d(0) + δ1 ∫₀ᵗ r dt + δ2 r
 
@@ -31,9 +32,9 @@ A) for (4) and (19), and ∫E_f, E_f, −ż (gains K_I, K_pf, K_vf) for (5). One
 :class:`IntegralProportionalLaw`, serves all three: it stacks the gains into G = [d | K_1 | … | K_q] (l×p,
 p = 1 + q·l) and the regressors into σ = [1; s_1; …; s_q] so that the law output is G σ.
 
-Sign convention (SPEC §1): the controller works in the constraint frame C whose z_C axis points *into* the
-wall. P is the measured contact force (P > 0 in contact), ż is the rate of the force-subspace coordinate z_C
-(the penetration rate), and F_f > 0 pushes the tip into the wall.
+Sign convention (docs/frames-and-signs.md): the controller works in the constraint frame C whose z_C axis
+points *into* the wall. P is the measured contact force (P > 0 in contact), ż is the rate of the
+force-subspace coordinate z_C (the penetration rate), and F_f > 0 pushes the tip into the wall.
 
 Discrete time and timing convention. The controllers are discrete LeafSystems with period h (1 ms by
 default). Integrals are forward-Euler sums, with sample k at t_k = k h::
@@ -179,7 +180,7 @@ def _validate_law(params: object, strict_weight: str, weight: str, gains: tuple[
 
 @dataclasses.dataclass
 class PositionLawParams:
-    """Parameters of the position law (4) (defaults: SPEC §4, row "position").
+    """Parameters of the position law (4) (defaults: docs/adaptation-law.md, row "position").
 
     Units below for (4): E_p in m, Ė_p in m/s, r_p in m. The same dataclass serves the constraint law (19)
     (see :class:`ConstraintLawParams`), where m is replaced by the units of ψ and N by those of F_c.
@@ -222,7 +223,8 @@ class PositionLawParams:
 
 @dataclasses.dataclass
 class ConstraintLawParams(PositionLawParams):
-    """Parameters of the constraint law (19), per component of ψ (defaults: SPEC §4, row "constraint").
+    """Parameters of the constraint law (19), per component of ψ (defaults: docs/adaptation-law.md, row
+    "constraint").
 
     The fields are those of :class:`PositionLawParams` (the paper reuses the symbols d_p, K_pp, K_vp, C, B,
     A in (19)); only the defaults differ: r_c = E_c + 0.1 Ė_c, d: (0, 1000, 0), K_pc: (2000, 0),
@@ -258,7 +260,7 @@ class OrientationLawParams(PositionLawParams):
 
 @dataclasses.dataclass
 class ForceLawParams:
-    """Parameters of the force law (5) (defaults: SPEC §4, row "force").
+    """Parameters of the force law (5) (defaults: docs/adaptation-law.md, row "force").
 
     Units: E_f in N, ∫E_f in N·s, ż in m/s, r_f in N.
     """

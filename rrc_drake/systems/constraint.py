@@ -8,7 +8,7 @@ Inputs: ``joint_state`` (2n, [θ; θ̇] [rad, rad/s]). Outputs:
 - ``dg_dtheta`` (r·n) = ∂g/∂θ, row-major r×n, exact (analytic,
   :class:`~rrc_drake.objectives.OptimalityConstraint`)
 
-Model-free (kinematics only, SPEC §3). g and ∂g/∂θ come from one kinematics evaluation per change of the
+Model-free (kinematics only, docs/paper.md). g and ∂g/∂θ come from one kinematics evaluation per change of the
 input: :class:`ConstraintSignals` computes [ψ; ψ̇; vec ∂g/∂θ] in one Python output that depends on the
 ``joint_state`` port only, and :class:`KinematicConstraint` is a small Diagram that cuts it into the three
 outputs with a C++ Selector (so reading all three costs one Python callback per sample). The θ-kinematics

@@ -9,7 +9,7 @@ T = H θ̈ + V_cc + V_f + G + J_fᵀP), and ::
     M = Λ J H⁻¹                          the T→F map (7), F = M T (m×n) [1/m]
     N_H = I − Jᵀ Λ J H⁻¹                 projects torques into the null space of J H⁻¹ (M N_H = 0)
 
-The maps (SPEC §5), each satisfying M T = F:
+The maps (docs/paper.md), each satisfying M T = F:
 
 - (16) T = JᵀF                                         model-free, the paper's proposed map
 - (18) T = JᵀF + ρ (∂g/∂θ)ᵀ F_c                         model-free, ρ ≥ 0; ρ = 0 is (16)
@@ -27,8 +27,8 @@ feeds the maps from sampled signals, so T is held between controller samples). T
 :class:`~rrc_drake.kinematics.TaskKinematics`. The model-based maps (8), (15), (27) also take a *controller
 plant* (their own MultibodyPlant of the arm, no wall), from which H = CalcMassMatrix, V_cc = CalcBiasTerm,
 G = −CalcGravityGeneralizedForces, and V_f = c ⊙ θ̇ with c the joints' damping [N·m·s/rad] (added here
-because Drake's bias term omits joint damping). SPEC §1: the paper's gravity is along −y, orthogonal to the
-plane; a controller plant left at Drake's default gravity (−z, in the plane) gives G ≠ 0.
+because Drake's bias term omits joint damping). docs/frames-and-signs.md: the paper's gravity is along −y,
+orthogonal to the plane; a controller plant left at Drake's default gravity (−z, in the plane) gives G ≠ 0.
 """
 
 from __future__ import annotations
@@ -481,8 +481,8 @@ class MinKineticEnergyMap(_ModelBasedMap):
 class WeightedPseudoinverseMap(_ModelBasedMap):
     """(27) T = JᵀF + [I − JᵀΛJH⁻¹](V_cc + V_f + G), the WP comparison map. Model-based: H, V_cc, V_f, G.
 
-    The paper's (27) is written for G = 0 (gravity orthogonal to the plane); with the SPEC's gravity the
-    controller plant gives G = 0 and the two agree.
+    The paper's (27) is written for G = 0 (gravity orthogonal to the plane); with this project's gravity
+    (docs/frames-and-signs.md) the controller plant gives G = 0 and the two agree.
     """
 
     _kernel = staticmethod(_weighted_pseudoinverse)

@@ -6,7 +6,8 @@
   reads of x, ẋ, ż (and a logger's of y) cost one Python callback per sample.
 - :class:`ContactForceSensor`: the contact force P (j) that the tip exerts on the environment, resolved on
   C's force axes, read from the plant's contact-results port. For the paper's frictionless wall this is the
-  normal force, P = k·max(0, −z_tip) ≥ 0 (SPEC §2): a positive P means the tip pushes into the wall.
+  normal force, P = k·max(0, −z_tip) ≥ 0 (docs/frames-and-signs.md): a positive P means the tip pushes into
+  the wall.
 """
 
 from __future__ import annotations

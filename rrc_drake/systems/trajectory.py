@@ -14,7 +14,7 @@ The desired position follows one of three profiles (``DesiredTrajectoryParams.pr
     ẍ_d,i(t)   = A0_i ω_i² cos(ω_i t)
 
 The paper's Simulation 1 uses x_d = 2.0 + A0 − A0 cos(ωt), Simulation 2 x0 = √3; both hold P_d = 10 N (the
-paper's "Ṗ_d = 10.0" is a typo for P_d, SPEC §7), so Ṗ_d defaults to 0. The profile starts at rest at x0
+paper's "Ṗ_d = 10.0" is a typo for P_d, docs/paper.md), so Ṗ_d defaults to 0. The profile starts at rest at x0
 (ẋ_d(0) = 0) and, for ω > 0, reaches x0 + 2 A0 at rest at t = π/ω.
 
 ``"circle"``: a circle of radius R about the centre c in the plane of two position axes a, b (l ≥ 2; the other
