@@ -3,7 +3,7 @@
     .venv/bin/python examples/run_scenario.py [--duration 1.0] [--out sim1b.png]
 
 The same objects the CLI uses: a Scenario (here loaded from examples/sim1b.yaml and edited in Python),
-MakeClosedLoop → a Drake Diagram with loggers, SimulateClosedLoop → arrays.
+MakeClosedLoop → a Drake Diagram with loggers, simulate_closed_loop → arrays.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.scenario.schema import LoadScenario
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 
 def main() -> None:
@@ -34,7 +34,7 @@ def main() -> None:
     for name in scenario.controllers:
         loop = MakeClosedLoop(scenario, name)
         print(loop.diagram.GetGraphvizString(max_depth=1)[:200], "...")  # the wiring, for Graphviz
-        run = SimulateClosedLoop(loop, scenario)
+        run = simulate_closed_loop(loop, scenario)
         ax_f.plot(run.t, run.signals["E_f"][:, 0], label=name)
         ax_t.plot(run.t, np.linalg.norm(run.signals["T"], axis=1), label=name)
         print(f"{name}: max |E_p| = {1e3 * np.abs(run.signals['E_p']).max():.3f} mm")

@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.metrics import compute_metrics
 from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 BOUNDS = {"Ep": 1e-3, "Eo": 0.01, "Ef": 1.0, "excursion": 0.5}
 
@@ -47,7 +47,7 @@ def run(controller: str, overrides: str, duration: float, scenario_file: str) ->
         key, value = item.split("=", 1)
         setattr(section, key.strip(), yaml.safe_load(value))
     loop = MakeClosedLoop(scenario, controller, fused=True)
-    result = SimulateClosedLoop(loop, scenario)
+    result = simulate_closed_loop(loop, scenario)
     m = compute_metrics(result, settle_time=0.5, effort_limits=loop.arm.effort_limits)
     late = result.t >= 0.5
     out = {

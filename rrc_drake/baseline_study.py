@@ -23,9 +23,9 @@ def _task_bounds() -> tuple[dict[str, float], dict[str, float]]:
     """The Panda task's (upper, lower) bounds, read from panda_table.yaml's acceptance (its ``proposed``
     controller's): metric key → bound."""
     from rrc_drake import EXAMPLES_DIR
-    from rrc_drake.scenario.schema import ControllerAcceptance, LoadScenario
+    from rrc_drake.scenario.schema import LoadScenario, controller_acceptance
 
-    upper, lower, _ = ControllerAcceptance(
+    upper, lower, _ = controller_acceptance(
         LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml"), "proposed"
     )
     return upper, lower

@@ -5,7 +5,7 @@
 fast configuration with the default logs (``simulator.log_decimation`` = 1: every 1 ms sample of every signal
 is stored, streamed to ``.npy`` files as the run goes, rrc_drake.simulation.logs), once with the paper's
 law and once with the σ-modification (``leakage``) on laws (4) and (5) (``--leakage 0``: the paper's law
-only). After the run the signals are packed into an ``.npz`` as ``reproduce`` does (``WriteNpz``), then
+only). After the run the signals are packed into an ``.npz`` as ``reproduce`` does (``write_npz``), then
 deleted (``--keep-logs`` keeps them in ``DIR/endurance-logs/``). Each case runs in its own Python process, so
 its peak resident memory (``ru_maxrss``) is its own. Before the cases a warm-up process runs the same case for
 :data:`WARM_UP_S` seconds: on a fresh clone numba compiles the kernels there (the compile's LLVM memory
@@ -18,7 +18,7 @@ the cases) and printed:
 - the drift of the adaptive gains: K_I, K_pf, K_pp and d_p at the end of the first and of the last window;
 - the drift of the self-motion: θ at the same phase of the motion (every period 2π/ω) across the run.
 
-Every series is read from the files a block at a time (``IterRows``, ``ReadRows``): mapping the whole files
+Every series is read from the files a block at a time (``iter_rows``, ``read_rows``): mapping the whole files
 would make them resident and count in the peak memory.
 """
 
@@ -58,19 +58,19 @@ def _windows(run: RunResult, window: float) -> list[dict]:
     """max |E_p|, max |E_f|, max ‖T‖ per window of ``window`` s (the last sample goes to the last window)."""
     import numpy as np
 
-    from rrc_drake.simulation.logs import IterRows, ReadRows
+    from rrc_drake.simulation.logs import iter_rows, read_rows
 
     s = run.signals
-    t_end = float(ReadRows(s["t"], len(s["t"]) - 1, len(s["t"]))[0])
+    t_end = float(read_rows(s["t"], len(s["t"]) - 1, len(s["t"]))[0])
     count = max(1, math.ceil(t_end / window - 1e-9))
     maxima = {key: np.zeros(count) for key in ("max_abs_Ep_m", "max_abs_Ef_N", "max_torque_norm")}
-    for start, t in IterRows(s["t"], BLOCK_ROWS):  # the same rows of every signal: a few MB each
+    for start, t in iter_rows(s["t"], BLOCK_ROWS):  # the same rows of every signal: a few MB each
         stop = start + len(t)
         ids = np.minimum((t / window).astype(int), count - 1)
         values = {
-            "max_abs_Ep_m": np.abs(ReadRows(s["E_p"], start, stop)[:, 0]),
-            "max_abs_Ef_N": np.abs(ReadRows(s["E_f"], start, stop)[:, 0]),
-            "max_torque_norm": np.linalg.norm(ReadRows(s["T"], start, stop), axis=1),
+            "max_abs_Ep_m": np.abs(read_rows(s["E_p"], start, stop)[:, 0]),
+            "max_abs_Ef_N": np.abs(read_rows(s["E_f"], start, stop)[:, 0]),
+            "max_torque_norm": np.linalg.norm(read_rows(s["T"], start, stop), axis=1),
         }
         for key, value in values.items():
             np.maximum.at(maxima[key], ids, value)
@@ -85,8 +85,8 @@ def run_case(duration: float, leakage: float, window: float, logs: Path) -> dict
     from rrc_drake.diagrams.closed_loop import MakeClosedLoop
     from rrc_drake.metrics import compute_metrics
     from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
-    from rrc_drake.simulation.logs import ReadRows, WriteNpz
-    from rrc_drake.simulation.simulate import SimulateClosedLoop
+    from rrc_drake.simulation.logs import read_rows, write_npz
+    from rrc_drake.simulation.simulate import simulate_closed_loop
 
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
     scenario.duration = duration
@@ -96,15 +96,15 @@ def run_case(duration: float, leakage: float, window: float, logs: Path) -> dict
     config.force.leakage = leakage
     loop = MakeClosedLoop(scenario, "proposed", fused=True)
     start = time.perf_counter()
-    run = SimulateClosedLoop(loop, scenario, log_folder=logs / "signals")
+    run = simulate_closed_loop(loop, scenario, log_folder=logs / "signals")
     wall = time.perf_counter() - start
     peak_run = _peak_mb()
     s = run.signals
     h = config.period
     rows = len(s["t"])
     first = min(rows - 1, max(0, round(window / h) - 1))  # the last sample of the first window
-    gains_at = np.hstack([ReadRows(s["adaptive_state"], k, k + 1).T for k in (first, rows - 1)])
-    gains = loop.fused.controller.UnpackAdaptiveState(gains_at)
+    gains_at = np.hstack([read_rows(s["adaptive_state"], k, k + 1).T for k in (first, rows - 1)])
+    gains = loop.fused.controller.unpack_adaptive_state(gains_at)
     gain_drift = {}
     for name in ("K_I", "K_pf", "K_pp", "d_p", "d_f"):
         series = gains[name][0, 0]  # l = j = 1: the scalar gain at the two samples
@@ -113,12 +113,12 @@ def run_case(duration: float, leakage: float, window: float, logs: Path) -> dict
     t_end = run.sim_time_s
     phases = [math.ceil(p / h - 1e-6) for p in np.arange(0.0, t_end, period)]  # θ(0), then once per period
     phases = [k for k in phases if k < rows]
-    theta = np.vstack([ReadRows(s["theta"], k, k + 1) for k in phases])
+    theta = np.vstack([read_rows(s["theta"], k, k + 1) for k in phases])
     full = compute_metrics(run, settle_time=scenario.settle_time, effort_limits=loop.arm.effort_limits)
     windows = _windows(run, window)
     log_bytes = sum(f.stat().st_size for f in run.log_folder.glob("*.npy"))
     start = time.perf_counter()
-    WriteNpz(logs / "sim1b_proposed.npz", run.signals)
+    write_npz(logs / "sim1b_proposed.npz", run.signals)
     npz_wall = time.perf_counter() - start
     npz_bytes = (logs / "sim1b_proposed.npz").stat().st_size
     return {

@@ -1,6 +1,6 @@
 """The metrics of one run (docs/paper.md): tracking errors, torques, contact, joint motion, saturation.
 
-Every metric is computed from the aligned logs of :func:`~rrc_drake.simulation.simulate.SimulateClosedLoop`
+Every metric is computed from the aligned logs of :func:`~rrc_drake.simulation.simulate.simulate_closed_loop`
 (row k: the sample t_k and what was applied over [t_k, t_{k+1})). Units: m, rad, N, N·m, rad/s, s.
 """
 
@@ -25,7 +25,7 @@ def after_key(name: str, settle_time: float) -> str:
 class FullRateMetrics:
     """The sample-by-sample parts of the metrics, accumulated over chunks of aligned samples.
 
-    ``SimulateClosedLoop`` feeds every sample of a run as it streams (the stored logs may be decimated);
+    ``simulate_closed_loop`` feeds every sample of a run as it streams (the stored logs may be decimated);
     :func:`compute_metrics` feeds a whole RunResult at once. Sums of squares give the RMS values, running
     extremes the rest; a subspace of size 0 gives None.
     """

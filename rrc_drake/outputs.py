@@ -55,7 +55,7 @@ def _error(text: str, why: str) -> OutputError:
     return OutputError(f"--out {text!r}: {why}")
 
 
-def FirstExistingFolder(path: Path, text: str, error) -> Path:
+def first_existing_folder(path: Path, text: str, error) -> Path:
     """The nearest of ``path`` and its parents that exists; ``error(text, why)`` is raised where ``path`` or a
     parent is a file (shared by ``--out`` here and a sweep's ``--out``, :mod:`rrc_drake.sweep.folder`)."""
     for ancestor in [path, *path.parents]:
@@ -102,7 +102,7 @@ class OutputFolder:
             raise _error(
                 text, "is the current folder or holds it; write the outputs into a folder of their own"
             )
-        existing = FirstExistingFolder(path, text, _error)
+        existing = first_existing_folder(path, text, _error)
         if existing != path and not os.access(existing, os.W_OK | os.X_OK):
             raise _error(text, f"cannot create folders in {str(existing)!r} (permission denied)")
         if path.exists():

@@ -4,8 +4,8 @@
 sim2.yaml), each with the proposed and the WP controller; ``rrc-drake simulate FILE --out DIR`` one file.
 
 Both check everything first: ``--out`` (:class:`~rrc_drake.outputs.OutputFolder`), the scenario
-(``LoadScenario``, ``CheckScenario``, θ(0)) and its plausibility
-(:func:`~rrc_drake.checks.plausibility.CheckPlausible`); only then do they run, writing into a staging
+(``LoadScenario``, ``check_scenario``, θ(0)) and its plausibility
+(:func:`~rrc_drake.checks.plausibility.check_plausible`); only then do they run, writing into a staging
 folder that becomes ``DIR`` when everything is written (an interrupted or failed run leaves ``DIR`` as it
 was). A run that the runtime monitor stopped is still written, with ``"status": "diverged"`` in its metrics:
 :func:`diverged_runs` lists them (the command line exits 3 then). Every run's metrics carry its verdict on
@@ -28,7 +28,7 @@ from rrc_drake import EXAMPLES_DIR
 from rrc_drake.checks.input import CheckedScenario, LoadChecked
 from rrc_drake.console import first_line
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-from rrc_drake.diagrams.fused_loop import ForceSource
+from rrc_drake.diagrams.fused_loop import choose_force_source
 from rrc_drake.kernels import FIRST_RUN_MESSAGE, cache_folder, cache_is_cold
 from rrc_drake.metrics import RunResult, acceptance_verdict, compute_metrics
 from rrc_drake.objectives import (
@@ -36,16 +36,20 @@ from rrc_drake.objectives import (
 )
 from rrc_drake.outputs import OutputFolder
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
-from rrc_drake.plant.arm_model import ArmModelNotes, EffortLimits
+from rrc_drake.plant.arm_model import arm_model_notes, plant_effort_limits
 from rrc_drake.report import PAPER_SCENARIOS, write_outputs
 from rrc_drake.scenario.schema import (
     FAST_SIMULATOR,
-    ControllerAcceptance,
     Scenario,
+    controller_acceptance,
 )
-from rrc_drake.simulation.logs import WriteNpz
-from rrc_drake.simulation.manipulability import manipulability_objective, manipulability_series, wmax_series
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.logs import write_npz
+from rrc_drake.simulation.manipulability import (
+    manipulability_objective,
+    manipulability_series,
+    wmax_series,
+)
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 EXAMPLES = EXAMPLES_DIR
 
@@ -91,8 +95,8 @@ def run_scenario(
     """Runs every controller of ``scenario``; writes logs and diagrams; fills ``results`` with metrics.
 
     Each run streams its signals into ``out/logs/<scenario>_<controller>/<name>.npy`` as it goes; they are
-    packed into ``out/logs/<scenario>_<controller>.npz`` (:func:`~rrc_drake.simulation.logs.WriteNpz`, a block
-    at a time); :func:`drop_signal_files` removes the folders once the figures are drawn.
+    packed into ``out/logs/<scenario>_<controller>.npz`` (:func:`~rrc_drake.simulation.logs.write_npz`, a
+    block at a time); :func:`drop_signal_files` removes the folders once the figures are drawn.
 
     Args:
         reference: the reference-accuracy configuration (modular diagram, the scenario's own simulator
@@ -107,7 +111,7 @@ def run_scenario(
         fast = dataclasses.replace(FAST_SIMULATOR, log_period=scenario.simulator.log_period)
         scenario = dataclasses.replace(scenario, simulator=fast)
     runs: dict[str, RunResult] = {}
-    notes = list(ArmModelNotes(scenario.plant))  # Drake's warnings about the model, once, in words
+    notes = list(arm_model_notes(scenario.plant))  # Drake's warnings about the model, once, in words
     for note in notes:
         print(f"{scenario.name:>8s} model: {note}", flush=True)
     meshcat = _meshcat() if animate else None
@@ -115,15 +119,15 @@ def run_scenario(
         # The modular diagram's graph is written in both configurations: it shows the data flow.
         modular = MakeClosedLoop(scenario, name, theta0, meshcat=meshcat if reference else None)
         write_diagram(modular, out / "diagrams")
-        loop = modular if reference else checked.closed_loop(name, meshcat=meshcat)
+        loop = modular if reference else checked.loop(name, meshcat=meshcat)
         if not reference:
             write_diagram(loop, out / "diagrams")
-            source, why = ForceSource(scenario)
+            source, why = choose_force_source(scenario)
             if why:  # the configuration line's exception: the force from the contact results
                 print(f"{scenario.name:>8s} {name:>9s}: fast configuration, P from {source} ({why})")
             if getattr(loop.fused, "dynamics_note", ""):  # and the model's terms from Drake's queries
                 print(f"{scenario.name:>8s} {name:>9s}: H, V_cc, G from Drake ({loop.fused.dynamics_note})")
-        run = SimulateClosedLoop(
+        run = simulate_closed_loop(
             loop,
             scenario,
             log_folder=out / "logs" / f"{scenario.name}_{name}",
@@ -132,14 +136,14 @@ def run_scenario(
         )
         runs[name] = run
         if meshcat is not None:
-            from rrc_drake.figures.animation import FrameCamera
-            from rrc_drake.figures.animation_meshes import LightenMeshes
+            from rrc_drake.figures.animation import frame_camera
+            from rrc_drake.figures.animation_meshes import lighten_meshes
 
-            LightenMeshes(meshcat, loop.arm.scene_graph)  # the page embeds decimated visual meshes
+            lighten_meshes(meshcat, loop.arm.scene_graph)  # the page embeds decimated visual meshes
             # A view that shows the motion (2-D side view for planar arms); after every run, since the
             # Delete() below clears the view and the drawn desired path.
             view = run.view()
-            FrameCamera(meshcat, scenario, theta0, view.signals["theta"], x_d=view.signals.get("x_d"))
+            frame_camera(meshcat, scenario, theta0, view.signals["theta"], x_d=view.signals.get("x_d"))
             (out / "animations").mkdir(parents=True, exist_ok=True)
             (out / "animations" / f"{scenario.name}_{name}.html").write_text(meshcat.StaticHtml())
             meshcat.Delete()
@@ -175,8 +179,8 @@ def run_scenario(
                 wmax_by_run[name] = wmax[covered]
     (out / "logs").mkdir(parents=True, exist_ok=True)
     for name, run in runs.items():
-        WriteNpz(out / "logs" / f"{scenario.name}_{name}.npz", run.signals)
-    limits = EffortLimits(MakeControllerPlant(scenario.plant))
+        write_npz(out / "logs" / f"{scenario.name}_{name}.npz", run.signals)
+    limits = plant_effort_limits(MakeControllerPlant(scenario.plant))
     results[scenario.name] = {
         name: {
             **compute_metrics(
@@ -189,7 +193,7 @@ def run_scenario(
         for name, run in runs.items()
     }
     for name, metrics in results[scenario.name].items():
-        metrics["acceptance"] = acceptance_verdict(metrics, *ControllerAcceptance(scenario, name))
+        metrics["acceptance"] = acceptance_verdict(metrics, *controller_acceptance(scenario, name))
     return {name: _view(run) for name, run in runs.items()}
 
 
@@ -248,7 +252,7 @@ def reproduce(
     checked = [LoadChecked(EXAMPLES / f"{name}.yaml", target.path.parent, stability=False) for name in names]
     _announce_compile(reference)
     for c in checked:
-        c.check_stability(refuse=stability_check)
+        c.run_stability_check(refuse=stability_check)
     with target as stage:
         for name, c in zip(names, checked, strict=True):
             all_runs[name] = (c.scenario, run_scenario(c, stage, results, animate, reference))

@@ -12,9 +12,9 @@ from rrc_drake.cli import main
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.metrics import acceptance_verdict, compute_metrics, metric_keys
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
-from rrc_drake.plant.arm_model import EffortLimits
-from rrc_drake.scenario.schema import FAST_SIMULATOR, ControllerAcceptance, LoadScenario, ScenarioError
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.plant.arm_model import plant_effort_limits
+from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError, controller_acceptance
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 SIM1B = (EXAMPLES_DIR / "sim1b.yaml").read_text()
 
@@ -56,13 +56,13 @@ def test_controller_bounds_add_to_and_override_the_scenarios():
             "map: weighted_pseudoinverse\n    acceptance: {max: {max_abs_Ep: 0.02, max_torque_norm: 2000.0}}",
         )
     )
-    upper, lower, note = ControllerAcceptance(scenario, "proposed")
+    upper, lower, note = controller_acceptance(scenario, "proposed")
     assert upper == {"max_abs_Ep": 1e-3, "saturated_fraction": 0.0} and lower == {"min_P_after_0.1s": 5.0}
-    upper, lower, note = ControllerAcceptance(scenario, "wp")
+    upper, lower, note = controller_acceptance(scenario, "wp")
     assert upper == {"max_abs_Ep": 0.02, "saturated_fraction": 0.0, "max_torque_norm": 2000.0}
     assert lower == {"min_P_after_0.1s": 5.0} and note == ""
     scenario.controllers["wp"].expected_status = "diverged"  # judged by its own bounds only
-    upper, lower, note = ControllerAcceptance(scenario, "wp")
+    upper, lower, note = controller_acceptance(scenario, "wp")
     assert upper == {"max_abs_Ep": 0.02, "max_torque_norm": 2000.0} and lower == {}
     assert "expected_status: diverged" in note
 
@@ -70,7 +70,7 @@ def test_controller_bounds_add_to_and_override_the_scenarios():
 def test_the_panda_bounds_are_in_its_scenario():
     """The Panda's bounds (formerly report.py's) judge proposed and wp, not jt (expected to diverge)."""
     scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
-    upper, lower, _ = ControllerAcceptance(scenario, "proposed")
+    upper, lower, _ = controller_acceptance(scenario, "proposed")
     assert upper == {
         "max_abs_Ep_after_0.5s": 1e-3,
         "max_abs_Eo_after_0.5s": 0.01,
@@ -80,8 +80,8 @@ def test_the_panda_bounds_are_in_its_scenario():
         "contact_lost_s_after_0.5s": 0.0,
     }
     assert lower == {"min_P_after_0.5s": 5.0}
-    assert ControllerAcceptance(scenario, "wp")[:2] == (upper, lower)
-    assert ControllerAcceptance(scenario, "jt")[:2] == ({}, {})
+    assert controller_acceptance(scenario, "wp")[:2] == (upper, lower)
+    assert controller_acceptance(scenario, "jt")[:2] == ({}, {})
 
 
 def test_a_short_panda_run_passes_its_bounds():
@@ -90,10 +90,10 @@ def test_a_short_panda_run_passes_its_bounds():
     scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
     simulator = dataclasses.replace(FAST_SIMULATOR, log_period=scenario.simulator.log_period)
     scenario = dataclasses.replace(scenario, duration=0.7, simulator=simulator)
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
-    limits = EffortLimits(MakeControllerPlant(scenario.plant))
+    run = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
+    limits = plant_effort_limits(MakeControllerPlant(scenario.plant))
     metrics = compute_metrics(run, settle_time=scenario.settle_time, effort_limits=limits)
-    verdict = acceptance_verdict(metrics, *ControllerAcceptance(scenario, "proposed"))
+    verdict = acceptance_verdict(metrics, *controller_acceptance(scenario, "proposed"))
     assert verdict["verdict"] == "pass", verdict
     assert len(verdict["bounds"]) == 7 and all(b["value"] is not None for b in verdict["bounds"])
 

@@ -51,7 +51,7 @@ def _step(
         system.GetInputPort(name).FixValue(context, np.asarray(value, dtype=float))
     new = system.EvalUniquePeriodicDiscreteUpdate(context).get_vector(0).CopyToVector()
     context.SetDiscreteState(new)
-    return system.UnpackAdaptiveState(new)
+    return system.unpack_adaptive_state(new)
 
 
 def _frozen(gain: AdaptiveGain) -> AdaptiveGain:
@@ -500,7 +500,7 @@ def test_cartesian_equals_separate_laws_with_l2_j1():
     assert sizes == {"F": 3, "F_p": 2, "F_f": 1, "adaptive_state": n_pos + n_frc}
     assert pos.GetOutputPort("adaptive_state").size() == n_pos
     assert frc.GetOutputPort("adaptive_state").size() == n_frc
-    state = cart.UnpackAdaptiveState(np.zeros(n_pos + n_frc))
+    state = cart.unpack_adaptive_state(np.zeros(n_pos + n_frc))
     assert state["K_pp"].shape == (2, 2) and state["d_p"].shape == (2, 1) and state["K_I"].shape == (1, 1)
 
     rng = np.random.default_rng(2)
@@ -675,7 +675,7 @@ def test_orientation_gains_are_unpacked_under_their_own_names():
     system = AdaptiveCartesianController(
         5, 1, PositionLawParams(), ForceLawParams(), 1e-3, OrientationLawParams(), num_orientation=3
     )
-    state = system.UnpackAdaptiveState(system.initial_state)
+    state = system.unpack_adaptive_state(system.initial_state)
     np.testing.assert_array_equal(state["K_pp"], 444.0 * np.eye(2))  # the position law's K(0), l_p = 2
     np.testing.assert_array_equal(state["o_K_pp"], 300.0 * np.eye(3))  # the orientation law's, l_o = 3
     assert state["F_p"].shape == (2,) and state["F_o"].shape == (3,) and state["F_f"].shape == (1,)

@@ -24,7 +24,7 @@ from rrc_drake.metrics import compute_metrics
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME
 from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 from rrc_drake.systems.baselines.impedance import CartesianImpedanceController, ImpedanceParams
 from rrc_drake.systems.baselines.osc import OperationalSpaceController, OscParams
 from rrc_drake.systems.maps import ControllerModel
@@ -272,7 +272,7 @@ def test_closed_loop_on_the_panda_table(name):
     """The tuned gains, 1.5 s: within their stated bounds, on the table, no saturation, a small excursion."""
     scenario = _short(LoadScenario(filename=PANDA_YAML), 1.5)
     loop = MakeClosedLoop(scenario, name, fused=True)
-    run = SimulateClosedLoop(loop, scenario)
+    run = simulate_closed_loop(loop, scenario)
     m = compute_metrics(run, settle_time=0.5, effort_limits=loop.arm.effort_limits)
     E_p, E_o, E_f = TUNED[name]
     assert run.status == "complete"
@@ -286,7 +286,7 @@ def test_modular_and_fused_agree():
     scenario = _short(LoadScenario(filename=PANDA_YAML), 0.1)
     scenario.sensors.force_noise_std = 0.5  # the noise enters both the same way
     runs = [
-        SimulateClosedLoop(MakeClosedLoop(scenario, "impedance", fused=f), scenario) for f in (False, True)
+        simulate_closed_loop(MakeClosedLoop(scenario, "impedance", fused=f), scenario) for f in (False, True)
     ]
     for key in ("T", "F", "y", "P", "theta"):
         assert np.array_equal(runs[0].signals[key], runs[1].signals[key]), key
@@ -309,22 +309,22 @@ def test_bad_baseline_fields_name_the_field(field, value, message):
     for part in path:
         target = getattr(target, part)
     setattr(target, last, value)
-    from rrc_drake.checks.input import CheckScenario
+    from rrc_drake.checks.input import check_scenario
 
     with pytest.raises(ScenarioError, match=message.replace(".", r"\.")):
-        CheckScenario(scenario)
+        check_scenario(scenario)
 
 
 def test_unknown_wall_tilt_must_be_declared():
     scenario = LoadScenario(filename=PANDA_YAML)
     a = math.radians(5.0)
     scenario.plant.wall.normal = [0.0, -math.sin(a), math.cos(a)]
-    from rrc_drake.scenario.schema import ValidateScenario
+    from rrc_drake.scenario.schema import validate_scenario
 
     with pytest.raises(ScenarioError, match="force axis"):
-        ValidateScenario(scenario)
+        validate_scenario(scenario)
     scenario.unknown_wall_tilt_deg = 4.9
     with pytest.raises(ScenarioError, match="tilted 5°"):
-        ValidateScenario(scenario)
+        validate_scenario(scenario)
     scenario.unknown_wall_tilt_deg = 5.0
-    ValidateScenario(scenario)
+    validate_scenario(scenario)

@@ -42,10 +42,10 @@ from rrc_drake.bench.measurements import choose_integrator
 from rrc_drake.bench.settings import fast_tolerance
 from rrc_drake.bench.table import _integrator_lines
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-from rrc_drake.diagrams.initial_pose import InitialConfiguration
+from rrc_drake.diagrams.initial_pose import initial_configuration
 from rrc_drake.metrics import RunResult
 from rrc_drake.scenario.schema import LoadScenario
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 ISSUE_KEYS = {"update_us", "realtime_factor", "scaling"}
 
@@ -129,9 +129,11 @@ def test_both_timers_replay_the_reference_torques_exactly() -> None:
     bit, the compiled step's to 1e-12 relative (its products are loops, not BLAS; P from τ_c)."""
     scenario = LoadScenario(filename=EXAMPLES / "sim2.yaml")
     scenario.duration = 0.02
-    timers = update_timers(scenario, "proposed", InitialConfiguration(scenario), log=lambda _: None)
+    timers = update_timers(scenario, "proposed", initial_configuration(scenario), log=lambda _: None)
     assert isinstance(timers["fast"], FusedUpdateTimer) and isinstance(timers["diagram"], UpdateTimer)
-    reference = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", timers["fast"].loop.theta0), scenario)
+    reference = simulate_closed_loop(
+        MakeClosedLoop(scenario, "proposed", timers["fast"].loop.theta0), scenario
+    )
     # (The last logged row repeats the one before: the run ends on that sample, before its update.)
     T_ref = reference.signals["T"][:-1]
     np.testing.assert_array_equal(timers["diagram"].replay()[:-1], T_ref)
@@ -379,7 +381,7 @@ def test_slice_selector_cuts_exact_slices_and_keeps_narrow_prerequisites() -> No
     source): empty slices are allowed, and a time change does not recompute a Python system upstream."""
     from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-    from rrc_drake.systems.sensors import SliceSelector
+    from rrc_drake.systems.sensors import MakeSliceSelector
 
     class Source(LeafSystem):
         def __init__(self) -> None:
@@ -393,7 +395,7 @@ def test_slice_selector_cuts_exact_slices_and_keeps_narrow_prerequisites() -> No
 
     builder = DiagramBuilder()
     source = builder.AddSystem(Source())
-    selector = builder.AddSystem(SliceSelector(4, [("a", 1), ("empty", 0), ("b", 3)]))
+    selector = builder.AddSystem(MakeSliceSelector(4, [("a", 1), ("empty", 0), ("b", 3)]))
     builder.Connect(source.get_output_port(), selector.get_input_port())
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
@@ -405,7 +407,7 @@ def test_slice_selector_cuts_exact_slices_and_keeps_narrow_prerequisites() -> No
     assert selector.GetOutputPort("empty").size() == 0
     assert source.calls == 1
     with pytest.raises(ValueError, match="add up"):
-        SliceSelector(4, [("a", 1), ("b", 2)])
+        MakeSliceSelector(4, [("a", 1), ("b", 2)])
 
 
 def test_the_integrator_table_picks_the_fastest_setting_within_the_tolerances() -> None:

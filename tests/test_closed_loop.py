@@ -11,7 +11,7 @@ from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.scenario.schema import LoadScenario, Scenario, ScenarioError
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SHORT = 0.3  # [s]
@@ -20,16 +20,16 @@ SHORT = 0.3  # [s]
 @pytest.fixture(scope="module")
 def short_runs():
     """Every paper scenario × controller, run for the first 0.3 s (θ*(0) computed once per scenario)."""
-    from rrc_drake.diagrams.initial_pose import InitialConfiguration
+    from rrc_drake.diagrams.initial_pose import initial_configuration
 
     runs = {}
     for name in ("sim1a", "sim1b", "sim2"):
         scenario = LoadScenario(filename=EXAMPLES / f"{name}.yaml")
         scenario.duration = SHORT
-        theta0 = InitialConfiguration(scenario)
+        theta0 = initial_configuration(scenario)
         for controller in scenario.controllers:
             loop = MakeClosedLoop(scenario, controller, theta0)
-            runs[name, controller] = (scenario, loop, SimulateClosedLoop(loop, scenario))
+            runs[name, controller] = (scenario, loop, simulate_closed_loop(loop, scenario))
     return runs
 
 
@@ -144,7 +144,7 @@ def test_fused_configuration_equals_the_modular_diagram(short_runs, case):
     loop = MakeClosedLoop(scenario, case[1], modular.theta0, fused=True)
     dot = loop.diagram.GetGraphvizString(max_depth=1)
     assert "fused_control" in dot and "ftot_map" not in dot
-    fused = SimulateClosedLoop(loop, scenario)
+    fused = simulate_closed_loop(loop, scenario)
     np.testing.assert_array_equal(fused.signals["t"], modular.signals["t"])
     keys = ["state", "T", "F", "y", "P", "E_p", "E_f", "adaptive_state"]
     if case[0] == "sim2":
@@ -162,7 +162,7 @@ def test_other_model_based_maps_close_the_loop(map_name):
     scenario = LoadScenario(filename=EXAMPLES / "sim1b.yaml")
     scenario.duration = 0.2
     scenario.controllers["wp"].map = map_name
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, "wp"), scenario)
+    run = simulate_closed_loop(MakeClosedLoop(scenario, "wp"), scenario)
     assert not run.terminated_early
     assert np.abs(run.signals["E_p"]).max() < 1e-3
     assert abs(run.signals["E_f"][-1, 0]) < 1.5
@@ -177,10 +177,10 @@ def test_fast_configuration_metrics_match_the_reference(controller):
     from rrc_drake.scenario.schema import FAST_SIMULATOR
 
     scenario = LoadScenario(filename=EXAMPLES / "sim1b.yaml")
-    reference = compute_metrics(SimulateClosedLoop(MakeClosedLoop(scenario, controller), scenario))
+    reference = compute_metrics(simulate_closed_loop(MakeClosedLoop(scenario, controller), scenario))
     fast_scenario = dataclasses.replace(scenario, simulator=FAST_SIMULATOR)
     loop = MakeClosedLoop(fast_scenario, controller, fused=True)
-    fast = compute_metrics(SimulateClosedLoop(loop, fast_scenario))
+    fast = compute_metrics(simulate_closed_loop(loop, fast_scenario))
     for key, value in reference.items():
         if isinstance(value, float) and "time" not in key:
             assert fast[key] == pytest.approx(value, rel=1e-4, abs=1e-9), key
@@ -193,13 +193,13 @@ def test_model_free_controllers_never_read_the_dynamics(forbid_dynamics, name, f
     damping."""
     scenario = LoadScenario(filename=EXAMPLES / f"{name}.yaml")
     scenario.duration = 0.05
-    from rrc_drake.diagrams.initial_pose import InitialConfiguration
+    from rrc_drake.diagrams.initial_pose import initial_configuration
 
-    theta0 = InitialConfiguration(scenario)  # off-line kinematics (29), before the patch
+    theta0 = initial_configuration(scenario)  # off-line kinematics (29), before the patch
     forbid_dynamics()
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", theta0, fused=fused), scenario)
+    run = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", theta0, fused=fused), scenario)
     assert not run.terminated_early and abs(run.signals["E_f"][-1, 0]) < 10.0
     # The check itself bites: the WP map (model-based) fails under the same patch.
     with pytest.raises(AssertionError, match="dynamic model"):
         loop = MakeClosedLoop(scenario, "wp", theta0, fused=fused)
-        SimulateClosedLoop(loop, scenario)
+        simulate_closed_loop(loop, scenario)

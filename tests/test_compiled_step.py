@@ -15,15 +15,15 @@ from pydrake.systems.framework import DiagramBuilder
 
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.bench.timers import FusedUpdateTimer, UpdateTimer
-from rrc_drake.checks.input import CheckScenario
+from rrc_drake.checks.input import check_scenario
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-from rrc_drake.diagrams.fused_loop import ForceSource, MakeFusedClosedLoop
-from rrc_drake.diagrams.initial_pose import InitialConfiguration
+from rrc_drake.diagrams.fused_loop import MakeFusedClosedLoop, choose_force_source
+from rrc_drake.diagrams.initial_pose import initial_configuration
 from rrc_drake.kernels.step import force_from_generalized
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.plant.arm_and_wall import AddArmAndWall
 from rrc_drake.scenario.schema import LoadScenario
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 from rrc_drake.systems.fused import motion_rows
 from rrc_drake.systems.sensors import ContactForceSensor
 
@@ -46,7 +46,7 @@ def _scenario(name: str):
 
 
 def _fused(scenario, controller: str, theta0: np.ndarray, source: str):
-    CheckScenario(scenario)
+    check_scenario(scenario)
     builder = DiagramBuilder()
     arm = AddArmAndWall(builder, scenario.plant)
     return MakeFusedClosedLoop(scenario, controller, builder, arm, theta0, None, force_source=source)
@@ -66,9 +66,9 @@ def _worst(a: dict, b: dict) -> float:
 @pytest.mark.parametrize(("name", "controller"), CASES)
 def test_compiled_step_equals_the_modular_diagram(name: str, controller: str) -> None:
     scenario = _scenario(name)
-    theta0 = InitialConfiguration(scenario)
+    theta0 = initial_configuration(scenario)
     modular_loop = MakeClosedLoop(scenario, controller, theta0)
-    modular = SimulateClosedLoop(modular_loop, scenario)
+    modular = simulate_closed_loop(modular_loop, scenario)
     assert modular.status == "complete" and len(modular.t) == round(DURATION / 1e-3) + 1
     assert modular.signals["P"].max() > 1.0  # in contact: the force path is exercised
     # Sample by sample: both configurations compute T_k from the same plant state x(t_k), each carrying its
@@ -84,8 +84,8 @@ def test_compiled_step_equals_the_modular_diagram(name: str, controller: str) ->
     assert np.abs(T_fused - T_modular).max() <= 1e-12 * scale
     # Closed loop: rounding differences (the step's products are loops, not BLAS; τ_c's reading differs from
     # the contact results' by 1e-15 N) grow through 0.2 s of the closed loop (measured: ≤ 9e-13 relative).
-    same_force = SimulateClosedLoop(_fused(scenario, controller, theta0, "contact_results"), scenario)
-    default = SimulateClosedLoop(fused_loop, scenario)
+    same_force = simulate_closed_loop(_fused(scenario, controller, theta0, "contact_results"), scenario)
+    default = simulate_closed_loop(fused_loop, scenario)
     assert same_force.status == default.status == "complete"
     assert _worst(same_force.signals, modular.signals) <= 1e-11
     assert _worst(default.signals, modular.signals) <= 1e-11
@@ -93,9 +93,9 @@ def test_compiled_step_equals_the_modular_diagram(name: str, controller: str) ->
 
 def test_the_fast_configuration_reads_tau_c_unless_contact_can_be_elsewhere() -> None:
     scenario = _scenario("sim1b")
-    assert ForceSource(scenario) == ("generalized_contact_forces", "")
+    assert choose_force_source(scenario) == ("generalized_contact_forces", "")
     scenario.plant.link_collisions = True
-    source, why = ForceSource(scenario)
+    source, why = choose_force_source(scenario)
     assert source == "contact_results" and "link_collisions" in why
 
 
@@ -113,7 +113,7 @@ def test_force_from_tau_c_equals_the_contact_results(name: str) -> None:
     R_c = motion_rows(kin)
     assert R_c.shape[0] == (2 if name == "sim1b" else 3)
     rng = np.random.default_rng(3)
-    theta0 = InitialConfiguration(scenario)
+    theta0 = initial_configuration(scenario)
     checked = 0
     for _ in range(20):  # poses around θ(0), pushed into the wall along the force axis
         q = theta0 + rng.normal(0.0, 0.02, theta0.size)
@@ -138,10 +138,10 @@ def test_the_constraint_is_compiled_and_its_fallback_gives_the_same_run(name: st
 
     scenario = _scenario(name)
     scenario.duration = 0.05
-    theta0 = InitialConfiguration(scenario)
+    theta0 = initial_configuration(scenario)
     loop = MakeClosedLoop(scenario, "proposed", theta0, fused=True)
     assert loop.fused.constraint_compiled and not loop.fused._python_per_sample
-    in_step = SimulateClosedLoop(loop, scenario)
+    in_step = simulate_closed_loop(loop, scenario)
     handed_back = MakeClosedLoop(scenario, "proposed", theta0, fused=True)
     fused = handed_back.fused
     calls = []
@@ -153,7 +153,7 @@ def test_the_constraint_is_compiled_and_its_fallback_gives_the_same_run(name: st
     else:  # projected: a manipulability floor no pose passes makes the kernel hand every sample back
         terms = cf[ci[K.HEADER + 2 * K.B_CON_TERMS] :]
         terms[0], terms[2] = 0.0, np.inf  # TERM_MANIPULABILITY with w > inf never true
-    again = SimulateClosedLoop(handed_back, scenario)
+    again = simulate_closed_loop(handed_back, scenario)
     assert in_step.status == again.status == "complete"
     assert len(calls) >= len(in_step.t) - 1  # every sample was handed back
     assert _worst(again.signals, in_step.signals) <= 1e-11

@@ -10,16 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rrc_drake.diagrams.loop_parts import ControllerModelConfig
+from rrc_drake.diagrams.loop_parts import controller_model_config
 from rrc_drake.kinematics import ChainConstants
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant, PlantConfig
-from rrc_drake.plant.arm_model import TIP_FRAME_NAME, PayloadConfig, SetArmParameters
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME, PayloadConfig, set_arm_parameters
 from rrc_drake.scenario.schema import LoadScenario
 from rrc_drake.systems.dynamics_model import (
     DynamicsConstants,
     _moving_joints,
-    dynamics_constants,
     max_relative_error,
+    read_dynamics_constants,
 )
 from rrc_drake.systems.maps import ControllerModel
 
@@ -29,7 +29,7 @@ XARM_ROTORS = [0.30, 0.30, 0.20, 0.20, 0.10, 0.05, 0.05]  # [kg·m²], not in xa
 
 
 def _config(name: str) -> PlantConfig:
-    config = ControllerModelConfig(LoadScenario(filename=EXAMPLES / name))
+    config = controller_model_config(LoadScenario(filename=EXAMPLES / name))
     if name == "xarm7_table.yaml":
         config = dataclasses.replace(config, reflected_inertia=XARM_ROTORS)
     return config
@@ -39,7 +39,7 @@ def _model(config: PlantConfig, configure=None) -> tuple[ControllerModel, ChainC
     """The ControllerModel as the project builds it, the chain's constants and the kernel's."""
     model = ControllerModel(MakeControllerPlant(config), configure)
     chain = ChainConstants.From(model.plant, model.plant.GetFrameByName(TIP_FRAME_NAME))
-    constants, why = dynamics_constants(model.plant, model._context, chain)
+    constants, why = read_dynamics_constants(model.plant, model._context, chain)
     assert constants is not None, why
     return model, chain, constants
 
@@ -89,13 +89,13 @@ def test_reflected_inertia_is_on_the_diagonal() -> None:
 
 
 def test_configure_mass_scale_is_in_the_constants() -> None:
-    """``configure`` changes the controller plant's context (SetArmParameters' mass_scale): the packed
+    """``configure`` changes the controller plant's context (set_arm_parameters' mass_scale): the packed
     masses and inertias follow it, and the kernel still matches Drake in that context."""
     config = _config("panda_table.yaml")
     _, _, nominal = _model(config)
     scales = [1.0, 1.5, 1.0, 2.0, 1.0, 1.0, 0.5]
     scaled = dataclasses.replace(config, mass_scale=scales)
-    configure = lambda plant, context: SetArmParameters(plant, context, scaled)  # noqa: E731
+    configure = lambda plant, context: set_arm_parameters(plant, context, scaled)  # noqa: E731
     model, chain, constants = _model(config, configure)
     # each link's own spatial inertia is scaled; the hand and fingers welded to link 7 are not
     plant, ctx = model.plant, model._context
@@ -124,11 +124,11 @@ def test_payload_is_welded_to_the_last_link() -> None:
 
 def test_refusals_name_the_reason() -> None:
     model = ControllerModel(MakeControllerPlant(_config("sim1b.yaml")))
-    constants, why = dynamics_constants(model.plant, model._context, None)
+    constants, why = read_dynamics_constants(model.plant, model._context, None)
     assert constants is None and "serial-chain" in why
     other = MakeControllerPlant(_config("panda_table.yaml"))
     panda_chain = ChainConstants.From(other, other.GetFrameByName(TIP_FRAME_NAME))
-    constants, why = dynamics_constants(model.plant, model._context, panda_chain)
+    constants, why = read_dynamics_constants(model.plant, model._context, panda_chain)
     assert constants is None and "7 joints" in why
 
 
@@ -179,7 +179,7 @@ def test_prismatic_joint_and_gear_ratio() -> None:
     actuators[1].SetRotorInertia(context, 0.5)
     chain = ChainConstants.From(plant, plant.GetFrameByName("tool"))
     assert list(chain.kinds) == [0, 1, 0]
-    constants, why = dynamics_constants(plant, context, chain)
+    constants, why = read_dynamics_constants(plant, context, chain)
     assert constants is not None, why
     np.testing.assert_allclose(constants.rotor, [0.02 * 9.0, 0.5, 0.0], rtol=1e-15)
     assert constants.inertia[2, 0] == pytest.approx(1.7, rel=1e-15)  # c and the welded tool

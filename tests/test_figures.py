@@ -1,6 +1,6 @@
 """Figures (rrc_drake/figures/: planar.py, spatial.py, writers.py) and the animation camera
 (rrc_drake/figures/animation.py), on short synthetic runs: valid PNGs, the planar/spatial dispatch, the
-contact-loss intervals, axis limits from the arm's reach, range groups, and FrameCamera on a live Meshcat for
+contact-loss intervals, axis limits from the arm's reach, range groups, and frame_camera on a live Meshcat for
 a planar arm and the Panda."""
 
 from __future__ import annotations
@@ -145,10 +145,10 @@ def test_manipulability_events():
 def test_the_paper_measure_is_labelled_honestly():
     """At θ*(0) the absolute-angle measure is 2 and eq. (28) with the joint-angle Jacobian 4.00 (the
     labels of Fig. 3d)."""
-    from rrc_drake.diagrams.initial_pose import ScenarioKinematics
+    from rrc_drake.diagrams.initial_pose import scenario_kinematics
     from rrc_drake.objectives import Manipulability, SerialChainKinematics
 
-    state = SerialChainKinematics(ScenarioKinematics(scenario("sim2", 1.0))).evaluate(THETA_STAR)
+    state = SerialChainKinematics(scenario_kinematics(scenario("sim2", 1.0))).evaluate(THETA_STAR)
     assert Manipulability("absolute").evaluate(state, order=0).G == pytest.approx(2.0, abs=1e-6)
     assert Manipulability("joint").evaluate(state, order=0).G == pytest.approx(4.0, abs=5e-3)
 
@@ -220,25 +220,25 @@ def meshcat():
 
 
 def test_frame_camera_planar_and_panda(meshcat):
-    from rrc_drake.figures.animation import DESIRED_PATH, FrameCamera, PlanarView, SpatialView
+    from rrc_drake.figures.animation import DESIRED_PATH, frame_camera, planar_view, spatial_view
 
     scn = scenario("sim1b", 2.5)
     run = synthetic_run(scn, "wp", SIM1_THETA0, n=100)
-    FrameCamera(meshcat, scn, SIM1_THETA0)  # before a run: θ(0) and the desired path
-    FrameCamera(meshcat, scn, SIM1_THETA0, run.signals["theta"], x_d=run.signals["x_d"])
+    frame_camera(meshcat, scn, SIM1_THETA0)  # before a run: θ(0) and the desired path
+    frame_camera(meshcat, scn, SIM1_THETA0, run.signals["theta"], x_d=run.signals["x_d"])
     assert meshcat.HasPath(DESIRED_PATH)
     html = meshcat.StaticHtml()
     assert "<html" in html.lower()
-    center, half_w, half_h = PlanarView(scn, SIM1_THETA0, run.signals["theta"])
+    center, half_w, half_h = planar_view(scn, SIM1_THETA0, run.signals["theta"])
     points = ArmPoints(scn)(run.signals["theta"])[..., [0, 2]].reshape(-1, 2)
     assert np.all(np.abs(points - center) <= [half_w, half_h])  # the window frames every pose
 
     panda = scenario("panda_table", 1.0)
     theta0 = np.asarray(panda.theta0, dtype=float)
     meshcat.Delete()
-    FrameCamera(meshcat, panda, theta0)
+    frame_camera(meshcat, panda, theta0)
     assert meshcat.HasPath(DESIRED_PATH)
-    camera, target = SpatialView(panda, theta0)
+    camera, target = spatial_view(panda, theta0)
     arm = ArmPoints(panda)(theta0)
     assert np.linalg.norm(camera - target) > np.linalg.norm(arm.max(axis=0) - arm.min(axis=0))
     assert camera[2] > target[2]  # from above

@@ -16,12 +16,12 @@ from pydrake.systems.lcm import LcmInterfaceSystem
 
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-from rrc_drake.hardware.controller_side import CommandZeroTorque, MakeControllerSide
-from rrc_drake.hardware.hil import HilRunResult, RunHil, SimulateEquivalent
+from rrc_drake.hardware.controller_side import MakeControllerSide, command_zero_torque
+from rrc_drake.hardware.hil import hil_run_result, run_hil, simulate_equivalent
 from rrc_drake.hardware.safety import joint_limit_violation, rate_limited
 from rrc_drake.metrics import compute_metrics
 from rrc_drake.scenario.schema import AcceptanceConfig, LoadScenario, ScenarioError
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 
 @pytest.fixture(scope="module")
@@ -101,7 +101,7 @@ def test_stale_status_stops_and_zero_torque_is_the_last_command(panda):
     # The newest status is from sample 10 (t = 9 ms as the controller sees it, utime 10 ms); the stop comes
     # after status_timeout = 5 ms without a new one.
     assert 0.014 <= stop_time <= 0.017
-    CommandZeroTorque(robot.side, int(stop_time * 1e6))
+    command_zero_torque(robot.side, int(stop_time * 1e6))
     robot.lcm.HandleSubscriptions(0)
     assert list(robot.commands[-1].joint_torque) == [0.0] * 7
     n_after = len(robot.commands)
@@ -157,12 +157,12 @@ def test_hil_matches_simulate_and_its_commands_respect_the_rate_and_effort_limit
     scenario.hardware.driver_max_torque_rate = 1.0e6
     scenario.hardware.driver_low_pass_hz = 1000.0
     theta0 = np.asarray(scenario.theta0)
-    run = RunHil(scenario, "proposed", theta0)
+    run = run_hil(scenario, "proposed", theta0)
     assert run.status == "complete", run.reason
-    hil = compute_metrics(HilRunResult(run, scenario, "proposed"), settle_time=0.1)
-    eq = SimulateEquivalent(scenario, "proposed")
+    hil = compute_metrics(hil_run_result(run, scenario, "proposed"), settle_time=0.1)
+    eq = simulate_equivalent(scenario, "proposed")
     loop = MakeClosedLoop(eq, "proposed", theta0, fused=True)
-    sim = compute_metrics(SimulateClosedLoop(loop, eq), settle_time=0.1)
+    sim = compute_metrics(simulate_closed_loop(loop, eq), settle_time=0.1)
     assert hil["max_abs_Ep_after_0.1s"] < 1e-3 and sim["max_abs_Ep_after_0.1s"] < 1e-3
     assert abs(hil["max_abs_Ef_after_0.1s"] - sim["max_abs_Ef_after_0.1s"]) < 2.0
     T = run.logs["controller.T_command"]
@@ -177,7 +177,7 @@ def test_the_force_the_controller_reads_is_the_plants_contact_force(panda, sourc
     the status it came from (the message path: two logged rows later)."""
     scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
     scenario.hardware.force_source = source
-    run = RunHil(scenario, "proposed", np.asarray(scenario.theta0), duration=0.08)
+    run = run_hil(scenario, "proposed", np.asarray(scenario.theta0), duration=0.08)
     assert run.status == "complete", run.reason
     truth = run.logs["robot.P"][:, 0]
     j0 = 7 + 6 + 6  # control_state: [T (7) | y (6) | ẏ (6) | P (1) …]
@@ -195,7 +195,7 @@ def test_ctrl_c_commands_zero_torque_and_is_reraised(panda):
             raise KeyboardInterrupt
 
     lcm_commands = []
-    original = CommandZeroTorque
+    original = command_zero_torque
 
     def record(side, utime=0):
         side.lcm.Subscribe(
@@ -207,12 +207,12 @@ def test_ctrl_c_commands_zero_torque_and_is_reraised(panda):
 
     import rrc_drake.hardware.controller_side as cs
 
-    cs.CommandZeroTorque = record
+    cs.command_zero_torque = record
     try:
         with pytest.raises(KeyboardInterrupt):
-            RunHil(scenario, "proposed", np.asarray(scenario.theta0), duration=0.5, monitor=interrupt)
+            run_hil(scenario, "proposed", np.asarray(scenario.theta0), duration=0.5, monitor=interrupt)
     finally:
-        cs.CommandZeroTorque = original
+        cs.command_zero_torque = original
     assert len(seen) == 1 and 19_000 <= seen[0] <= 21_000
     assert list(lcm_commands[-1].joint_torque) == [0.0] * 7
 
@@ -220,12 +220,12 @@ def test_ctrl_c_commands_zero_torque_and_is_reraised(panda):
 def test_the_force_estimate_under_joint_torque_noise_has_the_predicted_covariance(panda):
     """τ_ext + ε, ε ~ N(0, σ² I): the estimate P̂ = R_f(−f̂) with f̂ = (J_v J_vᵀ)⁻¹ J_v (τ_ext + ε) (the compiled
     step's force_from_generalized) errs by R_f (J_v J_vᵀ)⁻¹ J_v ε, of variance σ² R_f (J_v J_vᵀ)⁻¹ R_fᵀ."""
-    from rrc_drake.diagrams.initial_pose import ScenarioKinematics
+    from rrc_drake.diagrams.initial_pose import scenario_kinematics
     from rrc_drake.kernels.step import force_from_generalized
     from rrc_drake.systems.fused import motion_rows
 
     theta0 = np.asarray(panda.theta0)
-    kin = ScenarioKinematics(panda, theta0)
+    kin = scenario_kinematics(panda, theta0)
     R_c, R_f = motion_rows(kin), kin.task_frame.R_force
     Jv = kin.evaluate(theta0).Jv_WE
     f_true = np.array([0.0, 0.0, 10.0])  # the table pushing the tool up with 10 N

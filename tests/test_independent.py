@@ -11,7 +11,7 @@ import pytest
 
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.scenario.schema import LoadScenario
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 N, K_WALL, DAMPING, H_CTRL = 4, 1e4, 40.0, 1e-3
@@ -100,7 +100,7 @@ def test_closed_loop_matches_an_independent_simulation(controller):
     scenario = LoadScenario(filename=EXAMPLES / "sim1b.yaml")
     scenario.duration = 0.3
     scenario.simulator.accuracy = 1e-9
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, controller), scenario)
+    run = simulate_closed_loop(MakeClosedLoop(scenario, controller), scenario)
     qs, Ts = simulate(run.theta0, 2.0, 0.8, 1.25, scenario.duration, wp=controller == "wp")
     k = len(qs) - 1  # the last logged torque row repeats (the run ends on a sample)
     dtheta, dT = np.abs(run.signals["theta"] - qs).max(), np.abs(run.signals["T"][:k] - Ts[:k]).max()

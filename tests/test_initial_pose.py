@@ -15,7 +15,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 
 from rrc_drake.checks.input import LoadChecked
 from rrc_drake.cli import main
-from rrc_drake.diagrams.initial_pose import JointRangeCentres, SolveToolPose
+from rrc_drake.diagrams.initial_pose import joint_range_centres, solve_tool_pose
 from rrc_drake.kinematics import rotation_vector
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME
@@ -57,7 +57,7 @@ def _within_limits(plant, theta: np.ndarray) -> bool:
     ],
 )
 def test_the_solved_pose_puts_the_tip_there_within_the_limits(plant, pose):
-    theta = SolveToolPose(plant, pose)
+    theta = solve_tool_pose(plant, pose)
     X = _tip_pose(plant, theta)
     assert np.linalg.norm(X.translation() - pose.tool_position) < 1e-6
     if pose.tool_rpy:
@@ -72,9 +72,9 @@ def test_the_solution_is_nearest_to_the_seed(plant):
     panda = np.array([0.0, -0.18483, 0.0, -2.49674, 0.0, 2.31191, 0.7854])
     X = _tip_pose(plant, panda)
     pose = ToolPose(list(X.translation()), list(RollPitchYaw(X.rotation()).vector()), seed=list(panda))
-    assert SolveToolPose(plant, pose) == pytest.approx(panda, abs=1e-6)
-    free = SolveToolPose(plant, ToolPose(pose.tool_position, pose.tool_rpy))
-    centres = JointRangeCentres(plant)
+    assert solve_tool_pose(plant, pose) == pytest.approx(panda, abs=1e-6)
+    free = solve_tool_pose(plant, ToolPose(pose.tool_position, pose.tool_rpy))
+    centres = joint_range_centres(plant)
     assert np.linalg.norm(free - centres) <= np.linalg.norm(panda - centres) + 1e-6
 
 
@@ -82,11 +82,11 @@ def test_an_arm_without_real_limits_stays_within_a_turn_of_the_seed():
     """The paper's URDF gives ±1e6 rad limits: the search keeps each revolute joint within seed ± π (every
     configuration is there), and seeded with sim1b's θ(0), whose tip is at (2, 0, 0), it returns θ(0)."""
     planar = MakeControllerPlant(LoadScenario(filename=EXAMPLES / "sim1b.yaml").plant)
-    theta = SolveToolPose(planar, ToolPose([2.0, 0.0, 0.0]))
+    theta = solve_tool_pose(planar, ToolPose([2.0, 0.0, 0.0]))
     assert np.linalg.norm(_tip_pose(planar, theta).translation() - [2.0, 0.0, 0.0]) < 1e-6
     assert np.all(np.abs(theta) <= np.pi + 1e-9)
     sim1b = [np.pi / 3, -2 * np.pi / 3, 2 * np.pi / 3, -2 * np.pi / 3]
-    assert SolveToolPose(planar, ToolPose([2.0, 0.0, 0.0], seed=sim1b)) == pytest.approx(sim1b, abs=1e-6)
+    assert solve_tool_pose(planar, ToolPose([2.0, 0.0, 0.0], seed=sim1b)) == pytest.approx(sim1b, abs=1e-6)
 
 
 def test_the_xarm7_pose_of_the_issue():
@@ -99,13 +99,13 @@ def test_the_xarm7_pose_of_the_issue():
     arm = MakeControllerPlant(
         LoadScenario(data=xarm.replace("frame: panda_hand_tcp", "frame: link_eef")).plant
     )
-    theta = SolveToolPose(arm, ToolPose(POSITION, RPY))
+    theta = solve_tool_pose(arm, ToolPose(POSITION, RPY))
     assert theta == pytest.approx([0.0, 0.124, 0.0, 0.852, 0.0, 0.728, 0.0], abs=1e-3)
 
 
 def test_a_pose_out_of_reach_is_refused(plant):
     with pytest.raises(ScenarioError, match=r"theta0: no θ within the model's joint limits puts the tip"):
-        SolveToolPose(plant, ToolPose([2.0, 0.0, 0.25], RPY))
+        solve_tool_pose(plant, ToolPose([2.0, 0.0, 0.25], RPY))
 
 
 @pytest.mark.parametrize(

@@ -12,7 +12,7 @@ from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.metrics import compute_metrics
 from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
 from rrc_drake.simulation import logs
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 SIGNALS = ("t", "theta", "thetadot", "T", "F", "y", "P", "E_p", "E_f", "adaptive_state")
 
@@ -27,7 +27,7 @@ def _scenario(name: str, fused: bool, decimation: int, duration: float):
 
 def _run(name: str, controller: str, fused: bool, decimation: int, duration: float = 0.25):
     scenario = _scenario(name, fused, decimation, duration)
-    return scenario, SimulateClosedLoop(MakeClosedLoop(scenario, controller, fused=fused), scenario)
+    return scenario, simulate_closed_loop(MakeClosedLoop(scenario, controller, fused=fused), scenario)
 
 
 @pytest.mark.parametrize("fused", [False, True])
@@ -80,8 +80,10 @@ def test_logs_on_disk_equal_the_logs_in_memory(tmp_path, monkeypatch):
     for bit; the RunResult returns them memory-mapped, and the files are valid .npy of every row."""
     monkeypatch.setattr("rrc_drake.simulation.simulate.CHUNK_SAMPLES", 37)  # many appends
     scenario = _scenario("sim2", True, 1, 0.2)
-    memory = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario, in_memory=True)
-    disk = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario, log_folder=tmp_path)
+    memory = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=True), scenario, in_memory=True)
+    disk = simulate_closed_loop(
+        MakeClosedLoop(scenario, "proposed", fused=True), scenario, log_folder=tmp_path
+    )
     assert memory.log_folder is None and disk.log_folder == tmp_path
     assert memory.signals.keys() == disk.signals.keys()
     for key, value in memory.signals.items():
@@ -99,10 +101,10 @@ def test_a_long_run_goes_to_a_temporary_folder_that_goes_with_it(monkeypatch):
     """Without a folder, a run longer than IN_MEMORY_ROWS streams to a temporary folder (deleted with the
     RunResult); a short one stays in memory."""
     scenario = _scenario("sim1b", True, 1, 0.05)
-    short = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
+    short = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
     assert short.log_folder is None
     monkeypatch.setattr("rrc_drake.simulation.simulate.IN_MEMORY_ROWS", 10)
-    long = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
+    long = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
     folder = long.log_folder
     assert folder is not None and (folder / "theta.npy").exists()
     np.testing.assert_array_equal(long.signals["theta"], short.signals["theta"])
@@ -120,7 +122,7 @@ def test_the_view_of_a_long_run_on_disk_is_its_thinned_rows(tmp_path, monkeypatc
     monkeypatch.setattr(logs, "IN_MEMORY_ROWS", 10)  # the rows a run keeps whole in its view
     scenario = _scenario("sim1b", True, 2, 0.3)  # 301 samples, 151 stored rows: stride 4
     loop = MakeClosedLoop(scenario, "wp", fused=True)
-    run = SimulateClosedLoop(loop, scenario, log_folder=tmp_path)
+    run = simulate_closed_loop(loop, scenario, log_folder=tmp_path)
     assert len(run.t) == 151 and run.view_stride == 4
     view = run.view()
     assert view.decimated and view.log_folder is None
@@ -152,10 +154,10 @@ def test_thinned_rows_are_joined_as_they_stream():
 
 
 def test_npz_written_block_by_block_is_numpys_npz(tmp_path):
-    """WriteNpz copies a memory-mapped signal from its file and writes in-memory arrays as numpy does; the
+    """write_npz copies a memory-mapped signal from its file and writes in-memory arrays as numpy does; the
     archive loads with numpy.load to the same arrays (also slices of a map: not copied as files)."""
     scenario = _scenario("sim1b", True, 1, 0.05)
-    run = SimulateClosedLoop(
+    run = simulate_closed_loop(
         MakeClosedLoop(scenario, "proposed", fused=True), scenario, log_folder=tmp_path / "s"
     )
     extra = {
@@ -163,13 +165,13 @@ def test_npz_written_block_by_block_is_numpys_npz(tmp_path):
         "T_tail": run.signals["T"][3:],
         "T_every_2": run.signals["T"][::2],
     }
-    logs.WriteNpz(tmp_path / "run.npz", {**run.signals, **extra})
+    logs.write_npz(tmp_path / "run.npz", {**run.signals, **extra})
     with np.load(tmp_path / "run.npz") as archive:
         assert set(archive.files) == set(run.signals) | set(extra)
         for key, value in {**run.signals, **extra}.items():
             np.testing.assert_array_equal(archive[key], value, err_msg=key)
     theta = run.signals["theta"]
-    np.testing.assert_array_equal(logs.ReadRows(theta, 7, 19), theta[7:19])
-    blocks = list(logs.IterRows(theta, 10))
+    np.testing.assert_array_equal(logs.read_rows(theta, 7, 19), theta[7:19])
+    blocks = list(logs.iter_rows(theta, 10))
     assert [start for start, _ in blocks] == list(range(0, len(theta), 10))
     np.testing.assert_array_equal(np.concatenate([b for _, b in blocks]), theta)

@@ -23,15 +23,15 @@ from rrc_drake.systems.maps import (
     MinKineticEnergyMap,
     MinTorqueMap,
     WeightedPseudoinverseMap,
-    constrained_map,
+    constrained_torque,
     force_map_matrix,
-    jacobian_transpose_map,
-    make_map,
-    min_kinetic_energy_map,
-    min_torque_map,
+    jacobian_transpose_torque,
+    map_system,
+    min_kinetic_energy_torque,
+    min_torque_torque,
     task_space_inertia,
     weighted_pseudoinverse_acceleration,
-    weighted_pseudoinverse_map,
+    weighted_pseudoinverse_torque,
 )
 
 SPEC_GRAVITY = [0.0, -9.81, 0.0]  # docs/frames-and-signs.md: orthogonal to the plane, G = 0
@@ -96,10 +96,10 @@ def _all_maps(
     J: np.ndarray, H: np.ndarray, F: np.ndarray, V_cc: np.ndarray, V_f: np.ndarray, G: np.ndarray
 ) -> dict[str, np.ndarray]:
     return {
-        "(16)": jacobian_transpose_map(J, F),
-        "(8)": min_torque_map(J, H, F),
-        "(15)": min_kinetic_energy_map(J, H, F, V_f, G),
-        "(27)": weighted_pseudoinverse_map(J, H, F, V_cc, V_f, G),
+        "(16)": jacobian_transpose_torque(J, F),
+        "(8)": min_torque_torque(J, H, F),
+        "(15)": min_kinetic_energy_torque(J, H, F, V_f, G),
+        "(27)": weighted_pseudoinverse_torque(J, H, F, V_cc, V_f, G),
     }
 
 
@@ -119,7 +119,7 @@ def test_min_torque_map_is_the_minimum_norm_solution(arm4: Arm) -> None:
     for q, v, F in _samples(arm4, 50, seed=3):
         J, H, V_cc, V_f, G = arm4.terms(q, v)
         M = force_map_matrix(J, H)
-        T8 = min_torque_map(J, H, F)
+        T8 = min_torque_torque(J, H, F)
         np.testing.assert_allclose(T8, np.linalg.pinv(M) @ F, rtol=1e-8, atol=1e-8 * np.linalg.norm(T8))
         norm8 = np.linalg.norm(T8)
         for name, T in _all_maps(J, H, F, V_cc, V_f, G).items():
@@ -144,7 +144,7 @@ def test_weighted_pseudoinverse_map_realizes_26(arm4: Arm) -> None:
     θ̈ = H⁻¹JᵀΛ[ÿ − J̇θ̇], where ÿ − J̇θ̇ follows from F by the Cartesian model (3b)."""
     for q, v, F in _samples(arm4, 50, seed=4):
         J, H, V_cc, V_f, G = arm4.terms(q, v)
-        T = weighted_pseudoinverse_map(J, H, F, V_cc, V_f, G)
+        T = weighted_pseudoinverse_torque(J, H, F, V_cc, V_f, G)
         qdd = _drake_acceleration(arm4, q, v, T)
         Lam = task_space_inertia(J, H)
         # (3b) without contact: F = Λ(ÿ − J̇θ̇) + ΛJH⁻¹(V_cc + V_f + G).
@@ -163,7 +163,7 @@ def test_min_kinetic_energy_map_realizes_14(arm4: Arm) -> None:
     """With T from (15), θ̈ = H⁻¹JᵀΛ[ÿ − J̇θ̇] − [I − H⁻¹JᵀΛJ]H⁻¹V_cc, the paper's (14)."""
     for q, v, F in _samples(arm4, 20, seed=5):
         J, H, V_cc, V_f, G = arm4.terms(q, v)
-        qdd = _drake_acceleration(arm4, q, v, min_kinetic_energy_map(J, H, F, V_f, G))
+        qdd = _drake_acceleration(arm4, q, v, min_kinetic_energy_torque(J, H, F, V_f, G))
         Lam = task_space_inertia(J, H)
         task_acc = np.linalg.solve(Lam, F) - J @ np.linalg.solve(H, V_cc + V_f + G)  # ÿ − J̇θ̇ from (3b)
         Hinv = np.linalg.inv(H)
@@ -176,35 +176,35 @@ def test_constrained_map() -> None:
     rng = np.random.default_rng(6)
     J, F = rng.normal(size=(2, 7)), rng.normal(size=2)
     dg, F_c = rng.normal(size=(5, 7)), rng.normal(size=5)
-    np.testing.assert_array_equal(constrained_map(J, F, dg, F_c, 0.0), jacobian_transpose_map(J, F))
-    np.testing.assert_allclose(constrained_map(J, F, dg, F_c, 0.1), J.T @ F + 0.1 * dg.T @ F_c, atol=1e-14)
+    np.testing.assert_array_equal(constrained_torque(J, F, dg, F_c, 0.0), jacobian_transpose_torque(J, F))
+    np.testing.assert_allclose(constrained_torque(J, F, dg, F_c, 0.1), J.T @ F + 0.1 * dg.T @ F_c, atol=1e-14)
 
 
 def test_bad_inputs_raise_clear_errors() -> None:
     rng = np.random.default_rng(7)
     J, H, F = rng.normal(size=(2, 4)), np.eye(4) * 3.0, np.ones(2)
     with pytest.raises(ValueError, match="F must be a vector of size 2"):
-        jacobian_transpose_map(J, np.ones(3))
+        jacobian_transpose_torque(J, np.ones(3))
     with pytest.raises(ValueError, match="F must be finite"):
-        min_torque_map(J, H, np.array([1.0, np.nan]))
+        min_torque_torque(J, H, np.array([1.0, np.nan]))
     with pytest.raises(ValueError, match="Jacobian J"):
-        jacobian_transpose_map(np.ones((5, 4)), np.ones(5))
+        jacobian_transpose_torque(np.ones((5, 4)), np.ones(5))
     with pytest.raises(ValueError, match="inertia matrix H must be 4×4"):
-        min_torque_map(J, np.eye(3), F)
+        min_torque_torque(J, np.eye(3), F)
     with pytest.raises(ValueError, match="inertia matrix H is singular"):
-        min_torque_map(J, np.zeros((4, 4)), F)
+        min_torque_torque(J, np.zeros((4, 4)), F)
     with pytest.raises(ValueError, match="V_f"):
-        min_kinetic_energy_map(J, H, F, np.ones(3), np.zeros(4))
+        min_kinetic_energy_torque(J, H, F, np.ones(3), np.zeros(4))
     with pytest.raises(ValueError, match="V_cc"):
-        weighted_pseudoinverse_map(J, H, F, np.full(4, np.inf), np.zeros(4))
+        weighted_pseudoinverse_torque(J, H, F, np.full(4, np.inf), np.zeros(4))
     with pytest.raises(ValueError, match="rho"):
-        constrained_map(J, F, np.ones((2, 4)), np.ones(2), -0.1)
+        constrained_torque(J, F, np.ones((2, 4)), np.ones(2), -0.1)
     with pytest.raises(ValueError, match="dg_dtheta"):
-        constrained_map(J, F, np.ones((2, 3)), np.ones(2), 0.1)
+        constrained_torque(J, F, np.ones((2, 3)), np.ones(2), 0.1)
     with pytest.raises(ValueError, match="F_c"):
-        constrained_map(J, F, np.ones((2, 4)), np.ones(3), 0.1)
+        constrained_torque(J, F, np.ones((2, 4)), np.ones(3), 0.1)
     with pytest.raises(ValueError, match="singular"):
-        min_torque_map(np.array([[1.0, 0, 0, 0], [2.0, 0, 0, 0]]), H, F)
+        min_torque_torque(np.array([[1.0, 0, 0, 0], [2.0, 0, 0, 0]]), H, F)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -250,7 +250,7 @@ def test_map_systems_ports_and_values(which: str, arm7: Arm) -> None:
                 dg, F_c = rng.normal(size=(r, n)), rng.normal(size=r)
                 system.GetInputPort("F_c").FixValue(context, F_c)
                 system.GetInputPort("dg_dtheta").FixValue(context, dg.ravel())
-                expected = constrained_map(J, F, dg, F_c, 0.1)
+                expected = constrained_torque(J, F, dg, F_c, 0.1)
             T = system.GetOutputPort("T").Eval(context)
             np.testing.assert_allclose(T, expected, rtol=1e-10, atol=1e-10 * np.linalg.norm(expected))
 
@@ -290,11 +290,11 @@ def test_map_systems_reject_bad_configuration_and_input(arm7: Arm) -> None:
     with pytest.raises(ValueError, match="controller plant has 7 velocities"):
         MinTorqueMap(kin4, arm7.plant)
     with pytest.raises(ValueError, match="needs a controller_plant"):
-        make_map("weighted_pseudoinverse", kin4)
+        map_system("weighted_pseudoinverse", kin4)
     with pytest.raises(ValueError, match="unknown F→T map"):
-        make_map("pseudoinverse", kin4)
-    assert isinstance(make_map("constrained", kin4, rho=0.1), ConstrainedMap)
-    assert isinstance(make_map("min_torque", kin4, controller_plant=_plant()), MinTorqueMap)
+        map_system("pseudoinverse", kin4)
+    assert isinstance(map_system("constrained", kin4, rho=0.1), ConstrainedMap)
+    assert isinstance(map_system("min_torque", kin4, controller_plant=_plant()), MinTorqueMap)
     system = JacobianTransposeMap(kin4)
     context = system.CreateDefaultContext()
     system.GetInputPort("F").FixValue(context, [np.nan, 0.0])

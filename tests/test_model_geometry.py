@@ -15,10 +15,10 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.diagrams.loop_parts import ControllerModelConfig
+from rrc_drake.diagrams.loop_parts import controller_model_config
 from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, PlantConfig, TipConfig
-from rrc_drake.plant.arm_model import ArmModelNotes, MakeParser
-from rrc_drake.plant.model_notes import Summarize
+from rrc_drake.plant.arm_model import MakeParser, arm_model_notes
+from rrc_drake.plant.model_notes import summarize
 from rrc_drake.scenario.schema import LoadScenario
 
 ROBOTS = "package://example-robot-data/robots/"
@@ -221,14 +221,14 @@ def test_summary_is_one_line_per_kind_with_its_meaning():
     messages = [where.format(i) + friction for i in range(7)]
     messages += [where.format(50 + i) + reduction.format(100 if i < 5 else 50) for i in range(7)]
     messages += [where.format(90) + tag, where.format(91) + tag, "something new", "something new"]
-    assert Summarize(messages) == [
+    assert summarize(messages) == [
         "joint friction of 7 joints is not simulated (Drake's continuous plant has none)",
         "mechanicalReduction (100, 50) of 7 transmissions ignored: rotor inertia not reflected "
         "(plant.reflected_inertia gives it)",
         "<calibration> of 2 joints ignored (Drake does not read it)",
         "something new (2×)",
     ]
-    assert Summarize([]) == []
+    assert summarize([]) == []
 
 
 def test_xarm7_warnings_are_summarized_and_never_printed(capfd, caplog):
@@ -247,7 +247,7 @@ def test_xarm7_warnings_are_summarized_and_never_printed(capfd, caplog):
         "mechanicalReduction (100) of 7 transmissions ignored: rotor inertia not reflected "
         "(plant.reflected_inertia gives it)",
     )
-    assert ArmModelNotes(config) == arm.model_notes
+    assert arm_model_notes(config) == arm.model_notes
 
 
 def test_a_model_without_warnings_has_no_notes(tmp_path):
@@ -277,7 +277,7 @@ def test_reflected_inertia_adds_exactly_to_the_mass_matrix_diagonal(reflected):
     )
     D = np.diag(np.broadcast_to(reflected, (4,)))
     bare = MakeControllerPlant(scenario.plant)
-    controller = MakeControllerPlant(ControllerModelConfig(with_motors))
+    controller = MakeControllerPlant(controller_model_config(with_motors))
     simulated = AddArmAndWall(DiagramBuilder(), with_motors.plant).plant
     for q in np.random.default_rng(2).uniform(-np.pi, np.pi, (3, 4)):
         H = _mass_matrix(bare, q)
@@ -306,7 +306,7 @@ def test_reflected_inertia_from_yaml_and_in_the_notes():
     assert "\nplant:" not in text
     scenario = LoadScenario(data=text + "plant:\n  reflected_inertia: [0.02]\n")
     assert scenario.plant.reflected_inertia == [0.02]
-    assert ArmModelNotes(scenario.plant)[-1] == (
+    assert arm_model_notes(scenario.plant)[-1] == (
         "reflected rotor inertia [0.02] kg·m² added to the joints (plant.reflected_inertia)"
     )
 

@@ -10,8 +10,8 @@ from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.kernels.monitor import CHATTER_FLIPPING, CHATTER_NONE, CHATTER_SATURATED, chatter_step
 from rrc_drake.metrics import compute_metrics
-from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError, ValidateScenario
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError, validate_scenario
+from rrc_drake.simulation.simulate import simulate_closed_loop
 from rrc_drake.systems.monitor import ChatterCheck, RuntimeLimits, limit_violation
 
 LIMITS = RuntimeLimits(max_joint_speed=10.0, max_torque_norm=100.0, max_contact_force=50.0)
@@ -46,13 +46,13 @@ def test_a_run_past_a_limit_stops_at_that_sample(fused):
     scenario.duration = 0.05
     scenario.simulator = dataclasses.replace(FAST_SIMULATOR, log_period=1e-3)
     scenario.limits = RuntimeLimits(max_torque_norm=100.0)
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=fused), scenario)
+    run = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=fused), scenario)
     assert run.status == "diverged" and run.stopped_at_s == pytest.approx(0.0 if fused else 1e-3, abs=1e-12)
     assert "torque norm 115" in run.terminated_early
     metrics = compute_metrics(run)
     assert metrics["status"] == "diverged" and metrics["stopped_at_s"] == run.stopped_at_s
     scenario.limits = RuntimeLimits(max_torque_norm=120.0)
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=fused), scenario)
+    run = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=fused), scenario)
     assert run.status == "complete" and run.stopped_at_s is None
     assert run.t[-1] == pytest.approx(0.05) and np.linalg.norm(run.signals["T"], axis=1).max() < 120.0
 
@@ -61,7 +61,7 @@ def test_bad_limits_name_the_field():
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
     scenario.limits = RuntimeLimits(max_joint_speed=0.0)
     with pytest.raises(ScenarioError, match=r"limits\.max_joint_speed"):
-        ValidateScenario(scenario)
+        validate_scenario(scenario)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -142,13 +142,13 @@ def test_a_torque_held_at_its_effort_limit_stops_the_run(tmp_path, fused):
     50 samples (t = 49 ms in the fused update, 50 ms in the modular monitor, which sees T one sample later);
     with check_saturation off it runs to its end, saturated at every sample, with bounded joint speeds."""
     scenario = _with_effort_limit(tmp_path, 10.0)
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=fused), scenario)
+    run = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=fused), scenario)
     assert run.status == "diverged"
     assert run.stopped_at_s == pytest.approx(0.049 if fused else 0.050, abs=1e-12)
     assert "at its effort limit 10 N·m for 50 samples in a row" in run.terminated_early
     assert np.abs(run.signals["thetadot"]).max() < 10.0  # no other limit would have stopped it
     scenario.limits = RuntimeLimits(check_saturation=False)
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=fused), scenario)
+    run = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=fused), scenario)
     assert run.status == "complete"
     limits = np.full(4, 10.0)
     assert compute_metrics(run, effort_limits=limits)["saturated_fraction"] == 1.0
@@ -165,7 +165,7 @@ def test_an_unstable_orientation_gain_chatters_and_is_stopped(fused):
     scenario.duration = 0.1
     scenario.simulator = dataclasses.replace(FAST_SIMULATOR, log_period=1e-3)
     scenario.controllers["proposed"].orientation.K_vp.initial = 50.0
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=fused), scenario)
+    run = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=fused), scenario)
     assert run.status == "diverged"
     assert run.stopped_at_s == pytest.approx(0.050 if fused else 0.051, abs=1e-12)
     assert "joint 1 flipped sign at every sample for 50 samples in a row" in run.terminated_early
@@ -176,7 +176,7 @@ def test_an_unstable_orientation_gain_chatters_and_is_stopped(fused):
     assert np.abs(run.signals["thetadot"]).max() < 3.0
     if fused:  # without the chatter checks the same run "completes"
         scenario.limits = RuntimeLimits(check_saturation=False, check_sign_flips=False)
-        run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
+        run = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
         assert run.status == "complete" and np.abs(run.signals["thetadot"]).max() < 100.0
         T = run.signals["T"][:-1]  # the last row repeats the one before (no update at the end time)
         assert np.all(T[1:, 0] * T[:-1, 0] < 0)
@@ -191,7 +191,7 @@ def test_the_paper_runs_do_not_chatter():
     scenario.duration = 1.0
     scenario.simulator = dataclasses.replace(FAST_SIMULATOR, log_period=1e-3)
     for name in ("proposed", "wp"):
-        run = SimulateClosedLoop(MakeClosedLoop(scenario, name, fused=True), scenario)
+        run = simulate_closed_loop(MakeClosedLoop(scenario, name, fused=True), scenario)
         assert run.status == "complete", run.terminated_early
         T = run.signals["T"]
         assert np.linalg.norm(T[0]) == pytest.approx(115.0, abs=1.0)
@@ -209,4 +209,4 @@ def test_bad_chatter_limits_name_the_field(limits, match):
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
     scenario.limits = limits
     with pytest.raises(ScenarioError, match=match):
-        ValidateScenario(scenario)
+        validate_scenario(scenario)

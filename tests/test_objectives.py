@@ -29,8 +29,8 @@ from rrc_drake.objectives import (
     _contract_second_derivatives,
     _skew,
     make_null_space,
-    make_objective,
     max_manipulability_along,
+    objective_named,
     optimal_configuration,
     tip_derivative_tensors,
 )
@@ -245,7 +245,7 @@ def test_manipulability_conventions(kin4: TaskKinematics) -> None:
 
 def test_unknown_names_and_singular_arm(kin4: TaskKinematics) -> None:
     with pytest.raises(ValueError, match="objective"):
-        make_objective("dexterity")
+        objective_named("dexterity")
     with pytest.raises(ValueError, match="null space"):
         make_null_space("qr")
     with pytest.raises(ValueError, match="reference"):
@@ -471,7 +471,7 @@ def _compiled_constraint(con: OptimalityConstraint, q: np.ndarray) -> tuple[int,
     s = con.chain.evaluate(q)
     g, dg = np.empty(con.r), np.empty((con.r, con.n))
     c = np.ascontiguousarray
-    status = constraint_kernel.optimality_constraint(
+    status = constraint_kernel.optimality_constraint_terms(
         c(q), c(s.J), c(s.J_W), c(s.a), packed.S_v, packed.S_w, packed.orientation, packed.terms,
         packed.count, packed.null_kind, packed.B, packed.max_condition, g, dg,
     )  # fmt: skip

@@ -16,9 +16,9 @@ from rrc_drake.cli import main
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.metrics import compute_metrics
 from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, PlantConfig, TipConfig
-from rrc_drake.plant.arm_model import TIP_FRAME_NAME, BaseConfig, EffortLimits, ResolveModelFile
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME, BaseConfig, plant_effort_limits, resolve_model_file
 from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 PANDA_YAML = EXAMPLES / "panda_table.yaml"
@@ -56,7 +56,7 @@ def tip_position(plant, context) -> np.ndarray:
 
 @pytest.mark.parametrize("url", [PANDA_URDF, PANDA_COLLISION_URDF])
 def test_package_urls_resolve_to_files(url):
-    path = ResolveModelFile(url)
+    path = resolve_model_file(url)
     assert path.is_file() and path.name == url.rsplit("/", 1)[1]
     assert "example-robot-data" in str(path) and path.read_text().lstrip().startswith("<?xml")
 
@@ -71,7 +71,7 @@ BAD_URLS = {
 def test_bad_package_urls_name_the_field(case):
     url = BAD_URLS[case]
     with pytest.raises(ValueError, match=r"^plant\.model_file") as info:
-        ResolveModelFile(url)
+        resolve_model_file(url)
     message = str(info.value)
     assert repr(url) in message and "known packages" in message and "example-robot-data" in message
     if case == "unknown package":
@@ -223,9 +223,9 @@ def test_panda_table_bounds_on_a_shortened_run():
     (bound 1e-3), max|E_o| 1.6e-3 rad (0.01), max|E_f| 0.39 N (1), joint excursion 0.12 rad (0.5), no
     saturation, no loss of contact."""
     scenario = _panda_scenario(1.0)
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
+    run = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
     assert not run.terminated_early and run.sim_time_s == pytest.approx(1.0)
-    limits = EffortLimits(MakeControllerPlant(scenario.plant))
+    limits = plant_effort_limits(MakeControllerPlant(scenario.plant))
     metrics = compute_metrics(run, settle_time=0.5, effort_limits=limits)
     assert metrics["num_joints"] == 7
     assert metrics["max_abs_Ep_after_0.5s"] <= 1e-3
@@ -247,8 +247,8 @@ def test_panda_fused_equals_modular():
     scenario = _panda_scenario(0.05)
     config = scenario.controllers["proposed"]
     assert (config.map, config.objective, config.null_space) == ("constrained", "posture", "auto")
-    modular = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed"), scenario)
-    fused = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
+    modular = simulate_closed_loop(MakeClosedLoop(scenario, "proposed"), scenario)
+    fused = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
     assert len(fused.signals["t"]) == 51
     np.testing.assert_array_equal(fused.signals["t"], modular.signals["t"])
     for key in ("state", "T", "F", "y", "P", "E_p", "E_o", "E_f", "adaptive_state", "psi", "F_c"):
@@ -267,10 +267,10 @@ def test_panda_model_free_controllers_never_read_the_dynamics(forbid_dynamics, f
     scenario = _panda_scenario(0.02)
     forbid_dynamics()
     for controller in ("proposed", "jt"):
-        run = SimulateClosedLoop(MakeClosedLoop(scenario, controller, fused=fused), scenario)
+        run = simulate_closed_loop(MakeClosedLoop(scenario, controller, fused=fused), scenario)
         assert not run.terminated_early and run.sim_time_s == pytest.approx(0.02)
         assert abs(run.signals["E_f"][-1, 0]) < 10.0  # the force loop is pushing
     compensated = dataclasses.replace(scenario.controllers["jt"], gravity_compensation=True)
     scenario.controllers["jt_gravity"] = compensated
     with pytest.raises(AssertionError, match="dynamic model"):
-        SimulateClosedLoop(MakeClosedLoop(scenario, "jt_gravity", fused=fused), scenario)
+        simulate_closed_loop(MakeClosedLoop(scenario, "jt_gravity", fused=fused), scenario)

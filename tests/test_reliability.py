@@ -566,66 +566,66 @@ def test_logs_beyond_the_free_disk_are_refused(tmp_path, capsys, monkeypatch):
 def test_logs_within_the_free_disk_run(tmp_path, monkeypatch):
     """The same check passes with room for the logs (the estimate is not a blanket refusal), and a run kept
     in memory does not ask the disk."""
-    from rrc_drake.checks.input import CheckScenario
-    from rrc_drake.diagrams.initial_pose import InitialConfiguration
+    from rrc_drake.checks.input import check_scenario
+    from rrc_drake.diagrams.initial_pose import initial_configuration
 
     scenario = LoadScenario(data=_short(SIM1B, duration=100.0))
-    CheckScenario(scenario)
-    theta0 = InitialConfiguration(scenario)
+    check_scenario(scenario)
+    theta0 = initial_configuration(scenario)
     seen: list[Path] = []
     monkeypatch.setattr(plausibility.shutil, "disk_usage", _free_disk_of(200_000_000, seen))
-    plausibility.CheckPlausible(scenario, theta0, log_folder=tmp_path / "not" / "yet")  # 157 MB < 200 MB
+    plausibility.check_plausible(scenario, theta0, log_folder=tmp_path / "not" / "yet")  # 157 MB < 200 MB
     assert seen == [tmp_path]  # the nearest folder that exists
-    sizes = plausibility.LogSizes(scenario, theta0)
+    sizes = plausibility.log_sizes(scenario, theta0)
     assert sizes == {"proposed": (100_001, 49), "wp": (100_001, 49)}
-    short = LoadScenario(data=SHORT)  # 51 rows: in memory without a folder, as SimulateClosedLoop keeps it
+    short = LoadScenario(data=SHORT)  # 51 rows: in memory without a folder, as simulate_closed_loop keeps it
     seen.clear()
-    plausibility.CheckPlausible(short, theta0)
-    assert seen == [] and plausibility.LogPlace(51, None) is None
-    assert plausibility.LogPlace(20_001, None) == Path(tempfile.gettempdir())
+    plausibility.check_plausible(short, theta0)
+    assert seen == [] and plausibility.log_place(51, None) is None
+    assert plausibility.log_place(20_001, None) == Path(tempfile.gettempdir())
 
 
 def test_a_long_run_without_a_folder_needs_the_temporary_disk(monkeypatch):
     """Without a folder a run of more than IN_MEMORY_ROWS rows streams to the temporary folder
-    (SimulateClosedLoop), so that disk is checked; the in-memory check does not apply to it."""
-    from rrc_drake.checks.input import CheckScenario
-    from rrc_drake.diagrams.initial_pose import InitialConfiguration
+    (simulate_closed_loop), so that disk is checked; the in-memory check does not apply to it."""
+    from rrc_drake.checks.input import check_scenario
+    from rrc_drake.diagrams.initial_pose import initial_configuration
 
     scenario = LoadScenario(data=_short(SIM1B, duration=100.0))
-    CheckScenario(scenario)
+    check_scenario(scenario)
     seen: list[Path] = []
     monkeypatch.setattr(plausibility.shutil, "disk_usage", _free_disk_of(10_000_000, seen))
     monkeypatch.setattr(plausibility, "_physical_memory", lambda: 10**15)
     with pytest.raises(ScenarioError, match=r"about 0\.157 GB on disk .* more than the 0\.01 GB free"):
-        plausibility.CheckPlausible(scenario, InitialConfiguration(scenario))
+        plausibility.check_plausible(scenario, initial_configuration(scenario))
     assert seen == [Path(tempfile.gettempdir())]
 
 
 def test_logs_kept_in_memory_beyond_the_machines_memory_are_refused(monkeypatch):
     """A short run without a folder keeps its logs in memory (at most IN_MEMORY_ROWS rows): that is checked
     against the machine's memory, and the disk is not asked."""
-    from rrc_drake.checks.input import CheckScenario
-    from rrc_drake.diagrams.initial_pose import InitialConfiguration
+    from rrc_drake.checks.input import check_scenario
+    from rrc_drake.diagrams.initial_pose import initial_configuration
 
     scenario = LoadScenario(data=_short(SIM1B, duration=10.0))  # 10 001 rows per controller
-    CheckScenario(scenario)
+    check_scenario(scenario)
     seen: list[Path] = []
     monkeypatch.setattr(plausibility.shutil, "disk_usage", _free_disk_of(0, seen))
     monkeypatch.setattr(plausibility, "_physical_memory", lambda: 10_000_000)  # 10 MB
     # 2 × 10 001 rows × 49 numbers × 8 bytes × LOG_MEMORY_FACTOR 3 ≈ 23.5 MB > 5 MB
     with pytest.raises(ScenarioError, match=r"kept in memory, would take about 0\.0235 GB .* half of"):
-        plausibility.CheckPlausible(scenario, InitialConfiguration(scenario))
+        plausibility.check_plausible(scenario, initial_configuration(scenario))
     assert seen == []
 
 
 def test_the_paper_scenarios_are_plausible():
-    from rrc_drake.checks.input import CheckScenario
-    from rrc_drake.diagrams.initial_pose import InitialConfiguration
+    from rrc_drake.checks.input import check_scenario
+    from rrc_drake.diagrams.initial_pose import initial_configuration
 
     for name in ("sim1a", "sim1b", "sim2", "panda_table"):
         scenario = LoadScenario(filename=EXAMPLES / f"{name}.yaml")
-        CheckScenario(scenario)
-        plausibility.CheckPlausible(scenario, InitialConfiguration(scenario))
+        check_scenario(scenario)
+        plausibility.check_plausible(scenario, initial_configuration(scenario))
 
 
 def test_the_reach_of_the_paper_arm_is_its_link_lengths():
@@ -633,7 +633,7 @@ def test_the_reach_of_the_paper_arm_is_its_link_lengths():
 
     plant = MakeControllerPlant()
     context = plant.CreateDefaultContext()
-    base, reach = plausibility.ArmReach(plant, context)
+    base, reach = plausibility.arm_reach(plant, context)
     assert reach == pytest.approx(4.0) and base == pytest.approx([0.0, 0.0, 0.0])
 
 

@@ -18,7 +18,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 
 from rrc_drake import FOUR_LINK_URDF
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-from rrc_drake.diagrams.initial_pose import InitialConfiguration, ScenarioKinematics
+from rrc_drake.diagrams.initial_pose import initial_configuration, scenario_kinematics
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 from rrc_drake.metrics import compute_metrics
 from rrc_drake.objectives import (
@@ -29,21 +29,21 @@ from rrc_drake.objectives import (
     ProjectedNullspace,
     SerialChainKinematics,
     make_null_space,
-    make_objective,
+    objective_named,
 )
 from rrc_drake.objectives.null_space import AUTO_PARTITIONED_MAX_GAIN
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant, PlantConfig, TipConfig
-from rrc_drake.plant.arm_model import TIP_FRAME_NAME, EffortLimits, ResolveModelFile
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME, plant_effort_limits, resolve_model_file
 from rrc_drake.scenario.schema import LoadScenario
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 from rrc_drake.systems.maps import (
     force_map_matrix,
-    jacobian_transpose_map,
-    make_map,
-    min_kinetic_energy_map,
-    min_torque_map,
+    jacobian_transpose_torque,
+    map_system,
+    min_kinetic_energy_torque,
+    min_torque_torque,
     saturate,
-    weighted_pseudoinverse_map,
+    weighted_pseudoinverse_torque,
 )
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
@@ -275,7 +275,7 @@ def test_second_derivatives_of_orientation_rows_are_refused(panda):
 
 
 def _urdf_joint_limits(names: list[str]) -> tuple[np.ndarray, np.ndarray]:
-    root = ET.parse(ResolveModelFile(PANDA_URL)).getroot()
+    root = ET.parse(resolve_model_file(PANDA_URL)).getroot()
     limits = {j.get("name"): j.find("limit") for j in root.iter("joint")}
     lo = np.array([float(limits[n].get("lower")) for n in names])
     hi = np.array([float(limits[n].get("upper")) for n in names])
@@ -292,7 +292,7 @@ def test_posture_and_joint_limit_objectives(panda):
     rng = np.random.default_rng(5)
     nominal, weights = rng.uniform(-1.0, 1.0, 7), rng.uniform(0.5, 2.0, 7)
     posture = PostureObjective(nominal, weights)
-    limits = make_objective("joint_limits", kin)
+    limits = objective_named("joint_limits", kin)
     lo, hi = _urdf_joint_limits([f"panda_joint{i}" for i in range(1, 8)])
     mid, span = 0.5 * (lo + hi), hi - lo
     for q in random_poses(plant, rng, 3):
@@ -321,7 +321,9 @@ def test_projected_constraint_on_the_panda(panda, objective_name):
     plant, frame, _ = panda
     kin = TaskKinematics(plant, TIP_FRAME_NAME, frame, PANDA_THETA0)
     objective = (
-        PostureObjective(PANDA_THETA0) if objective_name == "posture" else make_objective("joint_limits", kin)
+        PostureObjective(PANDA_THETA0)
+        if objective_name == "posture"
+        else objective_named("joint_limits", kin)
     )
     constraint = OptimalityConstraint(kin, objective, "projected", PANDA_THETA0)
     assert isinstance(constraint.null_space, ProjectedNullspace) and constraint.r == 1
@@ -340,15 +342,15 @@ def test_auto_null_space_choice():
     """'auto' keeps (24) where its A is near orthonormal (sim2's θ*(0): ‖A‖₂ = 2.24 ≤ 3) and takes the
     projected basis where it is not (the Panda's start pose: ‖A‖₂ = 7.74)."""
     sim2 = LoadScenario(filename=EXAMPLES / "sim2.yaml")
-    theta_sim2 = InitialConfiguration(sim2)
-    kin = ScenarioKinematics(sim2, theta_sim2)
+    theta_sim2 = initial_configuration(sim2)
+    kin = scenario_kinematics(sim2, theta_sim2)
     assert isinstance(make_null_space("auto", kin, theta_sim2), PartitionedNullspace)
     gain = np.linalg.norm(PartitionedNullspace().matrix(kin.jacobian(theta_sim2)), 2)
     assert gain == pytest.approx(2.236, abs=0.01) and gain <= AUTO_PARTITIONED_MAX_GAIN
 
     table = LoadScenario(filename=EXAMPLES / "panda_table.yaml")
     theta_panda = np.asarray(table.theta0, dtype=float)
-    kin = ScenarioKinematics(table, theta_panda)
+    kin = scenario_kinematics(table, theta_panda)
     basis = make_null_space("auto", kin, theta_panda)
     assert isinstance(basis, ProjectedNullspace)
     gain = np.linalg.norm(PartitionedNullspace().matrix(kin.jacobian(theta_panda)), 2)
@@ -372,7 +374,7 @@ def test_every_map_satisfies_MT_equals_F_on_the_panda(panda):
     kin = TaskKinematics(plant, TIP_FRAME_NAME, frame, PANDA_THETA0)
     context = plant.CreateDefaultContext()
     systems = {
-        name: make_map(name, kin, controller_plant=plant)
+        name: map_system(name, kin, controller_plant=plant)
         for name in ("jacobian_transpose", "min_torque", "min_kinetic_energy", "weighted_pseudoinverse")
     }
     damping = np.array([plant.GetJointByName(f"panda_joint{i}").default_damping() for i in range(1, 8)])
@@ -390,10 +392,10 @@ def test_every_map_satisfies_MT_equals_F_on_the_panda(panda):
         M = np.linalg.solve(J @ np.linalg.solve(H, J.T), np.linalg.solve(H, J.T).T)  # Λ J H⁻¹
         np.testing.assert_allclose(force_map_matrix(J, H), M, rtol=1e-9, atol=1e-9 * np.abs(M).max())
         torques = {
-            "(16)": jacobian_transpose_map(J, F),
-            "(8)": min_torque_map(J, H, F),
-            "(15)": min_kinetic_energy_map(J, H, F, V_f, G),
-            "(27)": weighted_pseudoinverse_map(J, H, F, V_cc, V_f, G),
+            "(16)": jacobian_transpose_torque(J, F),
+            "(8)": min_torque_torque(J, H, F),
+            "(15)": min_kinetic_energy_torque(J, H, F, V_f, G),
+            "(27)": weighted_pseudoinverse_torque(J, H, F, V_cc, V_f, G),
         }
         torques.update({name: system.torque(J, F, q, v) for name, system in systems.items()})
         for name, T in torques.items():
@@ -410,17 +412,17 @@ def test_panda_effort_limits_and_gravity_compensation(panda):
     """The Panda URDF has no <transmission>: the actuators get the URDF's <limit effort>, 87 N·m (joints
     1-4) and 12 N·m (5-7); command() clips to them, and gravity_compensation adds exactly G(θ)."""
     plant, frame, _ = panda
-    root = ET.parse(ResolveModelFile(PANDA_URL)).getroot()
+    root = ET.parse(resolve_model_file(PANDA_URL)).getroot()
     assert root.findall("transmission") == []
     joints = {j.get("name"): j for j in root.iter("joint")}
     urdf_limits = [float(joints[f"panda_joint{i}"].find("limit").get("effort")) for i in range(1, 8)]
     assert urdf_limits == [87.0] * 4 + [12.0] * 3
-    limits = EffortLimits(plant)
+    limits = plant_effort_limits(plant)
     np.testing.assert_array_equal(limits, urdf_limits)
     assert plant.num_actuators() == 7
 
     kin = TaskKinematics(plant, TIP_FRAME_NAME, frame, PANDA_THETA0)
-    clipped = make_map("jacobian_transpose", kin, effort_limits=limits)
+    clipped = map_system("jacobian_transpose", kin, effort_limits=limits)
     q, v = PANDA_THETA0, np.zeros(7)
     J = kin.jacobian(q)
     F = np.array([300.0, -300.0, 200.0, 50.0, -50.0, 40.0])
@@ -433,8 +435,8 @@ def test_panda_effort_limits_and_gravity_compensation(panda):
     np.testing.assert_array_equal(T[np.abs(raw) < limits], raw[np.abs(raw) < limits])
 
     context = plant.CreateDefaultContext()
-    compensated = make_map("jacobian_transpose", kin, controller_plant=plant, gravity_compensation=True)
-    both = make_map(
+    compensated = map_system("jacobian_transpose", kin, controller_plant=plant, gravity_compensation=True)
+    both = map_system(
         "jacobian_transpose", kin, controller_plant=plant, gravity_compensation=True, effort_limits=limits
     )
     rng = np.random.default_rng(8)
@@ -495,7 +497,7 @@ def split_runs():
         scenario = LoadScenario(data=text)
         for fused in (False, True):
             loop = MakeClosedLoop(scenario, "proposed", fused=fused)
-            runs[scenario.name, fused] = (scenario, SimulateClosedLoop(loop, scenario))
+            runs[scenario.name, fused] = (scenario, simulate_closed_loop(loop, scenario))
     return runs
 
 
@@ -559,14 +561,14 @@ def test_saturated_run_and_unaffected_integrals(tmp_path):
     urdf.write_text(text.replace('<limit effort="1e6"', '<limit effort="30"'))
     scenario = LoadScenario(data=(EXAMPLES / "sim1b.yaml").read_text() + f"plant: {{model_file: '{urdf}'}}\n")
     scenario.duration = 0.05
-    limits = EffortLimits(MakeControllerPlant(scenario.plant))
+    limits = plant_effort_limits(MakeControllerPlant(scenario.plant))
     np.testing.assert_array_equal(limits, [30.0] * 4)
     loop = MakeClosedLoop(scenario, "proposed")
-    run = SimulateClosedLoop(loop, scenario)
+    run = simulate_closed_loop(loop, scenario)
     assert not run.terminated_early
     s = run.signals
     T, h = s["T"], 1e-3
-    kin = ScenarioKinematics(scenario)
+    kin = scenario_kinematics(scenario)
     J0 = kin.jacobian(run.theta0)
     assert 42.0 * np.linalg.norm(J0[1]) == pytest.approx(115.0, abs=1.0)
     assert np.abs(T).max() <= 30.0
@@ -576,7 +578,9 @@ def test_saturated_run_and_unaffected_integrals(tmp_path):
         np.testing.assert_allclose(T[k], saturate(J.T @ s["F"][k], limits), rtol=1e-12, atol=1e-12)
     assert compute_metrics(run, effort_limits=limits)["saturated_fraction"] > 0.0
 
-    state = loop.diagram.GetSubsystemByName("cartesian_controller").UnpackAdaptiveState(s["adaptive_state"].T)
+    state = loop.diagram.GetSubsystemByName("cartesian_controller").unpack_adaptive_state(
+        s["adaptive_state"].T
+    )
     # Row k of the held state is the update at t_k: X_{k+1} = X_k + h E_f,k. The last row (the run ends on
     # a sample instant, whose update has not happened) repeats the one before, so it is left out.
     last = len(s["t"]) - 1

@@ -10,18 +10,18 @@ import pytest
 from pydrake.systems.primitives import FirstOrderTaylorApproximation
 
 from rrc_drake import EXAMPLES_DIR
-from rrc_drake.checks.stability import StabilityOf, StableBound
+from rrc_drake.checks.stability import stability_of, stable_bound
 from rrc_drake.checks.stability_model import (
-    ForceLawLinear,
     PlantLinearizer,
-    TrackingLawLinear,
-    TrackingOperatingRegressor,
+    force_law_linear,
+    tracking_law_linear,
+    tracking_operating_regressor,
 )
 from rrc_drake.cli import main
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.plant.arm_model import _example_robot_data_root
 from rrc_drake.scenario.schema import LoadScenario
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 from rrc_drake.systems.adaptive import (
     AdaptiveGain,
     ForceLawParams,
@@ -59,8 +59,8 @@ def test_tracking_law_linearization_matches_the_law_about_zero_error():
     size, h = 2, 1e-3
     law = _TrackingLaw(size, params, ("a", "b", "c", "d", "e"), "F_p", h)
     y_d, ydot_d, yddot_d = np.array([0.45, -0.2]), np.array([0.1, 0.05]), np.array([-0.3, 0.2])
-    sigma0 = TrackingOperatingRegressor(law, y_d, ydot_d, yddot_d)
-    lti = TrackingLawLinear(law, sigma0)
+    sigma0 = tracking_operating_regressor(law, y_d, ydot_d, yddot_d)
+    lti = tracking_law_linear(law, sigma0)
     rng = np.random.default_rng(3)
     eps = 1e-6
     d = eps * rng.standard_normal((40, 2 * size))
@@ -80,7 +80,7 @@ def test_force_law_linearization_matches_the_law_about_zero_error():
         W_pf=1.0, W_If=11.6, d_f=AdaptiveGain(0.0, 19.2, 0.5), K_I=AdaptiveGain(120.0, 3.53, 1.0)
     )
     law = _ForceLaw(1, params, ("P_d", "P", "zdot"), "F_f", 1e-3)
-    lti = ForceLawLinear(law, in_contact=True)
+    lti = force_law_linear(law, in_contact=True)
     P_d = np.array([10.0])
     eps = 1e-5
     d = eps * np.random.default_rng(4).standard_normal((60, 2))
@@ -175,11 +175,11 @@ def test_refused_loop_chatters_at_the_predicted_pole_and_a_passed_one_does_not(t
     assert main(["simulate", str(bad), "--out", str(tmp_path / "refused")]) == 2
     assert not (tmp_path / "refused").exists()
     scenario = LoadScenario(filename=bad)
-    check = StabilityOf(scenario, np.asarray(scenario.theta0))["proposed"]
+    check = stability_of(scenario, np.asarray(scenario.theta0))["proposed"]
     assert not check.stable and check.subspace == "orientation"
     assert check.pole.real < -2.0 and abs(check.pole.imag) < 1e-9
     assert 0.1 < check.damping_scale < 0.5  # K_vp ≲ 1.5 (0.5 passes below)
-    run = SimulateClosedLoop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
+    run = simulate_closed_loop(MakeClosedLoop(scenario, "proposed", fused=True), scenario)
     T = run.signals["T"]
     assert _sign_flips(T[1:]) > 0.9
     wrist = T[1:6, 6]  # joint 7, before it reaches its 20 N·m limit
@@ -187,19 +187,19 @@ def test_refused_loop_chatters_at_the_predicted_pole_and_a_passed_one_does_not(t
     assert np.all(ratios < 0) and np.median(np.abs(ratios)) == pytest.approx(abs(check.pole), rel=0.2)
 
     good = LoadScenario(filename=_xarm_scenario(tmp_path, 0.5, 0.012))
-    check = StabilityOf(good, np.asarray(good.theta0))["proposed"]
-    assert check.stable and check.spectral_radius <= StableBound(1e-3)
+    check = stability_of(good, np.asarray(good.theta0))["proposed"]
+    assert check.stable and check.spectral_radius <= stable_bound(1e-3)
     loop = MakeClosedLoop(good, "proposed", fused=True)
-    T = SimulateClosedLoop(loop, good).signals["T"]
+    T = simulate_closed_loop(loop, good).signals["T"]
     assert _sign_flips(T[1:]) < 0.3
     assert np.max(np.abs(T[1:]) / loop.arm.effort_limits) < 0.5  # far from every effort limit
 
 
 def test_paper_scenario_passes_and_reports_its_radius(tmp_path):
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim2.yaml")
-    from rrc_drake.diagrams.initial_pose import InitialConfiguration
+    from rrc_drake.diagrams.initial_pose import initial_configuration
 
-    checks = StabilityOf(scenario, InitialConfiguration(scenario))
+    checks = stability_of(scenario, initial_configuration(scenario))
     for check in checks.values():
         assert check.stable
         assert set(check.radius) == {"theta0", "contact"}
@@ -209,10 +209,10 @@ def test_paper_scenario_passes_and_reports_its_radius(tmp_path):
 def test_panda_passes_and_its_documented_failure_is_reported_not_refused():
     """`make reproduce` is not blocked: proposed and WP pass; JᵀF alone (expected_status: diverged) has an
     unstable self-motion (the elbow rolling over under gravity), reported in the metrics, not refused."""
-    from rrc_drake.checks.stability import CheckStability
+    from rrc_drake.checks.stability import check_stability
 
     scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
-    metrics = CheckStability(scenario, np.asarray(scenario.theta0))  # raises if it refuses
+    metrics = check_stability(scenario, np.asarray(scenario.theta0))  # raises if it refuses
     assert metrics["proposed"]["stability_stable"] and metrics["wp"]["stability_stable"]
     jt = metrics["jt"]
     assert not jt["stability_stable"] and jt["stability_subspace"] is None

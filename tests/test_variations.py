@@ -8,12 +8,12 @@ import pytest
 
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-from rrc_drake.diagrams.loop_parts import ControllerModelConfig
+from rrc_drake.diagrams.loop_parts import controller_model_config
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
-from rrc_drake.plant.arm_model import SetArmParameters
-from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError, ValidateScenario
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.plant.arm_model import set_arm_parameters
+from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError, validate_scenario
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 THETA = np.array([np.pi / 3, -2 * np.pi / 3, 2 * np.pi / 3, -2 * np.pi / 3])
 
@@ -32,14 +32,14 @@ def _sim1b(duration: float = 0.2, **changes):
 
 
 def _run(scenario, controller="proposed", fused=True):
-    return SimulateClosedLoop(MakeClosedLoop(scenario, controller, fused=fused), scenario)
+    return simulate_closed_loop(MakeClosedLoop(scenario, controller, fused=fused), scenario)
 
 
 def _mass_matrix(config, scaled: bool = True) -> np.ndarray:
     plant = MakeControllerPlant(config)
     context = plant.CreateDefaultContext()
     if scaled:
-        SetArmParameters(plant, context, config)
+        set_arm_parameters(plant, context, config)
     plant.SetPositions(context, THETA)
     return plant.CalcMassMatrix(context)
 
@@ -75,7 +75,7 @@ def _mass_matrix_at_zero(config) -> float:
 def test_the_controller_model_is_nominal_unless_given():
     scenario = _sim1b(plant__mass_scale=[1.3], plant__damping_scale=[0.5])
     scenario.plant.payload.mass = 2.0
-    model = ControllerModelConfig(scenario)
+    model = controller_model_config(scenario)
     assert model.payload.mass == 0 and model.mass_scale == [1.0] and model.damping_scale == [1.0]
     joints = MakeControllerPlant(scenario.plant).GetJointIndices()
     plant = MakeControllerPlant(scenario.plant)
@@ -83,7 +83,7 @@ def test_the_controller_model_is_nominal_unless_given():
         20.0
     ] * 4
     scenario.controller_model = dataclasses.replace(scenario.plant)
-    assert ControllerModelConfig(scenario).payload.mass == 2.0  # the user's model, as given
+    assert controller_model_config(scenario).payload.mass == 2.0  # the user's model, as given
     # WP with the nominal model against a heavier plant: its map uses H of the nominal arm.
     loop = MakeClosedLoop(_sim1b(plant__mass_scale=[1.3]), "wp", fused=True)
     H, *_ = loop.fused._map.model.terms(THETA, np.zeros(4))
@@ -164,4 +164,4 @@ def test_fused_equals_modular_under_variations():
 def test_bad_variations_name_the_field(field, value, match):
     scenario = _sim1b(**{field: value})
     with pytest.raises(ScenarioError, match=match):
-        ValidateScenario(scenario)
+        validate_scenario(scenario)

@@ -45,7 +45,7 @@ sampling of the joint state (and of ∂g/∂θ), and the F→T map's output T th
 Python drives the state application here (and, modular, the ∂g/∂θ hold's sampling), which the simulator does
 in C++, so the numbers slightly overstate the cost inside a simulation.
 
-**realtime_factor** — simulated time / wall time of whole runs (:func:`SimulateClosedLoop`, as ``reproduce``
+**realtime_factor** — simulated time / wall time of whole runs (:func:`simulate_closed_loop`, as ``reproduce``
 runs them, loggers and all) of sim1b proposed and WP, sim2 proposed and WP, and the Panda on the table
 (``examples/panda_table.yaml``, "proposed"; best of ``repeats``). ``realtime_factor.plant_only_sim1b``: the
 plant alone, with a ZeroOrderHold at the controller period replaying the logged torques of the fast sim1b
@@ -93,9 +93,9 @@ the plant alone, run comparison), ``scaling``, ``jit``, ``context`` (the shared 
 """
 
 from rrc_drake.bench.context import QUICK, Bench, BenchConfig
-from rrc_drake.bench.measurements import MEASUREMENTS, Measurement, measurement, run_measurements
+from rrc_drake.bench.measurements import MEASUREMENTS, Measurement, measurement_named, run_measurements
 from rrc_drake.bench.runner import finite_json, main, run_benchmark
-from rrc_drake.bench.runs import compare_runs, plant_only_wall_time, timed_run, with_simulator
+from rrc_drake.bench.runs import compare_runs, plant_only_wall_time, time_run, with_simulator
 from rrc_drake.bench.scaling import folded_pose, optimal_pose, scaling_scenario
 from rrc_drake.bench.settings import (
     CLOSED_LOOP_VS_PLANT_TARGET,
@@ -150,7 +150,7 @@ __all__ = [
     "folded_pose",
     "format_table",
     "main",
-    "measurement",
+    "measurement_named",
     "optimal_pose",
     "plant_only_wall_time",
     "run_benchmark",
@@ -158,7 +158,7 @@ __all__ = [
     "scaling_ratio",
     "scaling_scenario",
     "targets",
-    "timed_run",
+    "time_run",
     "update_stats",
     "update_timers",
     "verdict",

@@ -22,7 +22,7 @@ from rrc_drake.bench.settings import (
     SCENARIOS,
     describe_settings,
 )
-from rrc_drake.diagrams.initial_pose import InitialConfiguration
+from rrc_drake.diagrams.initial_pose import initial_configuration
 from rrc_drake.diagrams.loop_parts import ClosedLoop
 from rrc_drake.metrics import RunResult
 from rrc_drake.scenario.schema import LoadScenario, Scenario
@@ -97,7 +97,7 @@ class Bench:
         if config.run_duration is not None:
             for s in scenarios.values():
                 s.duration = min(s.duration, config.run_duration)
-        theta0 = {name: InitialConfiguration(s) for name, s in scenarios.items()}
+        theta0 = {name: initial_configuration(s) for name, s in scenarios.items()}
         bench = cls(Path(out), config, log, scenarios, theta0)
         bench.result = new_result(bench.reference_settings)
         return bench

@@ -27,13 +27,13 @@ import rrc_drake.kernels.chain, rrc_drake.kernels.laws, rrc_drake.kernels.linalg
 import rrc_drake.kernels.maps, rrc_drake.kernels.trajectory
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-from rrc_drake.diagrams.initial_pose import InitialConfiguration
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.diagrams.initial_pose import initial_configuration
+from rrc_drake.simulation.simulate import simulate_closed_loop
 from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
 s = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
 s.simulator = replace(FAST_SIMULATOR, log_period=s.simulator.log_period)
 s.duration = s.controllers["proposed"].period
-run = SimulateClosedLoop(MakeClosedLoop(s, "proposed", InitialConfiguration(s), fused=True), s)
+run = simulate_closed_loop(MakeClosedLoop(s, "proposed", initial_configuration(s), fused=True), s)
 assert not run.terminated_early, run.terminated_early
 print(json.dumps({"seconds": time.perf_counter() - t}))
 """

@@ -14,7 +14,7 @@ import numpy as np
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.bench.context import Bench, TimedRun, get, put
 from rrc_drake.bench.jit import cold_compile_time
-from rrc_drake.bench.runs import compare_runs, plant_only_wall_time, timed_run, with_simulator
+from rrc_drake.bench.runs import compare_runs, plant_only_wall_time, time_run, with_simulator
 from rrc_drake.bench.scaling import optimal_pose, scaling_scenario
 from rrc_drake.bench.settings import (
     CONFIGURATIONS,
@@ -32,7 +32,7 @@ from rrc_drake.bench.settings import (
     fast_tolerance,
 )
 from rrc_drake.bench.timers import update_stats, update_timers
-from rrc_drake.diagrams.initial_pose import InitialConfiguration
+from rrc_drake.diagrams.initial_pose import initial_configuration
 from rrc_drake.scenario.schema import FIXED_STEP_INTEGRATORS, LoadScenario, Scenario
 
 
@@ -80,13 +80,13 @@ def measure_update_costs(bench: Bench) -> dict[str, Any]:
 
 
 def measure_realtime_factors(bench: Bench) -> dict[str, Any]:
-    """Simulated / wall time of the whole runs of RUN_CASES (:func:`SimulateClosedLoop`, loggers and all) at
+    """Simulated / wall time of the whole runs of RUN_CASES (:func:`simulate_closed_loop`, loggers and all) at
     the fast simulator settings, both configurations, best of ``repeats``; the runs are kept for later."""
     out = {}
     for key, scen, controller in RUN_CASES:
         s = with_simulator(bench.scenarios[scen], FAST_SIMULATOR, bench.config.run_duration)
         for c in CONFIGURATIONS:
-            loop, run = timed_run(s, controller, bench.theta0[scen], bench.config.repeats, fused=c == "fast")
+            loop, run = time_run(s, controller, bench.theta0[scen], bench.config.repeats, fused=c == "fast")
             bench.runs[c][key] = TimedRun(s, loop, run)
             out[conf_key(c, f"realtime_factor.{key}")] = _rtf(run.sim_time_s, run.wall_time_s)
     return out
@@ -148,7 +148,7 @@ def measure_fast_vs_reference(bench: Bench) -> dict[str, Any]:
     out, comparisons = {}, {}
     for key, scen, controller in RUN_CASES:
         s = bench.scenarios[scen]
-        _, run = timed_run(s, controller, bench.theta0[scen], 1)
+        _, run = time_run(s, controller, bench.theta0[scen], 1)
         out[f"diagram.realtime_factor_reference.{key}"] = _rtf(run.sim_time_s, run.wall_time_s)
         bench.references[key] = run
         comparisons[key] = compare_runs(
@@ -179,7 +179,7 @@ def measure_integrators(bench: Bench) -> dict[str, Any]:
         rows, wall = {}, 0.0
         for key, scen, controller in RUN_CASES:
             s = with_simulator(bench.scenarios[scen], settings, bench.config.run_duration)
-            _, run = timed_run(s, controller, bench.theta0[scen], bench.config.repeats, fused=True)
+            _, run = time_run(s, controller, bench.theta0[scen], bench.config.repeats, fused=True)
             tolerance = fast_tolerance(controller)
             cmp = compare_runs(run, bench.references[key], tolerance, settle_time=s.settle_time)
             rows[key] = {
@@ -273,11 +273,11 @@ def measure_hil(bench: Bench) -> dict[str, Any]:
     """hil_memq: the Panda task (``proposed_hw``) over an in-process memq LCM bus, paced at real time (10 s;
     --quick 0.3 s): the controller update's wall time (p50, p99, max), late cycles and the age of the status
     at each update (rrc_drake.hardware)."""
-    from rrc_drake.hardware.hil import RunHil
+    from rrc_drake.hardware.hil import run_hil
 
     scenario = LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml")
     duration = 0.3 if bench.config.run_duration is not None else 10.0
-    run = RunHil(scenario, "proposed_hw", InitialConfiguration(scenario), duration, realtime_rate=1.0)
+    run = run_hil(scenario, "proposed_hw", initial_configuration(scenario), duration, realtime_rate=1.0)
     stats = run.controller.stats.summary(run.controller.control.period)
     bench.log(
         f"  hil_memq: {run.status}, {stats['cycles']} cycles, update p50 {stats['update_us_p50']:.0f} µs"
@@ -329,7 +329,7 @@ MEASUREMENTS: tuple[Measurement, ...] = (
 )
 
 
-def measurement(name: str) -> Measurement:
+def measurement_named(name: str) -> Measurement:
     """The measurement of :data:`MEASUREMENTS` called ``name``."""
     for m in MEASUREMENTS:
         if m.name == name:
@@ -343,7 +343,7 @@ def _with_requirements(names: Sequence[str]) -> list[Measurement]:
     def add(name: str) -> None:
         if name not in wanted:
             wanted.add(name)
-            for r in measurement(name).requires:
+            for r in measurement_named(name).requires:
                 add(r)
 
     for name in names:

@@ -20,7 +20,7 @@ from rrc_drake.diagrams.loop_parts import ClosedLoop
 from rrc_drake.metrics import SETTLE_S, RunResult, compute_metrics
 from rrc_drake.plant.arm_and_wall import AddArmAndWall
 from rrc_drake.scenario.schema import Scenario, SimulatorSettings
-from rrc_drake.simulation.simulate import ConfigureIntegrator, SimulateClosedLoop
+from rrc_drake.simulation.simulate import configure_integrator, simulate_closed_loop
 
 
 def with_simulator(scenario: Scenario, settings: SimulatorSettings, duration: float | None) -> Scenario:
@@ -51,7 +51,7 @@ def plant_only_wall_time(loop: ClosedLoop, scenario: Scenario, t: np.ndarray, T:
     diagram = builder.Build()
     simulator = Simulator(diagram)
     settings = scenario.simulator
-    ConfigureIntegrator(simulator, settings)
+    configure_integrator(simulator, settings)
     context = simulator.get_mutable_context()
     plant_context = arm.plant.GetMyMutableContextFromRoot(context)
     arm.plant.SetPositions(plant_context, arm.model_instance, loop.theta0)
@@ -62,12 +62,12 @@ def plant_only_wall_time(loop: ClosedLoop, scenario: Scenario, t: np.ndarray, T:
     return time.perf_counter() - start
 
 
-def timed_run(scenario: Scenario, controller: str, theta0: np.ndarray, repeats: int, fused: bool = False):
+def time_run(scenario: Scenario, controller: str, theta0: np.ndarray, repeats: int, fused: bool = False):
     """(loop, run) of the fastest of ``repeats`` runs (of the fused configuration if ``fused``)."""
     best = None
     for _ in range(max(1, repeats)):
         loop = MakeClosedLoop(scenario, controller, theta0, fused=fused)
-        run = SimulateClosedLoop(loop, scenario)
+        run = simulate_closed_loop(loop, scenario)
         if best is None or run.wall_time_s < best[1].wall_time_s:
             best = (loop, run)
     return best

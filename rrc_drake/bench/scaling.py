@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rrc_drake.diagrams.initial_pose import ScenarioKinematics, TaskStart
+from rrc_drake.diagrams.initial_pose import scenario_kinematics, task_start
 from rrc_drake.diagrams.loop_parts import MakeObjective
 from rrc_drake.models import write_planar_arm_urdf
 from rrc_drake.objectives import optimal_configuration
@@ -52,10 +52,10 @@ def scaling_scenario(n: int, model_dir: Path, duration: float) -> Scenario:
 def optimal_pose(scenario: Scenario, start: np.ndarray) -> np.ndarray:
     """θ*(0) of (29) for the scenario's constrained controller at the task's start, from ``start``; ``start``
     itself if the search does not get ‖g‖ below 1e-6."""
-    kin = ScenarioKinematics(scenario, start)
+    kin = scenario_kinematics(scenario, start)
     config = next(c for c in scenario.controllers.values() if c.map == "constrained")
     objective = MakeObjective(config, kin, start)
-    y0 = TaskStart(scenario)
+    y0 = task_start(scenario)
     try:
         result = optimal_configuration(kin, objective, y0, start, raise_on_failure=False)
     except ValueError:  # a singular pose on the way

@@ -16,7 +16,7 @@ from rrc_drake.bench.settings import WARMUP
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.diagrams.loop_parts import ClosedLoop
 from rrc_drake.scenario.schema import Scenario
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
 #: Stages of one update of the modular diagram: the input ports of the controllers that belong to each.
 STAGES: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -225,7 +225,7 @@ def update_timers(
     """The reference run (the modular diagram, the scenario's own settings) and, per configuration, a timer
     replaying its samples on a fresh context of that configuration's diagram: {"fast": …, "diagram": …}."""
     loop = MakeClosedLoop(scenario, controller, theta0)
-    run = SimulateClosedLoop(loop, scenario)
+    run = simulate_closed_loop(loop, scenario)
     if run.terminated_early:
         log(f"  note: the reference run of {scenario.name} {controller} stopped: {run.terminated_early}")
     states = run.signals["state"]

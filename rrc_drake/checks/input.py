@@ -9,11 +9,11 @@ field), and a stage runs only if the ones it needs passed:
 
 1. the YAML against the schema (:mod:`~rrc_drake.scenario.strict_yaml`, in ``ReadScenario``): without a
    document that fits, no scenario exists to check further;
-2. the names the scenario gives the model (:func:`CheckModelNames`: ``plant.locked_joints``,
+2. the names the scenario gives the model (:func:`check_model_names`: ``plant.locked_joints``,
    ``plant.tip.frame``, and the same in ``controller_model``), then the model itself (its joints and
-   actuators), together with the fields (``ValidateScenario``, with θ(0)'s size when the model is known);
+   actuators), together with the fields (``validate_scenario``, with θ(0)'s size when the model is known);
 3. θ(0) (a list, "optimal", or a tool pose solved by inverse kinematics) and the plausibility of the whole
-   (:func:`~rrc_drake.checks.plausibility.CheckPlausible`: joint limits, the tip against x_d(0) and the
+   (:func:`~rrc_drake.checks.plausibility.check_plausible`: joint limits, the tip against x_d(0) and the
    wall, sampling, stiffness, gains, reach, rank, memory);
 4. the stability check of the sampled loop (:mod:`~rrc_drake.checks.stability`), unless skipped.
 """
@@ -27,26 +27,26 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.multibody.plant import MultibodyPlant
 
-from rrc_drake.checks.plausibility import CheckPlausible
-from rrc_drake.checks.stability import CheckStability
+from rrc_drake.checks.plausibility import check_plausible
+from rrc_drake.checks.stability import check_stability
 from rrc_drake.console import first_line, shown
-from rrc_drake.diagrams.closed_loop import CheckScenario, MakeClosedLoop
-from rrc_drake.diagrams.initial_pose import InitialConfiguration
+from rrc_drake.diagrams.closed_loop import MakeClosedLoop, check_scenario
+from rrc_drake.diagrams.initial_pose import initial_configuration
 from rrc_drake.diagrams.loop_parts import ClosedLoop
-from rrc_drake.plant.arm_and_wall import MakeControllerPlant, PlantConfig, ValidateArmAndWall
-from rrc_drake.plant.arm_model import MakeParser, ResolveModelFile
-from rrc_drake.plant.model_geometry import ParseModel
-from rrc_drake.plant.model_notes import ParseOnce
+from rrc_drake.plant.arm_and_wall import MakeControllerPlant, PlantConfig, validate_arm_and_wall
+from rrc_drake.plant.arm_model import MakeParser, resolve_model_file
+from rrc_drake.plant.model_geometry import parse_model
+from rrc_drake.plant.model_notes import parse_once
 from rrc_drake.scenario.schema import (
     ErrorCollector,
     ReadScenario,
     Scenario,
     ScenarioError,
     ToolPose,
-    ValidateScenario,
+    validate_scenario,
 )
 
-__all__ = ["CheckModel", "CheckModelNames", "CheckedScenario", "LoadChecked", "ModelPlant"]
+__all__ = ["CheckedScenario", "LoadChecked", "check_model", "check_model_names", "model_plant"]
 
 
 def _names_of(config: PlantConfig, where: str, errors: ErrorCollector) -> None:
@@ -54,9 +54,9 @@ def _names_of(config: PlantConfig, where: str, errors: ErrorCollector) -> None:
     plant = MultibodyPlant(0.0)  # no SceneGraph: the model's geometry is not registered, only its tree
     parser = MakeParser(plant)
     try:
-        path = ResolveModelFile(config.model_file, parser)
+        path = resolve_model_file(config.model_file, parser)
         # As the run parses it: Drake's warnings captured (summarized once per file), no collision geometry.
-        models = ParseOnce(path, lambda: ParseModel(parser, path, link_collisions=False))
+        models = parse_once(path, lambda: parse_model(parser, path, link_collisions=False))
     except Exception:  # a model that does not parse: the build in stage 2 words it, with its remedy
         return
     if len(models) != 1:
@@ -80,7 +80,7 @@ def _names_of(config: PlantConfig, where: str, errors: ErrorCollector) -> None:
         )
 
 
-def CheckModelNames(scenario: Scenario) -> None:
+def check_model_names(scenario: Scenario) -> None:
     """Every joint and frame name of ``plant`` and ``controller_model`` is one of its model's.
 
     Raises:
@@ -93,11 +93,11 @@ def CheckModelNames(scenario: Scenario) -> None:
     errors.raise_if_any()
 
 
-def ModelPlant(scenario: Scenario) -> MultibodyPlant:
-    """The arm's controller plant, after the model checks of the simulated plant (``ValidateArmAndWall``:
+def model_plant(scenario: Scenario) -> MultibodyPlant:
+    """The arm's controller plant, after the model checks of the simulated plant (``validate_arm_and_wall``:
     joints, actuators, the tip, the wall), or ScenarioError."""
     try:
-        ValidateArmAndWall(scenario.plant)
+        validate_arm_and_wall(scenario.plant)
         return MakeControllerPlant(scenario.plant)
     except ValueError as e:
         raise ScenarioError(str(e) if str(e).startswith("plant") else f"plant: {e}") from e
@@ -119,13 +119,13 @@ class CheckedScenario:
     loops: dict[str, ClosedLoop] = field(default_factory=dict)
     """The fused closed loops the memory check built, by controller, for :meth:`closed_loop` to hand out."""
 
-    def check_stability(self, refuse: bool = True) -> dict[str, dict]:
+    def run_stability_check(self, refuse: bool = True) -> dict[str, dict]:
         """The stability check of every controller's sampled loop (:mod:`~rrc_drake.checks.stability`), kept
         in :attr:`stability`; refuses an unstable loop (ScenarioError) unless ``refuse`` is False."""
-        self.stability = CheckStability(self.scenario, self.theta0, refuse=refuse)
+        self.stability = check_stability(self.scenario, self.theta0, refuse=refuse)
         return self.stability
 
-    def closed_loop(self, controller: str, meshcat: Meshcat | None = None, fused: bool = True) -> ClosedLoop:
+    def loop(self, controller: str, meshcat: Meshcat | None = None, fused: bool = True) -> ClosedLoop:
         """The named Diagram of ``controller`` at θ(0): the fused loop the checks built (once; without a
         Meshcat), else a new one (``MakeClosedLoop``)."""
         if fused and meshcat is None and controller in self.loops:
@@ -135,20 +135,20 @@ class CheckedScenario:
 
 def _model_stage(scenario: Scenario) -> int:
     """Stage 2 (module docstring): the model's names and every field, reported together; then the model
-    (ModelPlant) and the fields that need its size n. Returns n."""
+    (model_plant) and the fields that need its size n. Returns n."""
     errors = ErrorCollector()
     with errors.check():
-        CheckModelNames(scenario)
+        check_model_names(scenario)
     with errors.check():
-        ValidateScenario(scenario)
+        validate_scenario(scenario)
     errors.raise_if_any()
-    n = ModelPlant(scenario).num_velocities()
-    ValidateScenario(scenario, num_joints=n)
-    CheckScenario(scenario)  # the gains' sizes against the task and n
+    n = model_plant(scenario).num_velocities()
+    validate_scenario(scenario, num_joints=n)
+    check_scenario(scenario)  # the gains' sizes against the task and n
     return n
 
 
-def CheckModel(source: str | Path | Scenario) -> tuple[Scenario, int]:
+def check_model(source: str | Path | Scenario) -> tuple[Scenario, int]:
     """Stages 1 and 2 only (the schema, the model's names, the fields, the model): what ``rrc-drake pose``
     needs, which does not use the file's θ(0). Returns (the scenario, n)."""
     scenario = source if isinstance(source, Scenario) else ReadScenario(filename=source)
@@ -177,7 +177,7 @@ def LoadChecked(
 
     Args:
         log_folder: where its runs will stream their logs (the disk whose free space must hold them), or
-            None: ``SimulateClosedLoop``'s default (``plausibility.LogPlace``).
+            None: ``simulate_closed_loop``'s default (``plausibility.log_place``).
         stability: run the stability check of the sampled loop (:mod:`~rrc_drake.checks.stability`);
             ``refuse_unstable`` False reports an unstable loop in the metrics instead of refusing it.
 
@@ -185,16 +185,16 @@ def LoadChecked(
         ScenarioError: with one message per problem found (up to 20), each naming the field.
     """
     path = None if isinstance(source, Scenario) else Path(source)
-    scenario, n = CheckModel(source)
+    scenario, n = check_model(source)
 
     def rest() -> CheckedScenario:
-        theta0 = InitialConfiguration(scenario)
+        theta0 = initial_configuration(scenario)
         if isinstance(scenario.theta0, ToolPose):
             print(f"{scenario.name}: theta0 from the tool pose: {shown(theta0)}", flush=True)
         checked = CheckedScenario(scenario, theta0, n, path)
-        CheckPlausible(scenario, theta0, log_folder, built=checked.loops)
+        check_plausible(scenario, theta0, log_folder, built=checked.loops)
         if stability:
-            checked.check_stability(refuse=refuse_unstable)
+            checked.run_stability_check(refuse=refuse_unstable)
         return checked
 
     return _as_input_error(scenario, rest)

@@ -4,14 +4,14 @@ Why: every field of a scenario can be valid on its own and the whole still impos
 start and exit 0 after minutes: θ(0) at a singular pose (the arm stretched, torques of 7e11 N·m), a
 trajectory beyond the arm's reach, a pulling force set-point against a wall that can only push, a 1e-7 s
 period (84 s and 541 MB for 0.05 s simulated), a wall stiffness of 1e30 N/m (88 s to reach 10 ms), gains of
-1e30. :func:`CheckPlausible` refuses them, each with a :class:`~rrc_drake.scenario.schema.ScenarioError`
+1e30. :func:`check_plausible` refuses them, each with a :class:`~rrc_drake.scenario.schema.ScenarioError`
 whose message names the field and gives the reason (the number that fails and the bound it fails):
 
 - **Sampling and cost**: the controller period is at least :data:`MIN_PERIOD_S`; a run has at most
   :data:`MAX_SAMPLES` controller samples and at most :data:`MAX_STEPS` integration steps of the scenario's
   own settings (``max_step``, a discrete plant's ``time_step``); the accuracy is not below
-  :data:`MIN_ACCURACY`; the logs of all controllers fit where they go (:func:`LogPlace`, as
-  ``SimulateClosedLoop`` places them): a run streamed to ``.npy`` files (every run of more than
+  :data:`MIN_ACCURACY`; the logs of all controllers fit where they go (:func:`log_place`, as
+  ``simulate_closed_loop`` places them): a run streamed to ``.npy`` files (every run of more than
   ``logs.IN_MEMORY_ROWS`` stored rows, and every run of ``reproduce``/``simulate``) needs their size and the
   ``.npz`` packed beside them in the free space of the folder's disk; a short run kept in memory needs at
   most half of this machine's memory; the sensors' delay is shorter than the run and their seed fits the
@@ -47,7 +47,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RevoluteJoint
 
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-from rrc_drake.diagrams.initial_pose import LIMIT_TOLERANCE, ScenarioKinematics
+from rrc_drake.diagrams.initial_pose import LIMIT_TOLERANCE, scenario_kinematics
 from rrc_drake.diagrams.loop_parts import ClosedLoop
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME
@@ -56,12 +56,12 @@ from rrc_drake.scenario.schema import (
     Scenario,
     ScenarioError,
     ToolPose,
-    WallSurfaceCoordinates,
+    wall_surface_coordinates,
 )
-from rrc_drake.simulation.logs import IN_MEMORY_ROWS, StoredRows
+from rrc_drake.simulation.logs import IN_MEMORY_ROWS, count_stored_rows
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
-__all__ = ["ArmReach", "CheckPlausible", "LogPlace", "LogSizes"]
+__all__ = ["arm_reach", "check_plausible", "log_place", "log_sizes"]
 
 #: The shortest controller period [s] (100 kHz): no arm controller samples faster, and each sample costs
 #: tens of µs of wall time (the paper's period is 1 ms).
@@ -92,22 +92,22 @@ MEMORY_SHARE = 0.5
 LOG_DISK_FACTOR = 2.0
 
 
-def CheckPlausible(
+def check_plausible(
     scenario: Scenario,
     theta0: np.ndarray,
     log_folder: Path | str | None = None,
     built: dict[str, ClosedLoop] | None = None,
 ) -> None:
-    """Refuses a validated scenario (``CheckScenario``) that cannot run sensibly (module docstring).
+    """Refuses a validated scenario (``check_scenario``) that cannot run sensibly (module docstring).
 
     Every problem is reported (:class:`~rrc_drake.scenario.schema.ErrorCollector`); a check that depends
     on another (θ(0)'s tip against x_d(0) needs a regular θ(0) and a reachable x_d) runs only if that one
     passed, and the memory estimate (which builds the closed loops) only if all others passed.
 
     Args:
-        theta0: θ(0) (``InitialConfiguration(scenario)``).
-        log_folder: where the runs' logs will be streamed (``SimulateClosedLoop``'s ``log_folder``; it need
-            not exist yet), or None: ``SimulateClosedLoop``'s default (:func:`LogPlace`).
+        theta0: θ(0) (``initial_configuration(scenario)``).
+        log_folder: where the runs' logs will be streamed (``simulate_closed_loop``'s ``log_folder``; it need
+            not exist yet), or None: ``simulate_closed_loop``'s default (:func:`log_place`).
         built: if given, receives the fused closed loops that the memory estimate built (by controller),
             for the runs to reuse (:class:`~rrc_drake.checks.input.CheckedScenario`).
 
@@ -200,13 +200,13 @@ def _physical_memory() -> int | None:
         return None
 
 
-def LogSizes(
+def log_sizes(
     scenario: Scenario, theta0: np.ndarray, built: dict[str, ClosedLoop] | None = None
 ) -> dict[str, tuple[int, int]]:
     """(stored rows, logged numbers per row) of each controller's run, by controller.
 
     The numbers per row are those of the loggers of the controller's fast closed loop (built, not run) and the
-    time; the rows those a complete run stores (``logs.StoredRows``: one per controller sample, one in
+    time; the rows those a complete run stores (``logs.count_stored_rows``: one per controller sample, one in
     ``simulator.log_decimation`` kept). ``built``, if given, receives the loops (by controller).
     """
     sizes = {}
@@ -221,14 +221,14 @@ def LogSizes(
         if built is not None:
             built[name] = loop
         width = sum(sink.get_input_port().size() for sink in loop.loggers.values()) + 1  # + the time
-        rows = StoredRows(scenario.duration, c.period, scenario.simulator.log_decimation)
+        rows = count_stored_rows(scenario.duration, c.period, scenario.simulator.log_decimation)
         sizes[name] = (rows, width)
     return sizes
 
 
-def LogPlace(rows: int, log_folder: Path | str | None) -> Path | None:
+def log_place(rows: int, log_folder: Path | str | None) -> Path | None:
     """The folder a run of ``rows`` stored rows streams its logs into, or None: they stay in memory, as
-    ``SimulateClosedLoop`` decides without ``in_memory``: ``log_folder`` if given, else memory for at most
+    ``simulate_closed_loop`` decides without ``in_memory``: ``log_folder`` if given, else memory for at most
     ``logs.IN_MEMORY_ROWS`` rows and the temporary folder for more."""
     if log_folder is not None:
         return Path(os.fspath(log_folder))
@@ -252,8 +252,8 @@ def _check_memory(
     s: Scenario, theta0: np.ndarray, log_folder: Path | str | None = None, built: dict | None = None
 ) -> None:
     in_memory, on_disk = [], {}  # (controller, rows, width); by folder
-    for name, (rows, width) in LogSizes(s, theta0, built).items():
-        folder = LogPlace(rows, log_folder)
+    for name, (rows, width) in log_sizes(s, theta0, built).items():
+        folder = log_place(rows, log_folder)
         if folder is None:
             in_memory.append((name, rows, width))
         else:
@@ -403,7 +403,7 @@ def _check_trajectory_rate(s: Scenario) -> None:
             )
 
 
-def ArmReach(plant: MultibodyPlant, context) -> tuple[np.ndarray, float] | None:
+def arm_reach(plant: MultibodyPlant, context) -> tuple[np.ndarray, float] | None:
     """(the first joint's origin in world, the arm's reach) at the context's θ; None for non-revolute arms.
 
     The reach is the sum of the distances between consecutive revolute-joint origins along the chain to the
@@ -438,13 +438,13 @@ def _check_reach(s: Scenario, plant: MultibodyPlant, context) -> None:
     l_p, j = frame.l_p, frame.j
     if l_p + j == 0:
         return  # an orientation-only task: no point to reach
-    found = ArmReach(plant, context)
+    found = arm_reach(plant, context)
     if found is None:
         return
     base, reach = found
     R = np.vstack([frame.R_CW[:l_p], frame.R_force])  # the task's translational rows
     b = R @ (base - frame.p_WCo)  # the base in task coordinates
-    z = WallSurfaceCoordinates(s)  # the tip on the wall surface
+    z = wall_surface_coordinates(s)  # the tip on the wall surface
     trajectory = DesiredTrajectory(l_p, j, s.trajectory)
     times = np.linspace(0.0, s.duration, REACH_SAMPLES)
     if s.trajectory.profile == "waypoints":
@@ -473,7 +473,7 @@ def _check_rank(s: Scenario, plant: MultibodyPlant, theta0: np.ndarray) -> None:
         raise ScenarioError(
             f"task_frame: the task has m = {m} coordinates but the arm only n = {n} joints; it needs m ≤ n"
         )
-    J = ScenarioKinematics(s, theta0).evaluate(np.asarray(theta0, dtype=float)).J
+    J = scenario_kinematics(s, theta0).evaluate(np.asarray(theta0, dtype=float)).J
     sigma = np.linalg.svd(J, compute_uv=False)
     ratio = float(sigma[-1] / sigma[0]) if sigma[0] > 0 else 0.0
     if not ratio >= MIN_SINGULAR_RATIO:
@@ -510,7 +510,7 @@ def _check_start(s: Scenario, theta0: np.ndarray) -> None:
     frame = s.task_frame
     if frame.l_p == 0:
         return
-    y = ScenarioKinematics(s, theta0).evaluate(theta0).y[: frame.l_p]
+    y = scenario_kinematics(s, theta0).evaluate(theta0).y[: frame.l_p]
     x_d0 = DesiredTrajectory(frame.l_p, frame.j, s.trajectory).x_d(0.0)
     gap = float(np.linalg.norm(y - x_d0))
     if gap > s.start_tolerance:

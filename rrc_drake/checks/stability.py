@@ -5,7 +5,7 @@ plant sampled with zero-order hold at the controller period, the sensors' delay,
 kinematics, the laws (4), (5), (19) about zero error with their initial gains, the F→T map of the run) is
 assembled at two points: θ(0), and the start of contact (the tip moved from θ(0) onto the wall and pressed
 to P = P_d(0): the Panda starts 1 mm above its table). Its spectral radius ρ (the largest |pole|) is
-reported in metrics.json. Above :func:`StableBound` (1 + 1e-4 at 1 ms) at either point, the linearized loop
+reported in metrics.json. Above :func:`stable_bound` (1 + 1e-4 at 1 ms) at either point, the linearized loop
 grows by ×ρ per sample from there: the check refuses it (exit 2, before any run) and names
 
 - the subspace whose gains cause it: of position, orientation, force and constraint, the one whose
@@ -29,18 +29,18 @@ import dataclasses
 
 import numpy as np
 
-from rrc_drake.checks.stability_loop import GROWTH_TOLERANCE, LinearLoop, StableBound
+from rrc_drake.checks.stability_loop import GROWTH_TOLERANCE, LinearLoop, stable_bound
 from rrc_drake.checks.stability_model import PlantLinearizer, PlantModel
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.scenario.schema import Scenario, ScenarioError
 
 __all__ = [
     "GROWTH_TOLERANCE",
-    "CheckStability",
     "ControllerStability",
     "LinearLoop",
-    "StabilityOf",
-    "StableBound",
+    "check_stability",
+    "stability_of",
+    "stable_bound",
 ]
 
 #: The names of the stiffness/damping gains per subspace (for the messages).
@@ -69,7 +69,7 @@ class ControllerStability:
 
     @property
     def stable(self) -> bool:
-        return self.spectral_radius <= StableBound(self.period)
+        return self.spectral_radius <= stable_bound(self.period)
 
     def metrics(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -124,7 +124,7 @@ def _gains(loop: LinearLoop, subspace: str) -> tuple[float, float]:
     return (float(np.max(np.diag(law.G0[:, cols[kp]]))), float(np.max(np.diag(law.G0[:, cols[kv]]))))
 
 
-def StabilityOf(scenario: Scenario, theta0: np.ndarray) -> dict[str, ControllerStability]:
+def stability_of(scenario: Scenario, theta0: np.ndarray) -> dict[str, ControllerStability]:
     """The check for every controller of ``scenario`` (nothing is refused here).
 
     Raises:
@@ -138,7 +138,7 @@ def StabilityOf(scenario: Scenario, theta0: np.ndarray) -> dict[str, ControllerS
     contact_theta = None
     linearizers: dict[float, PlantLinearizer] = {}
     for name, config in scenario.controllers.items():
-        if config.kind != "paper":  # the baselines' laws are not linearized (CheckStability: not checked)
+        if config.kind != "paper":  # the baselines' laws are not linearized (check_stability: not checked)
             continue
         if config.period not in linearizers:
             linearizers[config.period] = PlantLinearizer(scenario, config.period)
@@ -185,7 +185,7 @@ def _diagnose(result: ControllerStability, loop: LinearLoop) -> None:
     result.gain_scale = loop.largest_stable_scale(best, damping_only=False)
 
 
-def CheckStability(scenario: Scenario, theta0: np.ndarray, refuse: bool = True) -> dict[str, dict]:
+def check_stability(scenario: Scenario, theta0: np.ndarray, refuse: bool = True) -> dict[str, dict]:
     """The check's metrics per controller; with ``refuse``, a ScenarioError (exit 2) for unstable loops.
 
     A controller with ``expected_status: diverged`` is never refused (its scenario shows it failing). A
@@ -197,7 +197,7 @@ def CheckStability(scenario: Scenario, theta0: np.ndarray, refuse: bool = True) 
     if scenario.plant.time_step > 0:  # a discrete (SAP) plant: not linearized here, not refused
         return {name: {"stability_spectral_radius": None} for name in scenario.controllers}
     try:
-        results = StabilityOf(scenario, theta0)
+        results = stability_of(scenario, theta0)
     except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
         if refuse:
             text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__

@@ -13,21 +13,21 @@ import math
 import numpy as np
 
 from rrc_drake.checks.stability_model import (
-    ForceLawLinear,
     Lti,
-    MapJacobians,
     PlantModel,
-    TrackingLawLinear,
-    TrackingOperatingRegressor,
+    force_law_linear,
+    map_jacobians,
+    tracking_law_linear,
+    tracking_operating_regressor,
 )
-from rrc_drake.diagrams.loop_parts import CartesianController, MakeMap, MakeObjective, NullSpace
+from rrc_drake.diagrams.loop_parts import MakeCartesianController, MakeMap, MakeNullSpace, MakeObjective
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
 from rrc_drake.scenario.schema import ControllerConfig, Scenario
 from rrc_drake.systems.adaptive import AdaptiveConstraintController
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
-__all__ = ["GROWTH_TOLERANCE", "LinearLoop", "StableBound"]
+__all__ = ["GROWTH_TOLERANCE", "LinearLoop", "stable_bound"]
 
 #: Growth rate [1/s] below which a pole counts as stable: ρ ≤ exp(h·GROWTH_TOLERANCE) (1.0001 at 1 ms).
 #: Marginal modes sit at 1 by construction (an undamped self-motion where a model-based map cancels the
@@ -37,7 +37,7 @@ __all__ = ["GROWTH_TOLERANCE", "LinearLoop", "StableBound"]
 GROWTH_TOLERANCE = 0.1
 
 
-def StableBound(period: float) -> float:
+def stable_bound(period: float) -> float:
     """The largest spectral radius that counts as stable at the sampling ``period`` [s]."""
     return math.exp(period * GROWTH_TOLERANCE)
 
@@ -75,15 +75,15 @@ class LinearLoop:
             k = M.shape[0]
             return np.block([[M, Z((k, n)), Z((k, j))], [Z((k, n)), M, Z((k, j))]])
 
-        cart = CartesianController(frame, config)
+        cart = MakeCartesianController(frame, config)
         laws, F0 = [], []
         for law in cart.laws:
             if law.output_name == "F_p":
-                sigma0 = TrackingOperatingRegressor(law, x_d, xdot_d, xddot_d)
+                sigma0 = tracking_operating_regressor(law, x_d, xdot_d, xddot_d)
                 laws.append(_Law("position", law, rows(J[:l_p]), sigma0))
             elif law.output_name == "F_o":
                 zero = np.zeros(l_o)
-                sigma0 = TrackingOperatingRegressor(law, zero, zero, zero)
+                sigma0 = tracking_operating_regressor(law, zero, zero, zero)
                 laws.append(_Law("orientation", law, rows(J[l_p : l_p + l_o]), sigma0))
             else:
                 sigma0 = np.zeros(law.law.p)
@@ -96,9 +96,9 @@ class LinearLoop:
         constraint, F_c0 = None, np.zeros(0)
         if config.map == "constrained":
             objective = MakeObjective(config, kin, theta0)
-            constraint = OptimalityConstraint(kin, objective, null_space=NullSpace(config, kin, theta0))
+            constraint = OptimalityConstraint(kin, objective, null_space=MakeNullSpace(config, kin, theta0))
             (law,) = AdaptiveConstraintController(constraint.r, config.constraint, config.period)._laws
-            sigma0 = TrackingOperatingRegressor(law, *(np.zeros(constraint.r),) * 3)
+            sigma0 = tracking_operating_regressor(law, *(np.zeros(constraint.r),) * 3)
             laws.append(_Law("constraint", law, rows(constraint(theta)[1]), sigma0))
             F_c0 = law.law.G0 @ sigma0
         self.laws = laws
@@ -114,11 +114,11 @@ class LinearLoop:
         # The laws' integral terms converge to the input that holds the arm (u*, the plant's equilibrium
         # input): T is affine in [F; F_c], so one least-squares step finds it (for JᵀF alone only up to
         # the null space, whose part of u* no F can give: that self-motion is not held).
-        _, _, TF, TFc = MapJacobians(torque, theta, F0, F_c0)
+        _, _, TF, TFc = map_jacobians(torque, theta, F0, F_c0)
         T0 = torque(theta, np.zeros(n), F0, F_c0)
         step = np.linalg.lstsq(np.hstack([TF, TFc]), plant.u_eq - T0, rcond=None)[0]
         F0, F_c0 = F0 + step[: F0.size], F_c0 + step[F0.size :]
-        Tq, Tv, TF, TFc = MapJacobians(torque, theta, F0, F_c0)
+        Tq, Tv, TF, TFc = map_jacobians(torque, theta, F0, F_c0)
         self.T_y = np.hstack([Tq, Tv, Z((n, j))])
         self.T_F = np.hstack([TF, TFc])  # the laws' outputs in order: F_p, F_o, F_f, F_c
         self.ny = ny
@@ -126,8 +126,8 @@ class LinearLoop:
 
     def _law_lti(self, law: _Law, scale: tuple[float, float]) -> Lti:
         if law.sigma0 is None:
-            return ForceLawLinear(law.law, self.plant.in_contact, *scale)
-        return TrackingLawLinear(law.law, law.sigma0, *scale)
+            return force_law_linear(law.law, self.plant.in_contact, *scale)
+        return tracking_law_linear(law.law, law.sigma0, *scale)
 
     def matrix(self, scales: dict[str, tuple[float, float]] | None = None) -> np.ndarray:
         """The closed-loop matrix of [x; z; delay buffer]; ``scales``: subspace → (K_pp, K_vp) factors."""
@@ -202,10 +202,10 @@ class LinearLoop:
         return complex(w[i]), share
 
     def largest_stable_scale(self, subspace: str, damping_only: bool) -> float | None:
-        """The largest factor c ≤ 1 of K_vp (or of K_pp and K_vp) of ``subspace`` with ρ ≤ StableBound."""
+        """The largest factor c ≤ 1 of K_vp (or of K_pp and K_vp) of ``subspace`` with ρ ≤ stable_bound."""
 
         def stable(c: float) -> bool:
-            return self.radius({subspace: (1.0 if damping_only else c, c)}) <= StableBound(self.period)
+            return self.radius({subspace: (1.0 if damping_only else c, c)}) <= stable_bound(self.period)
 
         if stable(1.0):
             return 1.0

@@ -3,7 +3,7 @@ r"""The sampled closed loop, linearized: plant (ZOH at the controller period), s
 The pieces of :mod:`rrc_drake.checks.stability`. Everything is a perturbation δ about one operating point
 θ* (θ(0), or the start of contact), at rest (θ̇ = 0), with the desired trajectory frozen at t = 0.
 
-**Plant** (the simulated one: its true masses, damping and wall, ``SetArmParameters`` applied). The
+**Plant** (the simulated one: its true masses, damping and wall, ``set_arm_parameters`` applied). The
 first-order Taylor approximation of the continuous MultibodyPlant + SceneGraph (point contact with the
 wall) about x* = [θ*; 0] and the *equilibrium input* u* (the torque with v̇ = 0: gravity, joint damping and
 the contact force held), by central differences of the plant's time derivatives. Drake's
@@ -62,8 +62,8 @@ from pydrake.systems.primitives import LinearSystem
 
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.plant.arm_and_wall import AddArmAndWall, ArmAndWall
-from rrc_drake.plant.arm_model import SetArmParameters
-from rrc_drake.scenario.schema import Scenario, WallSurfaceCoordinates
+from rrc_drake.plant.arm_model import set_arm_parameters
+from rrc_drake.scenario.schema import Scenario, wall_surface_coordinates
 from rrc_drake.systems.sensors import ContactForceSensor
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
@@ -108,7 +108,7 @@ class PlantLinearizer:
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
-        SetArmParameters(plant, self.plant_context, scenario.plant)
+        set_arm_parameters(plant, self.plant_context, scenario.plant)
         frame = scenario.task_frame
         self.j = frame.j
         self.sensor = ContactForceSensor(plant, self.arm.tip_body, frame) if frame.j else None
@@ -188,7 +188,7 @@ class PlantLinearizer:
         P_d = DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory).P_d(0.0)
         target = kin.evaluate(theta0).y.copy()
         l = frame.l_p + frame.l_o
-        surface = WallSurfaceCoordinates(scenario)
+        surface = wall_surface_coordinates(scenario)
         depth = np.full(frame.j, CONTACT_DEPTH)
         theta = theta0.copy()
         for _ in range(6):
@@ -217,7 +217,7 @@ def _kappas(law, sigma0: np.ndarray) -> tuple[float, float]:
     return float(law.k1 @ s2), float(law.k2 @ s2)
 
 
-def TrackingLawLinear(
+def tracking_law_linear(
     tracking, sigma0: np.ndarray, stiffness_scale: float = 1.0, damping_scale: float = 1.0
 ) -> Lti:
     """Law (4)/(19) about zero error: inputs [δy; δẏ] (2·size), output δu (size); state w if κ1 > 0.
@@ -237,7 +237,9 @@ def TrackingLawLinear(
     return Lti(law.decay * np.eye(s), law.h * k1 * R, np.eye(s), D)
 
 
-def ForceLawLinear(force, in_contact: bool, stiffness_scale: float = 1.0, damping_scale: float = 1.0) -> Lti:
+def force_law_linear(
+    force, in_contact: bool, stiffness_scale: float = 1.0, damping_scale: float = 1.0
+) -> Lti:
     """Law (5) about zero error: inputs [δP; δż] (2j), output δF_f (j); states [∫E_f; w] in contact.
 
     X⁺ = X − h δP, r = W_If X − W_pf δP, w⁺ = λ w + h κ1 r,
@@ -265,7 +267,7 @@ def ForceLawLinear(force, in_contact: bool, stiffness_scale: float = 1.0, dampin
     return Lti(A, B, C, D)
 
 
-def TrackingOperatingRegressor(
+def tracking_operating_regressor(
     tracking, y_d: np.ndarray, ydot_d: np.ndarray, yddot_d: np.ndarray
 ) -> np.ndarray:
     """σ* = [1; E = 0; Ė = 0; y_d; ẏ_d; ÿ_d] of law (4)/(19) at zero error."""
@@ -278,7 +280,7 @@ def TrackingOperatingRegressor(
 # ----------------------------------------------------------------------------------------------------------
 
 
-def MapJacobians(torque, q: np.ndarray, F: np.ndarray, F_c: np.ndarray) -> tuple[np.ndarray, ...]:
+def map_jacobians(torque, q: np.ndarray, F: np.ndarray, F_c: np.ndarray) -> tuple[np.ndarray, ...]:
     """∂T/∂θ, ∂T/∂θ̇, ∂T/∂F, ∂T/∂F_c of ``torque(q, v, F, F_c)`` at (q, 0, F, F_c), central differences."""
     n = q.size
     v = np.zeros(n)

@@ -73,7 +73,7 @@ def _control(args) -> int:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
 
-    from rrc_drake.hardware.controller_side import AdvanceSafely, CommandZeroTorque, MakeControllerSide
+    from rrc_drake.hardware.controller_side import MakeControllerSide, advance_safely, command_zero_torque
 
     scenario, name, theta0 = _load(args)
     lcm = DrakeLcm(scenario.hardware.lcm_url)
@@ -85,10 +85,10 @@ def _control(args) -> int:
     simulator.set_target_realtime_rate(1.0)
     simulator.Initialize()
     if not side.stats.last_arrival:
-        CommandZeroTorque(side)
+        command_zero_torque(side)
         hw = scenario.hardware
         return _stopped(f"no status on {hw.status_channel} within {hw.wait_for_status:g} s", 0.0)
-    reason, t = AdvanceSafely(simulator, side, scenario.duration)
+    reason, t = advance_safely(simulator, side, scenario.duration)
     if args.stats:
         print(json.dumps(side.stats.summary(side.control.period), indent=1))
     return _stopped(reason, t) if reason else 0
@@ -100,9 +100,9 @@ def _sim_robot(args) -> int:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
 
-    from rrc_drake.hardware.robot_side import MakeRobotSide, SetRobotInitialState
+    from rrc_drake.hardware.robot_side import MakeRobotSide, set_robot_initial_state
     from rrc_drake.scenario.schema import FAST_SIMULATOR
-    from rrc_drake.simulation.simulate import ConfigureIntegrator
+    from rrc_drake.simulation.simulate import configure_integrator
 
     scenario, _name, theta0 = _load(args)
     lcm = DrakeLcm(scenario.hardware.lcm_url)
@@ -111,10 +111,10 @@ def _sim_robot(args) -> int:
     builder.AddNamedSystem("lcm_bus", LcmInterfaceSystem(lcm))
     builder.AddSystem(robot.diagram)
     simulator = Simulator(builder.Build())
-    ConfigureIntegrator(simulator, FAST_SIMULATOR)
+    configure_integrator(simulator, FAST_SIMULATOR)
     simulator.set_target_realtime_rate(1.0)
     context = simulator.get_mutable_context()
-    SetRobotInitialState(robot, context, scenario, theta0)
+    set_robot_initial_state(robot, context, scenario, theta0)
     try:
         simulator.Initialize()
         simulator.AdvanceTo(scenario.duration)
@@ -130,17 +130,17 @@ def _sim_robot(args) -> int:
 
 def _hil(args) -> int:
     from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-    from rrc_drake.hardware.hil import HilRunResult, RunHil, SimulateEquivalent
+    from rrc_drake.hardware.hil import hil_run_result, run_hil, simulate_equivalent
     from rrc_drake.metrics import compute_metrics
-    from rrc_drake.simulation.simulate import SimulateClosedLoop
+    from rrc_drake.simulation.simulate import simulate_closed_loop
 
     scenario, name, theta0 = _load(args)
     start = time.perf_counter()
-    run = RunHil(scenario, name, theta0, realtime_rate=1.0 if args.realtime else 0.0)
-    hil = compute_metrics(HilRunResult(run, scenario, name), settle_time=scenario.settle_time)
-    equivalent = SimulateEquivalent(scenario, name)
+    run = run_hil(scenario, name, theta0, realtime_rate=1.0 if args.realtime else 0.0)
+    hil = compute_metrics(hil_run_result(run, scenario, name), settle_time=scenario.settle_time)
+    equivalent = simulate_equivalent(scenario, name)
     sim = compute_metrics(
-        SimulateClosedLoop(MakeClosedLoop(equivalent, name, theta0, fused=True), equivalent),
+        simulate_closed_loop(MakeClosedLoop(equivalent, name, theta0, fused=True), equivalent),
         settle_time=scenario.settle_time,
     )
     keys = [k for k in hil if k.startswith(("max_abs", "rms", "max_torque", "min_P")) and hil[k] is not None]

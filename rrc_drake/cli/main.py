@@ -151,9 +151,9 @@ def _run(argv: list[str]) -> int:
         return sweep_main(argv[1:])
     args = _parser().parse_args(argv)
     if args.command == "pose":
-        from rrc_drake.cli.pose import PrintToolPose
+        from rrc_drake.cli.pose import print_tool_pose
 
-        return PrintToolPose(args.scenario, args.tool_position, args.tool_rpy, args.seed)
+        return print_tool_pose(args.scenario, args.tool_position, args.tool_rpy, args.seed)
     from rrc_drake.metrics import diverged_runs, failed_bounds
     from rrc_drake.reproduce import reproduce, simulate
 

@@ -22,10 +22,10 @@ from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from rrc_drake.diagrams.loop_parts import ClosedLoop, ControllerModelConfig, MeasuredForce
+from rrc_drake.diagrams.loop_parts import AddMeasuredForce, ClosedLoop, controller_model_config
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.plant.arm_and_wall import AddSensors, ArmAndWall, MakeControllerPlant
-from rrc_drake.plant.arm_model import SetArmParameters
+from rrc_drake.plant.arm_model import set_arm_parameters
 from rrc_drake.plant.measurement import AddMeasurements
 from rrc_drake.scenario.schema import Scenario
 from rrc_drake.systems.baselines.base import BaselineController
@@ -48,8 +48,8 @@ def MakeBaselineController(
 ) -> BaselineController:
     """The named controller's baseline system, with the controller model (the nominal plant by default)."""
     config = scenario.controllers[controller_name]
-    model_config = ControllerModelConfig(scenario)
-    configure = lambda plant, context: SetArmParameters(plant, context, model_config)  # noqa: E731
+    model_config = controller_model_config(scenario)
+    configure = lambda plant, context: set_arm_parameters(plant, context, model_config)  # noqa: E731
     model = ControllerModel(MakeControllerPlant(model_config), configure)
     cls = BASELINE_SYSTEMS[config.kind]
     return cls(
@@ -111,7 +111,7 @@ def MakeBaselineClosedLoop(
                 builder.Connect(traj.GetOutputPort(name), control.GetInputPort(name))
         builder.Connect(meas.joint_state, control.GetInputPort("joint_state"))
         if j:
-            builder.Connect(MeasuredForce(builder, sensors, meas), control.GetInputPort("P"))
+            builder.Connect(AddMeasuredForce(builder, sensors, meas), control.GetInputPort("P"))
         truth = sensors if meas.trivial else AddSensors(builder, arm, frame, theta0, prefix="true_")
         monitor = RuntimeMonitor(n, j, config.period, scenario.limits, arm.effort_limits)
         builder.AddNamedSystem("runtime_monitor", monitor)

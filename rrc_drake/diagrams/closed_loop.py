@@ -4,7 +4,7 @@ The entry points: :func:`MakeClosedLoop` builds the named Diagram of one control
 the modular diagram (:mod:`rrc_drake.diagrams.modular_loop`: one Drake system per signal, the readable
 reference) or the fast configuration (``fused=True``, :mod:`rrc_drake.diagrams.fused_loop`: the plant and one
 :class:`~rrc_drake.systems.fused.FusedControlSystem`, one compiled call per sample; the two agree to 1e-12,
-tested); :func:`~rrc_drake.simulation.simulate.SimulateClosedLoop` runs it. The parts both builders use
+tested); :func:`~rrc_drake.simulation.simulate.simulate_closed_loop` runs it. The parts both builders use
 are in :mod:`rrc_drake.diagrams.loop_parts`.
 """
 
@@ -16,19 +16,19 @@ from pydrake.systems.framework import DiagramBuilder
 
 from rrc_drake.diagrams.baseline_loop import MakeBaselineClosedLoop
 from rrc_drake.diagrams.fused_loop import MakeFusedClosedLoop
-from rrc_drake.diagrams.initial_pose import InitialConfiguration
-from rrc_drake.diagrams.loop_parts import CartesianController, ClosedLoop
+from rrc_drake.diagrams.initial_pose import initial_configuration
+from rrc_drake.diagrams.loop_parts import ClosedLoop, MakeCartesianController
 from rrc_drake.diagrams.modular_loop import MakeModularClosedLoop
-from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, ValidateArmAndWall
+from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, validate_arm_and_wall
 from rrc_drake.scenario.schema import (
     Scenario,
     ScenarioError,
-    ValidateScenario,
+    validate_scenario,
 )
 from rrc_drake.systems.adaptive import AdaptiveConstraintController
 
 
-def CheckScenario(scenario: Scenario) -> int:
+def check_scenario(scenario: Scenario) -> int:
     """Validates ``scenario`` completely, including sizes that need the model (θ(0) has n entries).
 
     Returns:
@@ -37,18 +37,18 @@ def CheckScenario(scenario: Scenario) -> int:
     Raises:
         ScenarioError: naming the field.
     """
-    ValidateScenario(scenario)
+    validate_scenario(scenario)
     try:
         plant = MakeControllerPlant(scenario.plant)
-        ValidateArmAndWall(scenario.plant)  # the full model checks (tip frame, actuators, wall)
+        validate_arm_and_wall(scenario.plant)  # the full model checks (tip frame, actuators, wall)
     except ValueError as e:
         raise ScenarioError(f"plant: {e}") from e
     n = plant.num_velocities()
-    ValidateScenario(scenario, num_joints=n)
+    validate_scenario(scenario, num_joints=n)
     frame = scenario.task_frame
     for name, c in scenario.controllers.items():  # sizes of the gains (e.g. initial_values) need l, j, r
         try:
-            CartesianController(frame, c)
+            MakeCartesianController(frame, c)
             if c.map == "constrained":
                 AdaptiveConstraintController(n - frame.m, c.constraint, c.period)
         except (ValueError, TypeError) as e:
@@ -75,7 +75,7 @@ def MakeClosedLoop(
     Raises:
         ScenarioError: naming the field, for anything the scenario gets wrong.
     """
-    CheckScenario(scenario)
+    check_scenario(scenario)
     if controller_name not in scenario.controllers:
         raise ScenarioError(
             f"controllers: no controller {controller_name!r}; "
@@ -83,7 +83,7 @@ def MakeClosedLoop(
         )
     builder = DiagramBuilder()
     arm = AddArmAndWall(builder, scenario.plant)
-    theta0 = InitialConfiguration(scenario) if theta0 is None else np.asarray(theta0, dtype=float)
+    theta0 = initial_configuration(scenario) if theta0 is None else np.asarray(theta0, dtype=float)
     if scenario.controllers[controller_name].kind != "paper":  # OSC, impedance (docs/baselines.md)
         return MakeBaselineClosedLoop(scenario, controller_name, builder, arm, theta0, meshcat, fused)
     if fused:

@@ -3,8 +3,8 @@ sample, :mod:`rrc_drake.systems.fused`), two loggers.
 
 The contact force: by default from the plant's generalized contact forces on the arm (a vector port; P is
 recovered inside the compiled step from the tip's Jacobian). Where that is not exact, the fused system reads
-the contact results instead, and :func:`ForceSource` says why: ``plant.link_collisions`` (contact can be
-anywhere on the arm), ``plant.wall.friction`` > 0 (a tangential force on the sphere has a moment about its
+the contact results instead, and :func:`choose_force_source` says why: ``plant.link_collisions`` (contact can
+be anywhere on the arm), ``plant.wall.friction`` > 0 (a tangential force on the sphere has a moment about its
 centre), ``sensors.delay_samples`` > 0 (the delayed force is the delayed contact results').
 """
 
@@ -15,7 +15,13 @@ from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from rrc_drake.diagrams.loop_parts import CartesianController, ClosedLoop, MakeMap, MakeObjective, NullSpace
+from rrc_drake.diagrams.loop_parts import (
+    ClosedLoop,
+    MakeCartesianController,
+    MakeMap,
+    MakeNullSpace,
+    MakeObjective,
+)
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
 from rrc_drake.plant.arm_and_wall import ArmAndWall
@@ -23,11 +29,11 @@ from rrc_drake.plant.measurement import AddMeasurements
 from rrc_drake.scenario.schema import Scenario
 from rrc_drake.systems.adaptive import AdaptiveConstraintController
 from rrc_drake.systems.fused import FusedControlSystem
-from rrc_drake.systems.sensors import ContactForceSensor, SliceSelector
+from rrc_drake.systems.sensors import ContactForceSensor, MakeSliceSelector
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
 
-def ForceSource(scenario: Scenario) -> tuple[str, str]:
+def choose_force_source(scenario: Scenario) -> tuple[str, str]:
     """(the fused system's force source, why it is not the default: "" when it is)."""
     if scenario.plant.link_collisions:
         return "contact_results", "plant.link_collisions: contact can be anywhere on the arm"
@@ -59,14 +65,14 @@ def MakeFusedControlSystem(
     constraint = constraint_controller = None
     if config.map == "constrained":
         objective = MakeObjective(config, kin, theta0)
-        constraint = OptimalityConstraint(kin, objective, null_space=NullSpace(config, kin, theta0))
+        constraint = OptimalityConstraint(kin, objective, null_space=MakeNullSpace(config, kin, theta0))
         constraint_controller = AdaptiveConstraintController(constraint.r, config.constraint, config.period)
     return system_class(
         kin,
         kin.plant,
         force_sensor,
         DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory),
-        CartesianController(frame, config),
+        MakeCartesianController(frame, config),
         MakeMap(config, scenario, kin, effort_limits),
         constraint,
         constraint_controller,
@@ -90,12 +96,12 @@ def MakeFusedClosedLoop(
     FusedControlSystem + two loggers, on ``builder`` that already holds the plant ``arm``.
 
     Args:
-        force_source: the fused system's force source (default: :func:`ForceSource` of the scenario).
+        force_source: the fused system's force source (default: :func:`choose_force_source` of the scenario).
     """
     config = scenario.controllers[controller_name]
     frame = scenario.task_frame
     meas = AddMeasurements(builder, arm, scenario.sensors, config.period, frame.j)
-    source = ForceSource(scenario)[0] if force_source is None else force_source
+    source = choose_force_source(scenario)[0] if force_source is None else force_source
     control = builder.AddNamedSystem(
         "fused_control",
         MakeFusedControlSystem(
@@ -126,7 +132,7 @@ def MakeFusedClosedLoop(
     # T = the first n entries of the fused state, cut in C++ (the "T" port would be a Python callback).
     state, n = control.GetOutputPort("control_state"), arm.plant.num_velocities()
     split = builder.AddNamedSystem(
-        "T_from_state", SliceSelector(state.size(), [("T", n), ("rest", state.size() - n)])
+        "T_from_state", MakeSliceSelector(state.size(), [("T", n), ("rest", state.size() - n)])
     )
     builder.Connect(state, split.get_input_port())
     builder.Connect(split.GetOutputPort("T"), arm.plant.get_actuation_input_port(arm.model_instance))

@@ -10,7 +10,7 @@ the joint angles. ``theta0: {tool_position: [x, y, z], tool_rpy: [r, p, y], seed
   (E + L x̂ and E + L ŷ, L = :data:`AXIS_POINT_LENGTH`) at their places. Three points fix the pose with
   well-conditioned equality constraints; Drake's ``AddOrientationConstraint`` with a zero angle bound is a
   degenerate inequality (trace R ≥ 3) at which the solver stops 1e-5 rad short and away from the optimum;
-- the model's joint limits (``with_joint_limits``), and seed ± π for a revolute joint (:func:`SearchBox`);
+- the model's joint limits (``with_joint_limits``), and seed ± π for a revolute joint (:func:`search_box`);
   the cost ‖θ − seed‖², the seed being ``seed`` or the centres of the joint ranges (0 for an unbounded
   joint);
 - solved by ``pydrake.solvers.Solve`` from the seed, then from the range centres and a few fixed points inside
@@ -36,7 +36,7 @@ from rrc_drake.kinematics import TaskKinematics, rotation_vector
 from rrc_drake.objectives import DidNotConvergeError, optimal_configuration
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME
-from rrc_drake.scenario.schema import Scenario, ScenarioError, ToolPose, WallSurfaceCoordinates
+from rrc_drake.scenario.schema import Scenario, ScenarioError, ToolPose, wall_surface_coordinates
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
 if TYPE_CHECKING:  # imported where a tool pose is solved: pydrake's IK module (and pydrake.planning, which
@@ -44,13 +44,13 @@ if TYPE_CHECKING:  # imported where a tool pose is solved: pydrake's IK module (
     from pydrake.multibody.inverse_kinematics import InverseKinematics
 
 __all__ = [
-    "InitialConfiguration",
-    "JointRangeCentres",
-    "PoseResidual",
-    "ScenarioKinematics",
-    "SearchBox",
-    "SolveToolPose",
-    "TaskStart",
+    "initial_configuration",
+    "joint_range_centres",
+    "pose_residual",
+    "scenario_kinematics",
+    "search_box",
+    "solve_tool_pose",
+    "task_start",
 ]
 
 #: The distance [m] of the two extra points of the tip frame that fix its orientation.
@@ -67,7 +67,7 @@ STARTS = 8
 POLISH_STEPS = 8
 
 
-def JointRangeCentres(plant: MultibodyPlant) -> np.ndarray:
+def joint_range_centres(plant: MultibodyPlant) -> np.ndarray:
     """The centres of the joint ranges (n,) [rad]; 0 for a joint that is unbounded on a side."""
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     finite = np.isfinite(lower) & np.isfinite(upper)
@@ -84,7 +84,7 @@ def _target(pose: ToolPose) -> tuple[np.ndarray, np.ndarray | None]:
     return p, R
 
 
-def PoseResidual(plant: MultibodyPlant, context, pose: ToolPose, theta: np.ndarray) -> tuple[float, float]:
+def pose_residual(plant: MultibodyPlant, context, pose: ToolPose, theta: np.ndarray) -> tuple[float, float]:
     """(|E − tool_position| [m], the angle of R_WE R*ᵀ [rad], 0 without tool_rpy) at θ."""
     p, R = _target(pose)
     plant.SetPositions(context, np.asarray(theta, dtype=float))
@@ -93,7 +93,7 @@ def PoseResidual(plant: MultibodyPlant, context, pose: ToolPose, theta: np.ndarr
     return float(np.linalg.norm(X.translation() - p)), angle
 
 
-def SearchBox(plant: MultibodyPlant, seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def search_box(plant: MultibodyPlant, seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) [rad] of the search: the joint limits, and for a revolute joint also seed ± π.
 
     A revolute joint's angles repeat every 2π, so seed ± π holds every configuration; without it, a model
@@ -122,7 +122,7 @@ def _program(plant: MultibodyPlant, pose: ToolPose, seed: np.ndarray) -> Inverse
         p_WQ = p + (R @ p_EQ if R is not None else 0.0)
         ik.AddPositionConstraint(tip, p_EQ, world, p_WQ, p_WQ)
     ik.get_mutable_prog().AddQuadraticErrorCost(np.eye(plant.num_positions()), seed, ik.q())
-    ik.get_mutable_prog().AddBoundingBoxConstraint(*SearchBox(plant, seed), ik.q())
+    ik.get_mutable_prog().AddBoundingBoxConstraint(*search_box(plant, seed), ik.q())
     return ik
 
 
@@ -149,14 +149,14 @@ def _polish(plant: MultibodyPlant, context, pose: ToolPose, theta: np.ndarray) -
 
 def _starts(plant: MultibodyPlant, seed: np.ndarray) -> list[np.ndarray]:
     """The seed, the range centres, then fixed points spread inside the search box (reproducible)."""
-    lower, upper = SearchBox(plant, seed)
+    lower, upper = search_box(plant, seed)
     lo, hi = np.where(np.isfinite(lower), lower, seed - 1.0), np.where(np.isfinite(upper), upper, seed + 1.0)
     rng = np.random.default_rng(0)
     spread = [lo + (hi - lo) * rng.uniform(0.1, 0.9, lo.size) for _ in range(STARTS - 2)]
-    return [seed, np.clip(JointRangeCentres(plant), lo, hi), *spread]
+    return [seed, np.clip(joint_range_centres(plant), lo, hi), *spread]
 
 
-def SolveToolPose(plant: MultibodyPlant, pose: ToolPose) -> np.ndarray:
+def solve_tool_pose(plant: MultibodyPlant, pose: ToolPose) -> np.ndarray:
     """θ within the joint limits with the tip at ``pose``, nearest to its seed (module docstring).
 
     Args:
@@ -166,17 +166,17 @@ def SolveToolPose(plant: MultibodyPlant, pose: ToolPose) -> np.ndarray:
         ScenarioError: naming theta0, if no θ within the limits reaches the pose (with the closest miss).
     """
     n = plant.num_positions()
-    seed = np.asarray(pose.seed, dtype=float) if len(pose.seed) else JointRangeCentres(plant)
+    seed = np.asarray(pose.seed, dtype=float) if len(pose.seed) else joint_range_centres(plant)
     if seed.shape != (n,):
         raise ScenarioError(f"theta0.seed must be {n} numbers (one per joint), got {pose.seed!r}")
-    lower, upper = SearchBox(plant, seed)
+    lower, upper = search_box(plant, seed)
     context = plant.CreateDefaultContext()
     ik = _program(plant, pose, seed)
     best: tuple[float, float] | None = None
     for start in _starts(plant, seed):
         result = Solve(ik.prog(), start)
         q = _polish(plant, context, pose, result.GetSolution(ik.q()))
-        miss = PoseResidual(plant, context, pose, q)
+        miss = pose_residual(plant, context, pose, q)
         inside = bool(np.all(q >= lower - LIMIT_TOLERANCE) and np.all(q <= upper + LIMIT_TOLERANCE))
         if inside and miss[0] <= POSITION_TOLERANCE and miss[1] <= ANGLE_TOLERANCE:
             return np.clip(q, lower, upper)
@@ -190,7 +190,7 @@ def SolveToolPose(plant: MultibodyPlant, pose: ToolPose) -> np.ndarray:
     )
 
 
-def InitialConfiguration(scenario: Scenario) -> np.ndarray:
+def initial_configuration(scenario: Scenario) -> np.ndarray:
     """θ(0): the scenario's vector, or (for "optimal") the maximizer of (29) at the trajectory's start, or
     (for a :class:`~rrc_drake.scenario.schema.ToolPose`) the inverse kinematics of the tool pose.
 
@@ -199,14 +199,14 @@ def InitialConfiguration(scenario: Scenario) -> np.ndarray:
             no θ within the joint limits reaches the tool pose.
     """
     if isinstance(scenario.theta0, ToolPose):  # inverse kinematics within the joint limits
-        return SolveToolPose(MakeControllerPlant(scenario.plant), scenario.theta0)
+        return solve_tool_pose(MakeControllerPlant(scenario.plant), scenario.theta0)
     try:
         return _initial_configuration(scenario)
     except (ValueError, np.linalg.LinAlgError, DidNotConvergeError) as e:
         raise ScenarioError(f"theta0: 'optimal' from theta0_start: {str(e).strip().splitlines()[0]}") from e
 
 
-def ScenarioKinematics(scenario: Scenario, theta_reference: np.ndarray | None = None) -> TaskKinematics:
+def scenario_kinematics(scenario: Scenario, theta_reference: np.ndarray | None = None) -> TaskKinematics:
     """The task kinematics of ``scenario`` on its own controller plant (kinematics only: positions)."""
     plant = MakeControllerPlant(scenario.plant)
     return TaskKinematics(plant, TIP_FRAME_NAME, scenario.task_frame, theta_reference)
@@ -216,16 +216,16 @@ def _initial_configuration(scenario: Scenario) -> np.ndarray:
     if not isinstance(scenario.theta0, str):
         return np.asarray(scenario.theta0, dtype=float)
     start = np.asarray(scenario.theta0_start, dtype=float)
-    kin = ScenarioKinematics(scenario, start)
+    kin = scenario_kinematics(scenario, start)
     config = next(c for c in scenario.controllers.values() if c.map == "constrained")
     objective = MakeObjective(config, kin, start)
-    result = optimal_configuration(kin, objective, TaskStart(scenario), start)
+    result = optimal_configuration(kin, objective, task_start(scenario), start)
     return result.theta
 
 
-def TaskStart(scenario: Scenario) -> np.ndarray:
+def task_start(scenario: Scenario) -> np.ndarray:
     """y at t = 0 (m): the trajectory's start x_d(0), the held orientation (x_o = 0), the tip on the wall
     surface (the force-subspace coordinates of a point of the wall, in C)."""
     frame = scenario.task_frame
     x_d0 = DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory).x_d(0.0)
-    return np.concatenate([x_d0, np.zeros(frame.l_o), WallSurfaceCoordinates(scenario)])
+    return np.concatenate([x_d0, np.zeros(frame.l_o), wall_surface_coordinates(scenario)])

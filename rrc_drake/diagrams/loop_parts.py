@@ -14,15 +14,15 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, VectorLogSink
 
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
-from rrc_drake.objectives import KinematicObjective, NullspaceBasis, make_null_space, make_objective
+from rrc_drake.objectives import KinematicObjective, NullspaceBasis, make_null_space, objective_named
 from rrc_drake.plant.arm_and_wall import ArmAndWall, MakeControllerPlant, PlantConfig, Sensors
-from rrc_drake.plant.arm_model import PayloadConfig, SetArmParameters
+from rrc_drake.plant.arm_model import PayloadConfig, set_arm_parameters
 from rrc_drake.plant.measurement import Measurements
 from rrc_drake.scenario.schema import ControllerConfig, Scenario
 from rrc_drake.systems.adaptive import AdaptiveCartesianController
 from rrc_drake.systems.fused import FusedControlSystem
-from rrc_drake.systems.maps import make_map
-from rrc_drake.systems.sensors import SliceSelector
+from rrc_drake.systems.maps import map_system
+from rrc_drake.systems.sensors import MakeSliceSelector
 
 
 class ClosedLoop(NamedTuple):
@@ -43,11 +43,11 @@ def MakeObjective(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndar
     """The kinematic objective G(θ) of a constrained controller (posture: θ_nom = θ(0) unless given)."""
     if config.objective == "posture":
         nominal = config.posture.nominal if len(config.posture.nominal) else theta0
-        return make_objective("posture", kin, nominal=nominal, weights=config.posture.weights)
-    return make_objective(config.objective, kin)
+        return objective_named("posture", kin, nominal=nominal, weights=config.posture.weights)
+    return objective_named(config.objective, kin)
 
 
-def ControllerModelConfig(scenario: Scenario) -> PlantConfig:
+def controller_model_config(scenario: Scenario) -> PlantConfig:
     """The plant the model-based maps and gravity compensation believe in: ``scenario.controller_model``,
     or by default the nominal model of ``scenario.plant`` (no payload, unit mass and damping scales), so a
     perturbed plant does not perturb the comparison controllers' model."""
@@ -56,10 +56,10 @@ def ControllerModelConfig(scenario: Scenario) -> PlantConfig:
     return dataclasses.replace(scenario.plant, payload=PayloadConfig(), mass_scale=[1.0], damping_scale=[1.0])
 
 
-def ControllerPlantFor(config: ControllerConfig, scenario: Scenario) -> MultibodyPlant | None:
+def MakeControllerPlantFor(config: ControllerConfig, scenario: Scenario) -> MultibodyPlant | None:
     """The dynamic model for the model-based maps (8), (15), (27) and gravity compensation; else None."""
     if config.gravity_compensation or config.map in MODEL_BASED_MAPS:
-        return MakeControllerPlant(ControllerModelConfig(scenario))
+        return MakeControllerPlant(controller_model_config(scenario))
     return None
 
 
@@ -70,40 +70,42 @@ MODEL_BASED_MAPS = ("min_torque", "min_kinetic_energy", "weighted_pseudoinverse"
 
 def MakeMap(config: ControllerConfig, scenario: Scenario, kin: TaskKinematics, effort_limits: np.ndarray):
     """The controller's F→T map system, clipped to the arm's effort limits [N·m]."""
-    return make_map(
+    return map_system(
         config.map,
         kin,
-        controller_plant=ControllerPlantFor(config, scenario),
+        controller_plant=MakeControllerPlantFor(config, scenario),
         rho=config.rho,
         effort_limits=effort_limits,
         gravity_compensation=config.gravity_compensation,
-        configure=lambda plant, context: SetArmParameters(plant, context, ControllerModelConfig(scenario)),
+        configure=lambda plant, context: set_arm_parameters(
+            plant, context, controller_model_config(scenario)
+        ),
     )
 
 
-def CartesianController(frame: TaskFrameConfig, config: ControllerConfig) -> AdaptiveCartesianController:
+def MakeCartesianController(frame: TaskFrameConfig, config: ControllerConfig) -> AdaptiveCartesianController:
     """The adaptive Cartesian controller (4)-(6) for the task's split (position, orientation, force)."""
     return AdaptiveCartesianController(
         frame.l, frame.j, config.position, config.force, config.period, config.orientation, frame.l_o
     )
 
 
-def NullSpace(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndarray) -> NullspaceBasis:
+def MakeNullSpace(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndarray) -> NullspaceBasis:
     """The null-space basis A of (23): the configured one; "auto" and "projected" are built at θ(0)."""
     return make_null_space(config.null_space, kin, theta0)
 
 
-def StatePrefix(builder: DiagramBuilder, controller, size: int, name: str):
+def AddStatePrefix(builder: DiagramBuilder, controller, size: int, name: str):
     """The first ``size`` entries of ``controller``'s "adaptive_state" port (its held outputs), cut in C++."""
     state = controller.GetOutputPort("adaptive_state")
     split = builder.AddNamedSystem(
-        f"{name}_from_state", SliceSelector(state.size(), [(name, size), ("rest", state.size() - size)])
+        f"{name}_from_state", MakeSliceSelector(state.size(), [(name, size), ("rest", state.size() - size)])
     )
     builder.Connect(state, split.get_input_port())
     return split.GetOutputPort(name)
 
 
-def MeasuredForce(builder: DiagramBuilder, sensors: Sensors, meas: Measurements):
+def AddMeasuredForce(builder: DiagramBuilder, sensors: Sensors, meas: Measurements):
     """The force sensor's P (j) as the controller reads it: the sensor's output, plus the force noise of
     :mod:`rrc_drake.plant.measurement` where the scenario has it (never in the logged P)."""
     P_measured = sensors.force.GetOutputPort("P")

@@ -29,13 +29,13 @@ from pydrake.systems.primitives import (
 )
 
 from rrc_drake.diagrams.loop_parts import (
-    CartesianController,
+    AddMeasuredForce,
+    AddStatePrefix,
     ClosedLoop,
+    MakeCartesianController,
     MakeMap,
+    MakeNullSpace,
     MakeObjective,
-    MeasuredForce,
-    NullSpace,
-    StatePrefix,
 )
 from rrc_drake.plant.arm_and_wall import AddSensors, ArmAndWall
 from rrc_drake.plant.measurement import AddMeasurements
@@ -67,7 +67,7 @@ def MakeModularClosedLoop(
     kin = sensors.kinematics  # shared with the maps: one kinematics evaluation per sample
 
     trajectory = builder.AddNamedSystem("trajectory", DesiredTrajectory(l_p, j, scenario.trajectory))
-    controller = builder.AddNamedSystem("cartesian_controller", CartesianController(frame, config))
+    controller = builder.AddNamedSystem("cartesian_controller", MakeCartesianController(frame, config))
     wired = {"x_d": l_p, "xdot_d": l_p, "xddot_d": l_p, "P_d": j}
     for name in (name for name, size in wired.items() if size):
         builder.Connect(trajectory.GetOutputPort(name), controller.GetInputPort(name))
@@ -79,7 +79,7 @@ def MakeModularClosedLoop(
         for name in ("o_d", "odot_d", "oddot_d"):
             builder.Connect(zero_o.get_output_port(), controller.GetInputPort(name))
     if j:
-        builder.Connect(MeasuredForce(builder, sensors, meas), controller.GetInputPort("P"))
+        builder.Connect(AddMeasuredForce(builder, sensors, meas), controller.GetInputPort("P"))
 
     hold = builder.AddNamedSystem("sample_and_hold", ZeroOrderHold(period, 2 * n))
     builder.Connect(meas.joint_state, hold.get_input_port())
@@ -88,7 +88,7 @@ def MakeModularClosedLoop(
     ftot = builder.AddNamedSystem("ftot_map", MakeMap(config, scenario, kin, arm.effort_limits))
     # F = the first m entries of the controller's state (its documented layout), cut in C++ (a Python
     # output port would cost a Python callback for the map and another for the logger at every sample).
-    F_port = StatePrefix(builder, controller, frame.m, "F")
+    F_port = AddStatePrefix(builder, controller, frame.m, "F")
     builder.Connect(F_port, ftot.GetInputPort("F"))
     builder.Connect(hold.get_output_port(), ftot.GetInputPort("joint_state"))
     builder.Connect(ftot.GetOutputPort("T"), arm.plant.get_actuation_input_port(arm.model_instance))
@@ -103,7 +103,7 @@ def MakeModularClosedLoop(
     if config.map == "constrained":
         constraint = builder.AddNamedSystem(
             "kinematic_constraint",
-            KinematicConstraint(kin, objective, null_space=NullSpace(config, kin, theta0)),
+            KinematicConstraint(kin, objective, null_space=MakeNullSpace(config, kin, theta0)),
         )
         builder.Connect(meas.joint_state, constraint.GetInputPort("joint_state"))
         r = constraint.GetOutputPort("psi").size()
@@ -115,7 +115,7 @@ def MakeModularClosedLoop(
             builder.Connect(zero.get_output_port(), constraint_controller.GetInputPort(name))
         builder.Connect(constraint.GetOutputPort("psi"), constraint_controller.GetInputPort("psi"))
         builder.Connect(constraint.GetOutputPort("psidot"), constraint_controller.GetInputPort("psidot"))
-        F_c_port = StatePrefix(builder, constraint_controller, r, "F_c")
+        F_c_port = AddStatePrefix(builder, constraint_controller, r, "F_c")
         builder.Connect(F_c_port, ftot.GetInputPort("F_c"))
         # ∂g/∂θ at θ_k, held like the joint state (it is sampled at t_k from the continuous state, and the
         # constraint controller's update reads ψ at the same θ_k, so g is evaluated once per sample).

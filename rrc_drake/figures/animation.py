@@ -1,7 +1,7 @@
 """The view a Meshcat animation opens on (``rrc-drake reproduce --animate``).
 
 Meshcat's default camera looks from far along the world x axis, so it sees the paper's planar arm (which
-moves in the world x–z plane) obliquely. :func:`FrameCamera` sets a view that shows the motion:
+moves in the world x–z plane) obliquely. :func:`frame_camera` sets a view that shows the motion:
 
 - a planar x–z arm (:func:`rrc_drake.figures.planar.is_planar_xz`): Meshcat's 2-D render mode, an orthographic
   camera on the −y side looking along +y (x to the right, z up, as in the paper's figures), framing the
@@ -27,7 +27,7 @@ from pydrake.geometry import Meshcat, Rgba
 from pydrake.math import RigidTransform
 
 from rrc_drake.figures.planar import ArmPoints, is_planar_xz, reach_limits
-from rrc_drake.scenario.schema import Scenario, WallSurfaceCoordinates
+from rrc_drake.scenario.schema import Scenario, wall_surface_coordinates
 
 #: The window aspect (width / height) the view is centred for: the size `make check-browser` renders at.
 ASPECT = 1000.0 / 700.0
@@ -63,7 +63,7 @@ def _desired_path_world(scenario: Scenario, x_d: np.ndarray | None) -> np.ndarra
             x_d.append(np.array(port.Eval(context), dtype=float))
         x_d = np.array(x_d)
     x_d = np.asarray(x_d, dtype=float).reshape(-1, frame.l_p)
-    y = np.hstack([x_d, np.tile(WallSurfaceCoordinates(scenario), (len(x_d), 1))])
+    y = np.hstack([x_d, np.tile(wall_surface_coordinates(scenario), (len(x_d), 1))])
     axes_C = np.vstack([frame.R_CW[: frame.l_p], frame.R_force])
     return frame.p_WCo + y @ axes_C
 
@@ -80,7 +80,7 @@ def _arm_points(arm: ArmPoints, theta0: np.ndarray, theta: np.ndarray | None, co
     return np.vstack(pts)
 
 
-def PlanarView(
+def planar_view(
     scenario: Scenario,
     theta0: np.ndarray,
     theta: np.ndarray | None = None,
@@ -107,7 +107,7 @@ def PlanarView(
     return center, half_h * aspect, half_h
 
 
-def SpatialView(
+def spatial_view(
     scenario: Scenario,
     theta0: np.ndarray,
     theta: np.ndarray | None = None,
@@ -132,7 +132,7 @@ def SpatialView(
     return target + distance * direction, target
 
 
-def FrameCamera(
+def frame_camera(
     meshcat: Meshcat,
     scenario: Scenario,
     theta0: np.ndarray,
@@ -155,7 +155,7 @@ def FrameCamera(
         lifted = desired + 1e-3 * np.asarray(scenario.plant.wall.unit_normal, dtype=float)
         meshcat.SetLine(DESIRED_PATH, np.asfortranarray(lifted.T), 3.0, Rgba(0.1, 0.6, 0.1, 1.0))
     if is_planar_xz(scenario, theta0):
-        center, half_w, half_h = PlanarView(scenario, theta0, theta, x_d)
+        center, half_w, half_h = planar_view(scenario, theta0, theta, x_d)
         camera = np.array([center[0], -10.0, center[1]])
         target = np.array([center[0], 0.0, center[1]])
         # 2-D mode: orthographic, looking along +Cy = +Wy; the window is given about the camera's axis.
@@ -165,8 +165,8 @@ def FrameCamera(
         meshcat.SetCameraPose(camera, target)  # the orbit controls' target too: the view stays face-on
     else:
         meshcat.ResetRenderMode()
-        camera, target = SpatialView(scenario, theta0, theta, x_d)
+        camera, target = spatial_view(scenario, theta0, theta, x_d)
         meshcat.SetCameraPose(camera, target)
 
 
-__all__ = ["FrameCamera", "PlanarView", "SpatialView"]
+__all__ = ["frame_camera", "planar_view", "spatial_view"]

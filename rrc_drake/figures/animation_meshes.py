@@ -2,7 +2,7 @@
 
 Why: Meshcat embeds each visual mesh file in every page (``Meshcat.StaticHtml``), once per geometry: the
 Panda's ten ``.dae`` files (10.5 MB, 134 000 triangles, the finger twice) made a 16.6 MB page that a browser
-opens slowly. :func:`LightenMeshes` replaces, in the Meshcat scene, every illustration geometry that is a
+opens slowly. :func:`lighten_meshes` replaces, in the Meshcat scene, every illustration geometry that is a
 ``.dae`` mesh by its decimated parts: one Wavefront ``.obj`` per material (the part's diffuse colour as the
 object's colour), with the vertices clustered on a grid of :data:`CELL_M` (vertex clustering: the vertices in
 one cell merge into their mean, triangles that collapse are dropped). Call it after the run (the visualizer
@@ -79,7 +79,7 @@ def _triangles(root: ET.Element, geometry: ET.Element, materials: dict[str, str]
         yield materials.get(tri.get("material"), tri.get("material")), positions[index]
 
 
-def ReadCollada(filename: str) -> dict[str, tuple[np.ndarray, tuple[float, ...]]]:
+def read_collada(filename: str) -> dict[str, tuple[np.ndarray, tuple[float, ...]]]:
     """material id → ((N, 3, 3) triangles in the file's frame [m], diffuse RGBA) of a Collada file."""
     root = ET.parse(filename).getroot()
     q = lambda name: _tag(root, name)  # noqa: E731
@@ -111,7 +111,7 @@ def ReadCollada(filename: str) -> dict[str, tuple[np.ndarray, tuple[float, ...]]
     return {m: (np.concatenate(t), colors.get(m, _DEFAULT_RGBA)) for m, t in parts.items()}
 
 
-def ReadStl(filename: str) -> np.ndarray:
+def read_stl(filename: str) -> np.ndarray:
     """The triangles (N, 3, 3) [the file's units] of a binary or ASCII STL file.
 
     Raises:
@@ -133,7 +133,7 @@ def ReadStl(filename: str) -> np.ndarray:
     return np.array(vertices, dtype=float).reshape(-1, 3, 3)
 
 
-def Decimate(triangles: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+def decimate(triangles: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (V, 3), faces (F, 3)) of ``triangles`` (N, 3, 3) after vertex clustering on a grid of
     ``cell`` [m]: each occupied cell's vertices merge into their mean; collapsed and repeated faces go."""
     points = triangles.reshape(-1, 3)
@@ -158,7 +158,7 @@ def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def LightParts(filename: str, cell: float = CELL_M) -> list[tuple[Path, tuple[float, ...] | None]]:
+def light_parts(filename: str, cell: float = CELL_M) -> list[tuple[Path, tuple[float, ...] | None]]:
     """The decimated ``.obj`` parts of a Collada file with their colours, or of an STL file with None (the
     geometry's own colour); written once per process."""
     global _FOLDER
@@ -168,11 +168,11 @@ def LightParts(filename: str, cell: float = CELL_M) -> list[tuple[Path, tuple[fl
             _FOLDER = tempfile.TemporaryDirectory(prefix="rrc-drake-meshes-")
         parts = []
         if Path(filename).suffix.lower() == ".stl":
-            read = [(ReadStl(filename), None)]
+            read = [(read_stl(filename), None)]
         else:
-            read = list(ReadCollada(filename).values())
+            read = list(read_collada(filename).values())
         for k, (triangles, rgba) in enumerate(read):
-            vertices, faces = Decimate(triangles, cell)
+            vertices, faces = decimate(triangles, cell)
             if len(faces):
                 path = Path(_FOLDER.name) / f"{len(_CACHE)}_{Path(filename).stem}_{k}.obj"
                 _write_obj(path, vertices, faces)
@@ -181,7 +181,7 @@ def LightParts(filename: str, cell: float = CELL_M) -> list[tuple[Path, tuple[fl
     return _CACHE[key]
 
 
-def LightenMeshes(meshcat: Meshcat, scene_graph: SceneGraph, cell: float = CELL_M) -> int:
+def lighten_meshes(meshcat: Meshcat, scene_graph: SceneGraph, cell: float = CELL_M) -> int:
     """Replaces each ``.dae`` illustration mesh in ``meshcat`` by its decimated parts, and each ``.stl`` one
     (which Meshcat does not draw at all: the xArm7's visuals) by its decimated ``.obj`` (module docstring).
 
@@ -195,7 +195,7 @@ def LightenMeshes(meshcat: Meshcat, scene_graph: SceneGraph, cell: float = CELL_
         if not isinstance(shape, Mesh) or shape.extension() not in LIGHTENED or not shape.source().is_path():
             continue
         try:
-            parts = LightParts(str(shape.source().path()), cell)
+            parts = light_parts(str(shape.source().path()), cell)
         except (ET.ParseError, KeyError, ValueError, AttributeError, StopIteration, OSError):
             continue  # a file this reader does not cover stays as it is
         frame = inspector.GetName(inspector.GetFrameId(geometry)).replace("::", "/")
@@ -212,4 +212,4 @@ def LightenMeshes(meshcat: Meshcat, scene_graph: SceneGraph, cell: float = CELL_
     return replaced
 
 
-__all__ = ["CELL_M", "Decimate", "LightParts", "LightenMeshes", "ReadCollada", "ReadStl"]
+__all__ = ["CELL_M", "decimate", "light_parts", "lighten_meshes", "read_collada", "read_stl"]

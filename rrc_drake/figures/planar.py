@@ -491,9 +491,9 @@ def _configurations(
     frame = scenario.task_frame
     desired = None
     if frame.l_p and "x_d" in first.signals:
-        from rrc_drake.scenario.schema import WallSurfaceCoordinates
+        from rrc_drake.scenario.schema import wall_surface_coordinates
 
-        y = np.hstack([first.signals["x_d"], np.tile(WallSurfaceCoordinates(scenario), (len(first.t), 1))])
+        y = np.hstack([first.signals["x_d"], np.tile(wall_surface_coordinates(scenario), (len(first.t), 1))])
         axes_C = np.vstack([frame.R_CW[: frame.l_p], frame.R_force])
         desired = (frame.p_WCo + y @ axes_C)[:, [0, 2]]
         every = np.vstack([every, desired])
@@ -602,7 +602,7 @@ def manipulability_events(
 def _manipulability_figure(scenario: Scenario, runs: dict[str, RunResult], title: str, path: Path) -> None:
     """w(t) of every run and w_max(x_d(t)) on an axis from 0, their ratio on its own axis; the measure
     named, with eq. (28)'s joint-angle value at the same θ(0)."""
-    from rrc_drake.diagrams.initial_pose import ScenarioKinematics
+    from rrc_drake.diagrams.initial_pose import scenario_kinematics
     from rrc_drake.objectives import Manipulability, SerialChainKinematics
 
     first = next(iter(runs.values()))
@@ -610,7 +610,7 @@ def _manipulability_figure(scenario: Scenario, runs: dict[str, RunResult], title
         (c.objective for c in scenario.controllers.values() if c.map == "constrained"),
         "manipulability_absolute",
     )
-    state0 = SerialChainKinematics(ScenarioKinematics(scenario)).evaluate(first.theta0)
+    state0 = SerialChainKinematics(scenario_kinematics(scenario)).evaluate(first.theta0)
     w_abs0 = Manipulability("absolute").evaluate(state0, order=0).G
     w_joint0 = Manipulability("joint").evaluate(state0, order=0).G
     if objective == "manipulability_joint":

@@ -37,7 +37,7 @@ from rrc_drake.figures.planar import (
 )
 from rrc_drake.metrics import RunResult
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
-from rrc_drake.plant.arm_model import TIP_FRAME_NAME, EffortLimits
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME, plant_effort_limits
 from rrc_drake.scenario.schema import Scenario
 
 
@@ -126,7 +126,7 @@ def write_spatial_figures(scenario: Scenario, runs: dict[str, RunResult], folder
     """The figures of the module docstring for one spatial scenario, as ``folder/<name>_<kind>.png``."""
     folder.mkdir(parents=True, exist_ok=True)
     name = scenario.name
-    limits = EffortLimits(MakeControllerPlant(scenario.plant))
+    limits = plant_effort_limits(MakeControllerPlant(scenario.plant))
     first = next(iter(runs.values()))
 
     _tip_path(scenario, runs, folder / f"{name}_tip_path.png")

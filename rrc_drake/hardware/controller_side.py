@@ -37,11 +37,11 @@ from rrc_drake.hardware.messages import TorqueCommandSender, diagram_utime, wall
 from rrc_drake.hardware.safety import SafetyFilter
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
-from rrc_drake.plant.arm_model import TIP_FRAME_NAME, EffortLimits
+from rrc_drake.plant.arm_model import TIP_FRAME_NAME, plant_effort_limits
 from rrc_drake.scenario.hardware import HardwareConfig
 from rrc_drake.scenario.schema import Scenario, ScenarioError
 from rrc_drake.systems.fused import FusedControlSystem
-from rrc_drake.systems.sensors import SliceSelector
+from rrc_drake.systems.sensors import MakeSliceSelector
 
 
 @dataclass
@@ -116,7 +116,7 @@ class _TimedFusedControlSystem(FusedControlSystem):
         return status
 
 
-def CheckHardware(scenario: Scenario, controller_name: str) -> list[str]:
+def check_hardware(scenario: Scenario, controller_name: str) -> list[str]:
     """What stops ``controller_name`` of ``scenario`` from running on the LCM protocol, one line each."""
     hw: HardwareConfig = scenario.hardware
     errors = hw.validate()
@@ -153,7 +153,7 @@ def MakeControlSystem(
         the system, its kinematics, the arm's effort limits [N·m].
     """
     plant = MakeControllerPlant(scenario.plant)  # kinematics (and the effort limits) of the model
-    effort = EffortLimits(plant)
+    effort = plant_effort_limits(plant)
     kin = TaskKinematics(plant, TIP_FRAME_NAME, scenario.task_frame, theta0)
     control = MakeFusedControlSystem(
         scenario, controller_name, kin, effort, theta0, force_source, system_class=_TimedFusedControlSystem
@@ -181,7 +181,7 @@ def MakeControllerSide(
     Raises:
         ScenarioError: every problem, one line each.
     """
-    errors = CheckHardware(scenario, controller_name)
+    errors = check_hardware(scenario, controller_name)
     if errors:
         raise ScenarioError("\n".join(errors))
     hw: HardwareConfig = scenario.hardware
@@ -232,7 +232,7 @@ def MakeControllerSide(
         b.Connect(force.GetOutputPort("P"), control.GetInputPort("measured_force"))
     state = control.GetOutputPort("control_state")
     split = b.AddNamedSystem(
-        "T_from_state", SliceSelector(state.size(), [("T", n), ("rest", state.size() - n)])
+        "T_from_state", MakeSliceSelector(state.size(), [("T", n), ("rest", state.size() - n)])
     )
     b.Connect(state, split.get_input_port())
     lower, upper = kin.plant.GetPositionLowerLimits(), kin.plant.GetPositionUpperLimits()
@@ -280,7 +280,7 @@ def MakeControllerSide(
     return side
 
 
-def CommandZeroTorque(side: ControllerSide, utime: int = 0) -> None:
+def command_zero_torque(side: ControllerSide, utime: int = 0) -> None:
     """Publishes one zero-torque command on the command channel (after a stop, before exiting)."""
     msg = lcmt_panda_command()
     msg.utime = int(utime)
@@ -292,7 +292,7 @@ def CommandZeroTorque(side: ControllerSide, utime: int = 0) -> None:
     side.lcm.Publish(side.hardware.command_channel, msg.encode())
 
 
-def AdvanceSafely(simulator, side: ControllerSide, duration: float) -> tuple[str, float]:
+def advance_safely(simulator, side: ControllerSide, duration: float) -> tuple[str, float]:
     """Runs ``simulator`` to ``duration``; after a stop, Ctrl-C or the end, commands zero torque once.
 
     Returns:
@@ -303,9 +303,9 @@ def AdvanceSafely(simulator, side: ControllerSide, duration: float) -> tuple[str
     try:
         status = simulator.AdvanceTo(duration)
     except KeyboardInterrupt:
-        CommandZeroTorque(side, round(context.get_time() * 1e6))
+        command_zero_torque(side, round(context.get_time() * 1e6))
         raise
-    CommandZeroTorque(side, round(context.get_time() * 1e6))
+    command_zero_torque(side, round(context.get_time() * 1e6))
     if status.reason() != status.ReturnReason.kReachedBoundaryTime:
         return status.message(), context.get_time()
     return "", context.get_time()

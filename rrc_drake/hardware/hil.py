@@ -23,17 +23,17 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem
 
-from rrc_drake.diagrams.initial_pose import ScenarioKinematics
-from rrc_drake.hardware.controller_side import AdvanceSafely, ControllerSide, MakeControllerSide
+from rrc_drake.diagrams.initial_pose import scenario_kinematics
+from rrc_drake.hardware.controller_side import ControllerSide, MakeControllerSide, advance_safely
 from rrc_drake.hardware.robot_side import (
     MakeRobotSide,
-    PublishRestingStatus,
     RobotSide,
-    SetRobotInitialState,
+    publish_resting_status,
+    set_robot_initial_state,
 )
 from rrc_drake.metrics import RunResult
 from rrc_drake.scenario.schema import FAST_SIMULATOR, Scenario
-from rrc_drake.simulation.simulate import ConfigureIntegrator, SampledAt
+from rrc_drake.simulation.simulate import configure_integrator, sampled_at
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
 
@@ -65,7 +65,7 @@ def MakeHil(scenario: Scenario, controller_name: str, theta0: np.ndarray, lcm_ur
     return diagram, robot, controller, lcm
 
 
-def RunHil(
+def run_hil(
     scenario: Scenario,
     controller_name: str,
     theta0: np.ndarray,
@@ -82,18 +82,18 @@ def RunHil(
     """
     diagram, robot, controller, lcm = MakeHil(scenario, controller_name, theta0)
     simulator = Simulator(diagram)
-    ConfigureIntegrator(simulator, FAST_SIMULATOR)  # the fast configuration's integrator, as simulate's
+    configure_integrator(simulator, FAST_SIMULATOR)  # the fast configuration's integrator, as simulate's
     if monitor is not None:
         simulator.set_monitor(monitor)
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
-    SetRobotInitialState(robot, context, scenario, theta0)
+    set_robot_initial_state(robot, context, scenario, theta0)
     duration = scenario.duration if duration is None else duration
     start = time.perf_counter()
-    PublishRestingStatus(robot, lcm, theta0)
+    publish_resting_status(robot, lcm, theta0)
     lcm.HandleSubscriptions(0)
     simulator.Initialize()
-    reason, t_end = AdvanceSafely(simulator, controller, duration)
+    reason, t_end = advance_safely(simulator, controller, duration)
     stopped = t_end if reason else None
     wall = time.perf_counter() - start
     logs = {}
@@ -114,7 +114,7 @@ def RunHil(
     )
 
 
-def HilRunResult(run: HilRun, scenario: Scenario, controller_name: str) -> RunResult:
+def hil_run_result(run: HilRun, scenario: Scenario, controller_name: str) -> RunResult:
     """The HIL run as a :class:`RunResult` of the robot's truth, so ``compute_metrics`` gives the numbers
     ``simulate`` gives: y from the plant's logged state (the controller's kinematic model), P the plant's
     contact force, T the command the controller sent (row k: the command in effect over [t_k, t_{k+1}))."""
@@ -122,10 +122,10 @@ def HilRunResult(run: HilRun, scenario: Scenario, controller_name: str) -> RunRe
     t = run.logs["robot.state.t"]
     state = run.logs["robot.state"]
     n = run.controller.n
-    kin = ScenarioKinematics(scenario, run.controller.theta0)
+    kin = scenario_kinematics(scenario, run.controller.theta0)
     y = np.array([kin.evaluate(x[:n]).y for x in state])
     trajectory = DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory)
-    x_d, P_d = SampledAt(trajectory.x_d, t, frame.l_p), SampledAt(trajectory.P_d, t, frame.j)
+    x_d, P_d = sampled_at(trajectory.x_d, t, frame.l_p), sampled_at(trajectory.P_d, t, frame.j)
     P = run.logs["robot.P"] if frame.j else np.zeros((len(t), 0))
     T = np.zeros((len(t), n))
     sent = run.logs["controller.T_command"]  # logged at t_k: the command published at t_{k−1} + offset
@@ -157,7 +157,7 @@ def HilRunResult(run: HilRun, scenario: Scenario, controller_name: str) -> RunRe
     return result
 
 
-def SimulateEquivalent(scenario: Scenario, controller_name: str) -> Scenario:
+def simulate_equivalent(scenario: Scenario, controller_name: str) -> Scenario:
     """The in-process scenario that a HIL run of ``controller_name`` should match: where the robot adds
     gravity (``hardware.robot_compensates_gravity``), the same g(q) of the nominal model as the controller's
     gravity compensation (the simulated firmware and ``gravity_compensation`` use one model)."""

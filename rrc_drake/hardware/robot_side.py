@@ -28,11 +28,11 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder, Discrete
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import Adder, Demultiplexer, LogVectorOutput, VectorLogSink
 
-from rrc_drake.diagrams.loop_parts import ControllerModelConfig
+from rrc_drake.diagrams.loop_parts import controller_model_config
 from rrc_drake.hardware.force import FtSensorPublisher
 from rrc_drake.hardware.messages import LibfrankaTorqueFilter
 from rrc_drake.plant.arm_and_wall import AddArmAndWall, ArmAndWall, MakeControllerPlant
-from rrc_drake.plant.arm_model import SetArmParameters
+from rrc_drake.plant.arm_model import set_arm_parameters
 from rrc_drake.scenario.hardware import HardwareConfig
 from rrc_drake.scenario.schema import Scenario
 from rrc_drake.systems.sensors import ContactForceSensor
@@ -102,7 +102,7 @@ def MakeRobotSide(scenario: Scenario, lcm: DrakeLcmInterface, theta0: np.ndarray
     if hw.robot_compensates_gravity:
         gravity = b.AddNamedSystem(
             "firmware_gravity",
-            GravityCompensation(MakeControllerPlant(ControllerModelConfig(scenario)), period, theta0),
+            GravityCompensation(MakeControllerPlant(controller_model_config(scenario)), period, theta0),
         )
         b.Connect(state, gravity.get_input_port())
         total = b.AddNamedSystem("command_plus_gravity", Adder(2, n))
@@ -145,18 +145,18 @@ def MakeRobotSide(scenario: Scenario, lcm: DrakeLcmInterface, theta0: np.ndarray
     return RobotSide(diagram, arm, loggers, hw)
 
 
-def SetRobotInitialState(
+def set_robot_initial_state(
     robot: RobotSide, root_context: Context, scenario: Scenario, theta0: np.ndarray
 ) -> None:
     """The plant at rest at θ(0), with the scenario's physical parameters (mass scale)."""
     plant = robot.arm.plant
     context = plant.GetMyMutableContextFromRoot(root_context)
-    SetArmParameters(plant, context, scenario.plant)
+    set_arm_parameters(plant, context, scenario.plant)
     plant.SetPositions(context, robot.arm.model_instance, theta0)
     plant.SetVelocities(context, robot.arm.model_instance, np.zeros(len(theta0)))
 
 
-def PublishRestingStatus(robot: RobotSide, lcm: DrakeLcmInterface, theta0: np.ndarray) -> None:
+def publish_resting_status(robot: RobotSide, lcm: DrakeLcmInterface, theta0: np.ndarray) -> None:
     """One status of the robot at rest at θ(0), as a running driver has published before any controller
     connects (a controller's first sample then has a status to read)."""
     n = len(theta0)

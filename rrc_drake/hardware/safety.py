@@ -17,7 +17,7 @@ and it shapes every command (its output, a function of the controller's held tor
 
 The runtime monitor's limits (joint speed, torque norm, contact force, chatter) stay in the controller system,
 as in simulation. After a stop the caller commands zero torque once and sends nothing more
-(:func:`rrc_drake.hardware.controller_side.CommandZeroTorque`).
+(:func:`rrc_drake.hardware.controller_side.command_zero_torque`).
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ which this project does not depend on, and the matrices here are tiny (m ≤ 6, 
 - :mod:`~rrc_drake.kernels.constraint`: the optimality constraint (23) g = A ∂G/∂θ and ∂g/∂θ in one call.
 - :mod:`~rrc_drake.kernels.dynamics`: the controller model's H, V_cc = C(θ, θ̇)θ̇ and G of the same chain
   (composite rigid bodies, Newton–Euler); its constants:
-  :func:`rrc_drake.systems.dynamics_model.dynamics_constants`.
+  :func:`rrc_drake.systems.dynamics_model.read_dynamics_constants`.
 
 The first call of each kernel compiles it (LLVM); ``cache=True`` stores the machine code next to the
 source, so later processes load it.

@@ -24,7 +24,12 @@ import numpy as np
 from numba import njit
 
 from rrc_drake.kernels.linalg import lu_solve
-from rrc_drake.kernels.objectives import first_derivatives, manipulability, partitioned_times, projected_times
+from rrc_drake.kernels.objectives import (
+    first_derivatives,
+    manipulability_terms,
+    partitioned_times,
+    projected_times,
+)
 
 TERM_MANIPULABILITY, TERM_QUADRATIC = 0, 1
 NULL_PARTITIONED, NULL_PROJECTED = 0, 1
@@ -66,7 +71,7 @@ def objective_derivatives(q, J, dJ, a, J_W, R, terms, count, grad, hess):  # pra
         coef = d[1]
         if d[0] == TERM_MANIPULABILITY:
             L = d[3 : 3 + n * n].reshape((n, n))
-            w = manipulability(J, dJ, a, J_W, R, L, 2, g_t, h_t)
+            w = manipulability_terms(J, dJ, a, J_W, R, L, 2, g_t, h_t)
             if not w > d[2]:  # w ≤ min_value, or J̃J̃ᵀ singular (−1)
                 return False
         else:
@@ -110,7 +115,7 @@ def _partitioned_inverse(J, max_condition, J1inv):  # pragma: no cover
 
 
 @njit(cache=True)
-def optimality_constraint(
+def optimality_constraint_terms(
     q, J, J_W, a, S_v, S_w, orientation, terms, count, null_kind, B, max_condition, g, dg
 ):  # pragma: no cover
     """g = A ∂G/∂θ (23) into ``g`` (r) and ∂g/∂θ into ``dg`` (r×n) at θ = q; returns 0 or a FALLBACK_*

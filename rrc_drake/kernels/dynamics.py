@@ -5,7 +5,7 @@ after joint i, X_{C_{i−1} C_i}(q_i) = X_pre[i] · X_{F_i M_i}(q_i) · X_post[i
 one rigid body, the joint's child body with every body welded to it, given by its spatial inertia about
 C_i's origin, expressed in C_i: ``inertia[i]`` = [m, m c (3), I_xx, I_yy, I_zz, I_xy, I_xz, I_yz] (c the
 centre of mass, I the rotational inertia about C_i's origin; built by
-:func:`rrc_drake.systems.dynamics_model.dynamics_constants`).
+:func:`rrc_drake.systems.dynamics_model.read_dynamics_constants`).
 
 Spatial vectors are [angular; linear] in C_i about its origin (Featherstone's). With E = R_{C_{i−1}C_i}ᵀ and
 r = p_{C_{i−1}C_i}, a motion vector is carried from C_{i−1} to C_i as [E ω; E(u − r × ω)] and a force back as

@@ -99,7 +99,7 @@ def contract_second_derivatives(a, J_W, V, out):  # pragma: no cover
 
 
 @njit(cache=True)
-def manipulability(J, dJ, a, J_W, R, L, order, grad, hess):  # pragma: no cover
+def manipulability_terms(J, dJ, a, J_W, R, L, order, grad, hess):  # pragma: no cover
     """w (returned) and, for order ≥ 1 / 2, ∂w/∂θ into ``grad`` and ∂²w/∂θ² into ``hess``. Returns −1.0 if
     J̃J̃ᵀ is singular."""
     m, n = J.shape

@@ -33,7 +33,7 @@ from numba import njit
 
 from rrc_drake.kernels import maps
 from rrc_drake.kernels.chain import chain_kinematics, task_coordinates
-from rrc_drake.kernels.constraint import optimality_constraint
+from rrc_drake.kernels.constraint import optimality_constraint_terms
 from rrc_drake.kernels.laws import force_law, tracking_law
 from rrc_drake.kernels.layout import (
     B_AXES,
@@ -440,7 +440,7 @@ def constraint_step(q, cf, ci, gdg):  # pragma: no cover
     a = np.ascontiguousarray(Jw.T)  # the world joint axes (revolute joints)
     dg = np.empty((r, n))
     psi = np.empty(r)
-    status = optimality_constraint(
+    status = optimality_constraint_terms(
         q, J, Jv, a,
         _block(cf, ci, B_CON_SV).reshape((m, 3)), _block(cf, ci, B_CON_SW).reshape((m, 3)), ci[I_CON_ORIENT],
         _block(cf, ci, B_CON_TERMS), ci[I_CON_TERMS], ci[I_CON_NULL],

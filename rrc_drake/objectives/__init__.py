@@ -8,7 +8,7 @@ Modules, each importing only the ones before it:
 - :mod:`~rrc_drake.objectives.tensors`: exact derivative tensors of a serial revolute chain's tip
   kinematics, :class:`ChainState`, :class:`SerialChainKinematics` (and the array layouts used throughout).
 - :mod:`~rrc_drake.objectives.measures`: objectives G(θ) (:class:`Manipulability`, ...),
-  :func:`make_objective`.
+  :func:`objective_named`.
 - :mod:`~rrc_drake.objectives.null_space`: null-space bases A(θ), :func:`make_null_space`.
 - :mod:`~rrc_drake.objectives.constraint`: g = A ∂G/∂θ (23) and ∂g/∂θ, :class:`OptimalityConstraint`.
 - :mod:`~rrc_drake.objectives.optimal`: :func:`optimal_configuration` (29), :func:`max_manipulability_along`.
@@ -23,7 +23,7 @@ from rrc_drake.objectives.measures import (
     ObjectiveValue,
     PostureObjective,
     WeightedSum,
-    make_objective,
+    objective_named,
     planar_absolute_angle_transform,
 )
 from rrc_drake.objectives.null_space import (
@@ -36,7 +36,7 @@ from rrc_drake.objectives.null_space import (
 from rrc_drake.objectives.optimal import (
     DidNotConvergeError,
     ObjectiveProfile,
-    OptimalConfiguration,
+    OptimumResult,
     max_manipulability_along,
     optimal_configuration,
 )
@@ -63,8 +63,8 @@ __all__ = [
     "NullspaceBasis",
     "ObjectiveProfile",
     "ObjectiveValue",
-    "OptimalConfiguration",
     "OptimalityConstraint",
+    "OptimumResult",
     "PartitionedNullspace",
     "PostureObjective",
     "ProjectedNullspace",
@@ -72,8 +72,8 @@ __all__ = [
     "WeightedSum",
     "constraint_and_jacobian",
     "make_null_space",
-    "make_objective",
     "max_manipulability_along",
+    "objective_named",
     "optimal_configuration",
     "planar_absolute_angle_transform",
     "tip_derivative_tensors",

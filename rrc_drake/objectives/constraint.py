@@ -109,7 +109,7 @@ def constraint_and_jacobian(
 @dataclass
 class PackedConstraint:
     """An :class:`OptimalityConstraint`'s constants for the compiled kernel
-    :func:`rrc_drake.kernels.constraint.optimality_constraint` (its module docstring has the layout)."""
+    :func:`rrc_drake.kernels.constraint.optimality_constraint_terms` (its module docstring has the layout)."""
 
     S_v: np.ndarray  # (m×3): J = S_v J_W + S_w aᵀ
     S_w: np.ndarray  # (m×3), zeros without orientation rows

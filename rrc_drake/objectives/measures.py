@@ -104,7 +104,7 @@ class Manipulability(KinematicObjective):
         grad = np.empty(n) if order >= 1 else _EMPTY
         hess = np.empty((n, n)) if order >= 2 else _EMPTY2
         dJ = state.dJ if order >= 1 else np.empty((state.m, n, n))
-        w = kernels.manipulability(
+        w = kernels.manipulability_terms(
             np.ascontiguousarray(state.J),
             np.ascontiguousarray(dJ),
             state.a_c,
@@ -235,7 +235,7 @@ class PostureObjective(KinematicObjective):
         return ObjectiveValue(G, grad, self._hess.copy() if order >= 2 else None)
 
 
-#: Objectives by name (:func:`make_objective`).
+#: Objectives by name (:func:`objective_named`).
 OBJECTIVE_NAMES: dict[str, str] = {
     "manipulability_absolute": "w = √det(J_φ J_φᵀ), J_φ = J S⁻¹ (planar arms: absolute link angles; the "
     "paper's Sim. 2)",
@@ -245,7 +245,7 @@ OBJECTIVE_NAMES: dict[str, str] = {
 }
 
 
-def make_objective(
+def objective_named(
     name: str,
     kinematics: TaskKinematics | None = None,
     *,

@@ -24,7 +24,7 @@ class DidNotConvergeError(RuntimeError):
 
 
 @dataclass
-class OptimalConfiguration:
+class OptimumResult:
     """Result of :func:`optimal_configuration`.
 
     Attributes:
@@ -93,7 +93,7 @@ def optimal_configuration(
     max_saddle_escapes: int = 3,
     saddle_step: float = 0.05,
     raise_on_failure: bool = True,
-) -> OptimalConfiguration:
+) -> OptimumResult:
     """Maximize G(θ) subject to f(θ) = y* (20): integrate (29) with a tip correction, then polish with Newton.
 
     Flow (explicit Euler, pseudo-time step ``step``): θ̇ = [I − J⁺J] ∂G/∂θ + J⁺ K (y* − f(θ)), K =
@@ -114,7 +114,7 @@ def optimal_configuration(
         raise_on_failure: raise :class:`DidNotConvergeError` instead of returning ``converged=False``.
 
     Returns:
-        :class:`OptimalConfiguration`; ``converged`` requires ‖g‖ ≤ ``g_tol``, the tip error ≤ ``tip_tol``
+        :class:`OptimumResult`; ``converged`` requires ‖g‖ ≤ ``g_tol``, the tip error ≤ ``tip_tol``
         and (with Newton) a local maximum.
     """
     constraint = OptimalityConstraint(kinematics, objective, null_space)
@@ -205,7 +205,7 @@ def optimal_configuration(
         )
     else:
         message += "converged" + (f" after {escapes} saddle escapes" if escapes else "")
-    result = OptimalConfiguration(
+    result = OptimumResult(
         theta=q.copy(),
         g_norm=g_norm,
         tip_error=tip_err,

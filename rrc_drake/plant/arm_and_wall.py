@@ -45,13 +45,13 @@ from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 from rrc_drake.plant.arm_model import (
     AddArmModel,
     ArmModelConfig,
-    ArmModelNotes,
-    CheckArm,
-    EffortLimits,
-    SetArmParameters,
     TipConfig,
+    arm_model_notes,
+    check_arm,
+    plant_effort_limits,
+    set_arm_parameters,
 )
-from rrc_drake.plant.motors import CheckReflectedInertia
+from rrc_drake.plant.motors import check_reflected_inertia
 from rrc_drake.systems.sensors import ContactForceSensor, TaskSpaceSensor
 
 
@@ -125,7 +125,7 @@ class PlantConfig(ArmModelConfig):
 
     def __post_init__(self) -> None:
         self.tip.__post_init__()
-        CheckReflectedInertia(self.reflected_inertia)
+        check_reflected_inertia(self.reflected_inertia)
         if not (np.isfinite(self.time_step) and self.time_step >= 0):
             raise ValueError(f"plant.time_step must be >= 0 [s], got {self.time_step!r}")
         g = np.asarray(self.gravity, dtype=float)
@@ -160,17 +160,17 @@ def _contact_material(stiffness: float, time_step: float, friction: float = 0.0)
     return props
 
 
-def ConfigKey(config) -> str:
+def config_key(config) -> str:
     """A text that equal configurations share (every field, nested dataclasses included): the key under
     which what was built for a configuration is kept."""
     return repr(dataclasses.asdict(config))
 
 
-#: The configurations whose model passed :func:`ValidateArmAndWall` in this process.
+#: The configurations whose model passed :func:`validate_arm_and_wall` in this process.
 _VALIDATED: set[str] = set()
 
 
-def ValidateArmAndWall(config: PlantConfig) -> None:
+def validate_arm_and_wall(config: PlantConfig) -> None:
     """The checks :func:`AddArmAndWall` makes before it touches a builder, once per configuration: the
     wall's and the tip's numbers, and the arm built into a detached probe (:func:`_validate_model`).
 
@@ -179,7 +179,7 @@ def ValidateArmAndWall(config: PlantConfig) -> None:
     """
     config.__post_init__()
     config.wall.__post_init__()
-    key = ConfigKey(config)
+    key = config_key(config)
     if key not in _VALIDATED:
         _validate_model(config)
         _VALIDATED.add(key)
@@ -195,8 +195,8 @@ def _validate_model(config: PlantConfig) -> None:
     probe.RegisterAsSourceForSceneGraph(probe_scene_graph)
     AddArmModel(probe, config, config.link_collisions)
     probe.Finalize()
-    CheckArm(probe, config)
-    SetArmParameters(probe, probe.CreateDefaultContext(), config)  # mass_scale's size and values
+    check_arm(probe, config)
+    set_arm_parameters(probe, probe.CreateDefaultContext(), config)  # mass_scale's size and values
 
 
 #: A callback that adds bodies, frames, geometry or welds to the plant before it is finalized.
@@ -271,7 +271,7 @@ def AddArmAndWall(
             frame, or bad numbers. Nothing is added to ``builder`` then.
     """
     config = config or PlantConfig()
-    ValidateArmAndWall(config)  # a failure must leave the caller's builder untouched
+    validate_arm_and_wall(config)  # a failure must leave the caller's builder untouched
     plant_config = MultibodyPlantConfig(
         time_step=config.time_step,
         # Outputs (contact results) from the current state, not from the last step's sample.
@@ -296,8 +296,10 @@ def AddArmAndWall(
         before_finalize(plant, scene_graph, instance)
     plant.Finalize()
     _filter_collisions(plant, scene_graph, instance, wall, sphere, config.link_collisions)
-    notes = ArmModelNotes(config)
-    return ArmAndWall(plant, scene_graph, instance, tip, tip.body(), radius, EffortLimits(plant), notes)
+    notes = arm_model_notes(config)
+    return ArmAndWall(
+        plant, scene_graph, instance, tip, tip.body(), radius, plant_effort_limits(plant), notes
+    )
 
 
 class Sensors(NamedTuple):
@@ -355,12 +357,12 @@ def MakeControllerPlant(config: PlantConfig | None = None) -> MultibodyPlant:
     :data:`~rrc_drake.plant.arm_model.TIP_FRAME_NAME`.
 
     Used for kinematics by the model-free systems (positions only) and for the dynamic model by the
-    comparison maps (8), (15), (27) only. Built once per configuration (:func:`ConfigKey`) and shared: a
+    comparison maps (8), (15), (27) only. Built once per configuration (:func:`config_key`) and shared: a
     finalized plant is not changed by its users, each of which keeps a Context of its own (parameters such
     as ``mass_scale`` live there).
     """
     config = config or PlantConfig()
-    key = ConfigKey(config)
+    key = config_key(config)
     plant = _CONTROLLER_PLANTS.pop(key, None)
     if plant is None:
         plant = MultibodyPlant(0.0)
@@ -378,11 +380,11 @@ __all__ = [
     "AddSensors",
     "ArmAndWall",
     "BeforeFinalize",
-    "ConfigKey",
     "MakeControllerPlant",
     "PlantConfig",
     "Sensors",
     "TipConfig",
-    "ValidateArmAndWall",
     "WallConfig",
+    "config_key",
+    "validate_arm_and_wall",
 ]

@@ -19,7 +19,7 @@ The model contract (what a model file needs, and what this module supplies):
   ones Drake's contact reads); otherwise it is left out of the parsed text, so any mesh format loads
   (:mod:`rrc_drake.plant.model_geometry`). Visual geometry is always loaded.
 - Drake's parser warnings are captured on every parse and summarized once per model file, one line per
-  kind (:mod:`rrc_drake.plant.model_notes`, :func:`ArmModelNotes`): joint friction and URDF gear
+  kind (:mod:`rrc_drake.plant.model_notes`, :func:`arm_model_notes`): joint friction and URDF gear
   reductions are among what Drake does not simulate. ``reflected_inertia`` supplies the motors' inertia.
 - The tip is declared by the scenario (:class:`TipConfig`): a frame of the model and an offset in it. The
   project adds a frame :data:`TIP_FRAME_NAME` at that point (the end-effector point E of the task) and, in
@@ -54,9 +54,9 @@ from pydrake.systems.framework import Context
 
 from rrc_drake import FOUR_LINK_URDF
 from rrc_drake.console import first_line
-from rrc_drake.plant.model_geometry import CheckCollisionMeshes, ParseModel
-from rrc_drake.plant.model_notes import NotesFor, ParseOnce
-from rrc_drake.plant.motors import SetReflectedInertia
+from rrc_drake.plant.model_geometry import check_collision_meshes, parse_model
+from rrc_drake.plant.model_notes import notes_for, parse_once
+from rrc_drake.plant.motors import set_reflected_inertia
 
 #: The frame the project adds at the task's end-effector point E (the tip frame's origin plus the offset).
 TIP_FRAME_NAME = "rrc_tip"
@@ -162,7 +162,7 @@ class ArmModelConfig:
         base: where the model's root body is welded to the world, if the model leaves it free.
         payload: a point mass fixed to the tip frame (physical variation; none by default).
         mass_scale: the links' masses and inertias scaled by this factor: one number for every link, or
-            one per moving link (n, from the base). Applied to a plant's context (:func:`SetArmParameters`).
+            one per moving link (n, from the base). Applied to a plant's context (:func:`set_arm_parameters`).
         damping_scale: the joints' viscous damping scaled by this factor: one number, or one per joint.
         reflected_inertia: the motors' inertia reflected through their gears, ρ²·I_r [kg·m²], added to
             each joint's diagonal of the mass matrix (Drake's actuator rotor inertia and gear ratio): one
@@ -203,7 +203,7 @@ def MakeParser(plant: MultibodyPlant) -> Parser:
     return parser
 
 
-def ResolveModelFile(model_file: str, parser: Parser | None = None) -> Path:
+def resolve_model_file(model_file: str, parser: Parser | None = None) -> Path:
     """The file that ``model_file`` (a path or a ``package://`` / ``file://`` URL) names.
 
     Raises:
@@ -344,11 +344,11 @@ def AddArmModel(
             plant.reflected_inertia, plant.tip.frame).
     """
     parser = MakeParser(plant)
-    path = ResolveModelFile(config.model_file, parser)
+    path = resolve_model_file(config.model_file, parser)
     if link_collisions:
-        CheckCollisionMeshes(path, config.model_file)
+        check_collision_meshes(path, config.model_file)
     try:
-        models = ParseOnce(path, lambda: ParseModel(parser, path, link_collisions))
+        models = parse_once(path, lambda: parse_model(parser, path, link_collisions))
     except Exception as e:  # Drake raises RuntimeError with the parser's message
         hint = ""
         if "MakeConvexHull" in str(e):  # a collision mesh Drake's contact cannot read
@@ -366,20 +366,20 @@ def AddArmModel(
     _lock_joints(plant, instance, config)
     _add_missing_actuators(plant, instance, path)
     _scale_damping(plant, instance, config.damping_scale)
-    SetReflectedInertia(plant, _moving_joints(plant, instance), config.reflected_inertia)
+    set_reflected_inertia(plant, _moving_joints(plant, instance), config.reflected_inertia)
     tip = _add_tip_frame(plant, instance, config.tip)
     _add_payload(plant, instance, tip, config.payload)
     return instance, tip
 
 
-def ArmModelNotes(config: ArmModelConfig) -> tuple[str, ...]:
+def arm_model_notes(config: ArmModelConfig) -> tuple[str, ...]:
     """What the simulation makes of the model, for the run's report: the summary of Drake's parser
     warnings about the model file (:mod:`.model_notes`, once per file) and the reflected inertia given."""
-    path = ResolveModelFile(config.model_file)
-    notes = NotesFor(path)
+    path = resolve_model_file(config.model_file)
+    notes = notes_for(path)
     if notes is None:  # not parsed yet in this process: parse it once (no SceneGraph, no geometry)
         AddArmModel(MultibodyPlant(0.0), config)
-        notes = NotesFor(path) or ()
+        notes = notes_for(path) or ()
     if config.reflected_inertia:
         values = ", ".join(f"{v:.4g}" for v in config.reflected_inertia)
         notes += (f"reflected rotor inertia [{values}] kg·m² added to the joints (plant.reflected_inertia)",)
@@ -423,7 +423,7 @@ def _add_payload(
     plant.WeldFrames(tip, body.body_frame(), X_TP)
 
 
-def SetArmParameters(plant: MultibodyPlant, context: Context, config: ArmModelConfig) -> None:
+def set_arm_parameters(plant: MultibodyPlant, context: Context, config: ArmModelConfig) -> None:
     """Scales the moving links' masses and inertias in ``context`` by ``config.mass_scale``.
 
     The links are the child bodies of the n moving joints, from the base; a scale multiplies the whole
@@ -447,7 +447,7 @@ def SetArmParameters(plant: MultibodyPlant, context: Context, config: ArmModelCo
         body.SetSpatialInertiaInBodyFrame(context, scaled)
 
 
-def CheckArm(plant: MultibodyPlant, config: ArmModelConfig) -> None:
+def check_arm(plant: MultibodyPlant, config: ArmModelConfig) -> None:
     """What the controllers rely on, on a finalized plant of the arm: n one-dof joints, each actuated once.
 
     Raises:
@@ -470,7 +470,7 @@ def CheckArm(plant: MultibodyPlant, config: ArmModelConfig) -> None:
         )
 
 
-def EffortLimits(plant: MultibodyPlant) -> np.ndarray:
+def plant_effort_limits(plant: MultibodyPlant) -> np.ndarray:
     """The actuators' effort limits per joint velocity (n,) [N·m or N]; +∞ for none."""
     limits = np.full(plant.num_velocities(), math.inf)
     for i in plant.GetJointActuatorIndices():

@@ -9,7 +9,7 @@ systems, so it costs no Python callback per sample:
     RandomSource·σ_P ──► force noise, added to P by the force sensor's consumer (the controller)
 
 Noise is white Gaussian, sampled at the controller period (one value per sample), from ``RandomSource``
-systems whose state lives in the Context: :func:`InitializeMeasurements` seeds it with ``seed``
+systems whose state lives in the Context: :func:`initialize_measurements` seeds it with ``seed``
 (``Diagram.SetRandomContext``), so a run is deterministic per seed. The delay holds the measurements for
 ``delay_samples`` controller periods (0: none); it starts full of the initial measurement. The runtime
 monitor and the loggers of the physical signals read the plant itself, never the measurements.
@@ -92,7 +92,7 @@ def _noise(builder: DiagramBuilder, name: str, stds: np.ndarray, period: float) 
     return gain.get_output_port()
 
 
-def _Delay(period: float, d: int, model) -> System:
+def _delay(period: float, d: int, model) -> System:
     """A latency of d ≥ 1 controller samples: the controller's update at t_k reads the value sampled at
     t_{k−d}. A system updated at t_k is read at t_k before its own update, which adds one sample: d = 1 is a
     ZeroOrderHold, d ≥ 2 a DiscreteTimeDelay of d − 1 steps. ``model``: a vector size or an AbstractValue.
@@ -124,11 +124,11 @@ def AddMeasurements(
         force_noise = _noise(builder, "force", np.full(j, float(config.force_noise_std)), period)
     joint_delay = contact_delay = None
     if config.delay_samples:
-        joint_delay = builder.AddNamedSystem("joint_state_delay", _Delay(period, config.delay_samples, 2 * n))
+        joint_delay = builder.AddNamedSystem("joint_state_delay", _delay(period, config.delay_samples, 2 * n))
         builder.Connect(state, joint_delay.get_input_port())
         state = joint_delay.get_output_port()
         contact_delay = builder.AddNamedSystem(
-            "contact_results_delay", _Delay(period, config.delay_samples, contact.Allocate())
+            "contact_results_delay", _delay(period, config.delay_samples, contact.Allocate())
         )
         builder.Connect(contact, contact_delay.get_input_port())
         contact = contact_delay.get_output_port()
@@ -136,7 +136,7 @@ def AddMeasurements(
     return Measurements(state, contact, force_noise, joint_delay, contact_delay, trivial)
 
 
-def InitializeMeasurements(
+def initialize_measurements(
     diagram: Diagram, context: Context, measurements: Measurements, config: SensorConfig
 ) -> None:
     """Seeds the noise (before anything else is set: it randomizes the whole context)."""
@@ -144,7 +144,7 @@ def InitializeMeasurements(
         diagram.SetRandomContext(context, RandomGenerator(int(config.seed)))
 
 
-def FillDelays(measurements: Measurements, context: Context, x0: np.ndarray) -> None:
+def fill_delays(measurements: Measurements, context: Context, x0: np.ndarray) -> None:
     """Starts the joint-state delay full of the initial measurement x0 = [θ(0); 0] (not θ = 0)."""
     delay = measurements.joint_delay
     if delay is not None:

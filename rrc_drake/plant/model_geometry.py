@@ -70,7 +70,7 @@ def _links_with_collisions(root: ET.Element) -> list[tuple[ET.Element, ET.Elemen
     return [(link, c) for link in root.iter("link") for c in link.findall("collision")]
 
 
-def TextWithoutCollisions(path: Path) -> tuple[str, str] | None:
+def text_without_collisions(path: Path) -> tuple[str, str] | None:
     """The model's text without its ``<collision>`` elements, and its file type ("urdf" or "sdf"); None if
     the file has none to remove (or is not a URDF/SDFormat file): parse the file itself then."""
     file_type = _FILTERED_TYPES.get(path.suffix.lower())
@@ -84,7 +84,7 @@ def TextWithoutCollisions(path: Path) -> tuple[str, str] | None:
     return ET.tostring(root, encoding="unicode"), file_type
 
 
-def CheckCollisionMeshes(path: Path, model_file: str) -> None:
+def check_collision_meshes(path: Path, model_file: str) -> None:
     """For ``plant.link_collisions: true``: every collision mesh must be one Drake's contact reads.
 
     Raises:
@@ -109,14 +109,14 @@ def CheckCollisionMeshes(path: Path, model_file: str) -> None:
         )
 
 
-def ParseModel(parser: Parser, path: Path, link_collisions: bool) -> list[ModelInstanceIndex]:
+def parse_model(parser: Parser, path: Path, link_collisions: bool) -> list[ModelInstanceIndex]:
     """Parses the model at ``path``, with its collision geometry only if ``link_collisions`` (module
-    docstring; :func:`CheckCollisionMeshes` comes first then).
+    docstring; :func:`check_collision_meshes` comes first then).
 
     Raises:
         RuntimeError: Drake's, for a model it cannot parse.
     """
-    stripped = None if link_collisions else TextWithoutCollisions(path)
+    stripped = None if link_collisions else text_without_collisions(path)
     if stripped is None:
         return parser.AddModels(str(path))
     text, file_type = stripped

@@ -3,7 +3,7 @@
 Drake's parser warns once per element (each joint's friction, each transmission's reduction), and every
 plant of the arm is parsed anew (the validation probe, the simulated plant, each controller plant). Here
 every parse runs with the warnings captured instead of printed; the first parse of a file keeps them, as
-one line per kind with what it means for the simulation (:func:`Summarize`), for the run's report
+one line per kind with what it means for the simulation (:func:`summarize`), for the run's report
 (``ArmAndWall.model_notes``, ``model_notes`` in metrics.json).
 """
 
@@ -45,16 +45,16 @@ def _captured() -> Iterator[list[str]]:
         logger.removeFilter(collect)
 
 
-def ParseOnce(path: Path, parse: Callable[[], T]) -> T:
+def parse_once(path: Path, parse: Callable[[], T]) -> T:
     """Runs ``parse`` (a parse of the model file ``path``) with Drake's warnings captured; the first
-    successful parse of ``path`` keeps their summary (:func:`NotesFor`)."""
+    successful parse of ``path`` keeps their summary (:func:`notes_for`)."""
     with _captured() as messages:
         result = parse()
-    _NOTES.setdefault(str(Path(path).resolve()), tuple(Summarize(messages)))
+    _NOTES.setdefault(str(Path(path).resolve()), tuple(summarize(messages)))
     return result
 
 
-def NotesFor(path: Path) -> tuple[str, ...] | None:
+def notes_for(path: Path) -> tuple[str, ...] | None:
     """The summary kept for the model file ``path``, or None if it has not been parsed in this process."""
     return _NOTES.get(str(Path(path).resolve()))
 
@@ -110,7 +110,7 @@ _KINDS: tuple[tuple[str, Callable[[int, list[str]], str]], ...] = (
 )
 
 
-def Summarize(messages: list[str]) -> list[str]:
+def summarize(messages: list[str]) -> list[str]:
     """One line per kind of warning, with its count and what it means for the simulation; a warning of no
     known kind is kept in Drake's words with its count."""
     counts: Counter[str] = Counter()

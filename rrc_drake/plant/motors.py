@@ -11,7 +11,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Joint
 
 
-def CheckReflectedInertia(value: list[float], n: int | None = None) -> np.ndarray:
+def check_reflected_inertia(value: list[float], n: int | None = None) -> np.ndarray:
     """``plant.reflected_inertia`` as numbers ≥ 0 [kg·m²]: one, or n (one per actuated joint) if n is given.
 
     Raises:
@@ -30,7 +30,7 @@ def CheckReflectedInertia(value: list[float], n: int | None = None) -> np.ndarra
     return v
 
 
-def SetReflectedInertia(plant: MultibodyPlant, joints: list[Joint], value: list[float]) -> None:
+def set_reflected_inertia(plant: MultibodyPlant, joints: list[Joint], value: list[float]) -> None:
     """Each of ``joints`` (the arm's moving joints, from the base; not finalized) gets, on its actuator,
     rotor inertia I_r = the given reflected inertia and gear ratio ρ = 1.
 
@@ -39,7 +39,7 @@ def SetReflectedInertia(plant: MultibodyPlant, joints: list[Joint], value: list[
     the product matters, so the data sheet's rotor inertia × gear ratio² is stored with ρ = 1. An empty
     list keeps the model's own values (none for a plain URDF).
     """
-    inertia = CheckReflectedInertia(value, len(joints))
+    inertia = check_reflected_inertia(value, len(joints))
     if inertia.size == 0:
         return
     actuators = {

@@ -169,7 +169,7 @@ FAST_SIMULATOR = SimulatorSettings(integrator="runge_kutta3", accuracy=1e-4, max
 
 @dataclass
 class ToolPose:
-    """θ(0) given as a pose of the tool, solved by inverse kinematics (``initial_pose.SolveToolPose``).
+    """θ(0) given as a pose of the tool, solved by inverse kinematics (``initial_pose.solve_tool_pose``).
 
     Attributes:
         tool_position: the tip point E (``plant.tip``: its frame's origin plus the offset) in world [m], 3
@@ -310,10 +310,10 @@ class ErrorCollector:
         raise ScenarioError(*shown)
 
 
-def WallSurfaceCoordinates(scenario: Scenario) -> np.ndarray:
+def wall_surface_coordinates(scenario: Scenario) -> np.ndarray:
     """z_C of the wall surface (j): the force-subspace coordinates, in C, of a point on the wall.
 
-    A tip on the surface has y_C = [x; WallSurfaceCoordinates(scenario)] (for the paper's wall, z_C = 0).
+    A tip on the surface has y_C = [x; wall_surface_coordinates(scenario)] (for the paper's wall, z_C = 0).
     """
     frame = scenario.task_frame
     return frame.R_force @ (np.asarray(scenario.plant.wall.point, dtype=float) - frame.p_WCo)
@@ -427,7 +427,7 @@ def _check_kind(where: str, c: ControllerConfig, frame: TaskFrameConfig, n: int 
         raise ScenarioError(f"{where}.{c.kind}.{first_line(e)}") from e
 
 
-def ValidateScenario(scenario: Scenario, num_joints: int | None = None) -> None:
+def validate_scenario(scenario: Scenario, num_joints: int | None = None) -> None:
     """Checks the fields that the dataclasses alone cannot; raises :class:`ScenarioError` naming the field.
 
     Every problem is reported (:class:`ErrorCollector`): the checks of independent fields all run.
@@ -646,7 +646,7 @@ def _check_simulator(errors: ErrorCollector, s: Scenario) -> None:
                 )
 
 
-def ControllerAcceptance(scenario: Scenario, controller: str) -> tuple[dict, dict, str]:
+def controller_acceptance(scenario: Scenario, controller: str) -> tuple[dict, dict, str]:
     """(upper bounds, lower bounds, note) that judge ``controller``'s run: the scenario's ``acceptance``
     with the controller's own added (and overriding); for a controller whose ``expected_status`` documents
     a divergence, its own bounds only (the note says so)."""
@@ -703,7 +703,7 @@ def _check_acceptance(s: Scenario) -> None:
                         "manipulability objective"
                     )
     for name in s.controllers:
-        upper, lower, _ = ControllerAcceptance(s, name)
+        upper, lower, _ = controller_acceptance(s, name)
         for key in sorted(set(upper) & set(lower)):
             if lower[key] > upper[key]:
                 raise ScenarioError(
@@ -742,12 +742,12 @@ def ReadScenario(*, filename: str | Path | None = None, data: str | None = None)
 
 def LoadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:
     """Loads a :class:`Scenario` from a YAML file or string (:func:`ReadScenario`) and validates its fields
-    (:func:`ValidateScenario`). It reads text only and builds no plant: the checks that need the model are
+    (:func:`validate_scenario`). It reads text only and builds no plant: the checks that need the model are
     :func:`rrc_drake.checks.LoadChecked`'s.
 
     Raises:
         ScenarioError: a missing file, malformed YAML, an unknown field or a bad value, naming it.
     """
     scenario = ReadScenario(filename=filename, data=data)
-    ValidateScenario(scenario)
+    validate_scenario(scenario)
     return scenario

@@ -1,10 +1,10 @@
-"""Running a closed loop: :func:`~rrc_drake.simulation.simulate.SimulateClosedLoop` (Drake's Simulator,
+"""Running a closed loop: :func:`~rrc_drake.simulation.simulate.simulate_closed_loop` (Drake's Simulator,
 the integrator of the scenario, the runtime monitor's stop), the streamed logs, and the analyses of a run
 (the manipulability along it).
 
 May import: rrc_drake.diagrams and everything below it. Never a check, the hardware path, figures or a job.
 """
 
-from rrc_drake.simulation.simulate import SimulateClosedLoop
+from rrc_drake.simulation.simulate import simulate_closed_loop
 
-__all__ = ["SimulateClosedLoop"]
+__all__ = ["simulate_closed_loop"]

@@ -9,7 +9,7 @@ a held signal (:data:`HELD_SIGNALS`) is the value computed at t_{i−1}: a held 
 and the value computed at the last log time comes from its port at the end (or, if the run ended on that
 sample, whose update did not happen, the previous row repeats).
 
-The caller (``SimulateClosedLoop``) names each aligned chunk's signals, feeds them to the full-rate metrics
+The caller (``simulate_closed_loop``) names each aligned chunk's signals, feeds them to the full-rate metrics
 (:class:`~rrc_drake.metrics.FullRateMetrics`) and keeps one row in ``simulator.log_decimation`` for the
 RunResult, in a :class:`LogStore`:
 
@@ -21,8 +21,8 @@ RunResult, in a :class:`LogStore`:
   (``RunResult.view``).
 
 Reading a long signal through its memory map makes its pages resident (they count in the process's memory),
-so the project's own readers go through :func:`ReadRows` / :func:`IterRows` (plain file reads, a block at a
-time), and :func:`WriteNpz` packs the files into an ``.npz`` block by block.
+so the project's own readers go through :func:`read_rows` / :func:`iter_rows` (plain file reads, a block at a
+time), and :func:`write_npz` packs the files into an ``.npz`` block by block.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ IN_MEMORY_ROWS = 20_000
 #: The rows of a long run's plotting view (``RunResult.view``): a figure of a run of more than
 #: IN_MEMORY_ROWS stored rows plots one in s = ⌈rows / VIEW_ROWS⌉ (5000 points: more than a figure's pixels).
 VIEW_ROWS = 5_000
-#: Bytes per block when a signal file is read or packed (:func:`IterRows`, :func:`WriteNpz`).
+#: Bytes per block when a signal file is read or packed (:func:`iter_rows`, :func:`write_npz`).
 BLOCK_BYTES = 1024**2
 
 
@@ -111,13 +111,13 @@ class LogCollector:
         return t, out, repeated
 
 
-def StoredRows(duration: float, period: float, decimation: int) -> int:
+def count_stored_rows(duration: float, period: float, decimation: int) -> int:
     """The rows a complete run stores: samples 0, d, 2d, … of the floor(duration/h) + 1 samples."""
     samples = math.floor(duration / period + 1e-9) + 1
     return -(-samples // int(decimation))
 
 
-def ViewStride(rows: int) -> int:
+def choose_view_stride(rows: int) -> int:
     """One stored row in s for the plotting view: 1 for a run of at most IN_MEMORY_ROWS rows (its figures
     show every sample), else s = ⌈rows / VIEW_ROWS⌉."""
     return 1 if rows <= IN_MEMORY_ROWS else -(-int(rows) // VIEW_ROWS)
@@ -234,13 +234,13 @@ class LogStore:
     ``folder`` plus a thinned view in memory.
 
     Args:
-        rows: the rows a complete run stores (:func:`StoredRows`), for the view's stride.
+        rows: the rows a complete run stores (:func:`count_stored_rows`), for the view's stride.
         folder: the signals' folder, or None: in memory.
     """
 
     def __init__(self, decimation: int, rows: int, folder: Path | None) -> None:
         self.folder = None if folder is None else Path(folder)
-        self.view_stride = ViewStride(rows)
+        self.view_stride = choose_view_stride(rows)
         self._rows = Thinned(decimation) if folder is None else SignalFiles(folder, decimation)
         # On disk, a long run's view is kept as it streams (reading it back would map the files).
         on_disk_and_long = folder is not None and self.view_stride > 1
@@ -270,7 +270,7 @@ def _file_backed(value: np.ndarray) -> tuple[str, int] | None:
     return value.filename, value.offset
 
 
-def ReadRows(value: np.ndarray, start: int, stop: int) -> np.ndarray:
+def read_rows(value: np.ndarray, start: int, stop: int) -> np.ndarray:
     """Rows [start, stop) of ``value`` as an array in memory; read from the file for a memory-mapped signal
     (so the map's pages do not become resident)."""
     start, stop = max(0, start), min(len(value), stop)
@@ -287,16 +287,16 @@ def ReadRows(value: np.ndarray, start: int, stop: int) -> np.ndarray:
     return data.reshape((stop - start, *value.shape[1:]))
 
 
-def IterRows(value: np.ndarray, rows: int | None = None) -> Iterator[tuple[int, np.ndarray]]:
+def iter_rows(value: np.ndarray, rows: int | None = None) -> Iterator[tuple[int, np.ndarray]]:
     """(first row, block) over ``value`` in blocks of ``rows`` rows (default: about :data:`BLOCK_BYTES`)."""
     if rows is None:
         row_bytes = max(value.nbytes // max(len(value), 1), 1)
         rows = max(1, BLOCK_BYTES // row_bytes)
     for start in range(0, len(value), rows):
-        yield start, ReadRows(value, start, start + rows)
+        yield start, read_rows(value, start, start + rows)
 
 
-def WriteNpz(path: Path, signals: dict[str, np.ndarray], compresslevel: int = 1) -> None:
+def write_npz(path: Path, signals: dict[str, np.ndarray], compresslevel: int = 1) -> None:
     """``signals`` into an ``.npz`` (what ``numpy.savez_compressed`` writes: a zip of one ``.npy`` per name),
     a block at a time: a memory-mapped signal is copied from its file, never loaded whole. Deflate level 1:
     logs compress little more at higher levels and long runs pack several times faster."""

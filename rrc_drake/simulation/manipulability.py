@@ -4,20 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from rrc_drake.diagrams.initial_pose import ScenarioKinematics
+from rrc_drake.diagrams.initial_pose import scenario_kinematics
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.metrics import RunResult
 from rrc_drake.objectives import (
     KinematicObjective,
     SerialChainKinematics,
-    make_objective,
     max_manipulability_along,
+    objective_named,
 )
 from rrc_drake.scenario.schema import (
     Scenario,
-    WallSurfaceCoordinates,
+    wall_surface_coordinates,
 )
-from rrc_drake.simulation.logs import IterRows
+from rrc_drake.simulation.logs import iter_rows
 
 
 def manipulability_objective(scenario: Scenario) -> tuple[TaskKinematics, KinematicObjective] | None:
@@ -29,8 +29,8 @@ def manipulability_objective(scenario: Scenario) -> tuple[TaskKinematics, Kinema
     ]
     if not configs:
         return None
-    kin = ScenarioKinematics(scenario)
-    return kin, make_objective(configs[0].objective, kin)
+    kin = scenario_kinematics(scenario)
+    return kin, objective_named(configs[0].objective, kin)
 
 
 def manipulability_series(
@@ -39,7 +39,7 @@ def manipulability_series(
     """w(θ(t)): the objective along a logged joint trajectory (read a block at a time: it may be on disk)."""
     chain = SerialChainKinematics(kin)
     w = np.empty(len(theta))
-    for start, block in IterRows(theta):
+    for start, block in iter_rows(theta):
         w[start : start + len(block)] = [objective.evaluate(chain.evaluate(q), order=0).G for q in block]
     return w
 
@@ -57,7 +57,7 @@ def wmax_series(
     along x, checked by multi-start at every tenth point (:func:`max_manipulability_along`).
     """
     idx = np.unique(np.linspace(0, len(run.t) - 1, WMAX_SAMPLES).astype(int))
-    z_surface = WallSurfaceCoordinates(scenario)
+    z_surface = wall_surface_coordinates(scenario)
     targets = np.hstack([run.signals["x_d"][idx], np.tile(z_surface, (len(idx), 1))])
     profile = max_manipulability_along(kin, objective, targets, theta0, check_every=10)
     return idx, profile.best_values

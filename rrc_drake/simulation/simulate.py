@@ -2,7 +2,7 @@
 streamed and aligned, the metrics' full-rate sums accumulated as the run goes.
 
 Loggers: Drake publishes a logger at t_k *before* the discrete updates at t_k, so a held signal logged at
-t_k is the value held over [t_{k−1}, t_k). :func:`SimulateClosedLoop` aligns the held signals (T, F, F_c)
+t_k is the value held over [t_{k−1}, t_k). :func:`simulate_closed_loop` aligns the held signals (T, F, F_c)
 to the sample at which they were computed: row k is the value applied over [t_k, t_{k+1})
 (docs/sampling-and-logs.md).
 """
@@ -25,18 +25,18 @@ from rrc_drake.diagrams.loop_parts import (
     ClosedLoop,
 )
 from rrc_drake.metrics import FullRateMetrics, RunResult
-from rrc_drake.plant.arm_model import SetArmParameters
-from rrc_drake.plant.measurement import FillDelays, InitializeMeasurements
+from rrc_drake.plant.arm_model import set_arm_parameters
+from rrc_drake.plant.measurement import fill_delays, initialize_measurements
 from rrc_drake.scenario.schema import (
     FIXED_STEP_INTEGRATORS,
     Scenario,
     ScenarioError,
     SimulatorSettings,
 )
-from rrc_drake.simulation.logs import CHUNK_SAMPLES, IN_MEMORY_ROWS, LogCollector, LogStore, StoredRows
+from rrc_drake.simulation.logs import CHUNK_SAMPLES, IN_MEMORY_ROWS, LogCollector, LogStore, count_stored_rows
 
 
-def ConfigureIntegrator(simulator: Simulator, settings: SimulatorSettings) -> None:
+def configure_integrator(simulator: Simulator, settings: SimulatorSettings) -> None:
     """The integrator of ``settings``: the scheme, its max step and, for the error-controlled schemes, the
     target accuracy.
 
@@ -51,7 +51,7 @@ def ConfigureIntegrator(simulator: Simulator, settings: SimulatorSettings) -> No
         simulator.get_mutable_integrator().set_target_accuracy(settings.accuracy)
 
 
-def SimulateClosedLoop(
+def simulate_closed_loop(
     loop: ClosedLoop,
     scenario: Scenario,
     log_folder: Path | str | None = None,
@@ -73,17 +73,17 @@ def SimulateClosedLoop(
     """
     simulator = Simulator(loop.diagram)
     settings = scenario.simulator
-    ConfigureIntegrator(simulator, settings)
+    configure_integrator(simulator, settings)
     context = simulator.get_mutable_context()
     if loop.measurements is not None:  # first: seeding the noise randomizes the whole context
-        InitializeMeasurements(loop.diagram, context, loop.measurements, scenario.sensors)
+        initialize_measurements(loop.diagram, context, loop.measurements, scenario.sensors)
     plant = loop.arm.plant
     plant_context = plant.GetMyContextFromRoot(context)
-    SetArmParameters(plant, plant_context, scenario.plant)  # mass_scale (context parameters)
+    set_arm_parameters(plant, plant_context, scenario.plant)  # mass_scale (context parameters)
     plant.SetPositions(plant_context, loop.arm.model_instance, loop.theta0)
     plant.SetVelocities(plant_context, loop.arm.model_instance, np.zeros(len(loop.theta0)))
     if loop.measurements is not None:
-        FillDelays(loop.measurements, context, np.concatenate([loop.theta0, np.zeros(len(loop.theta0))]))
+        fill_delays(loop.measurements, context, np.concatenate([loop.theta0, np.zeros(len(loop.theta0))]))
     # The joint-state hold starts at the initial state (its default, θ = 0, is a singular pose).
     if loop.fused is None and loop.diagram.HasSubsystemNamed("sample_and_hold"):  # (baselines: none)
         hold = loop.diagram.GetSubsystemByName("sample_and_hold")
@@ -99,14 +99,14 @@ def SimulateClosedLoop(
     period = scenario.controllers[loop.controller_name].period
     collector = LogCollector(loop.loggers)
     full = FullRateMetrics(loop.theta0, scenario.settle_time, loop.arm.effort_limits)
-    rows = StoredRows(scenario.duration, period, settings.log_decimation)
-    folder, temporary = _LogFolder(log_folder, in_memory, rows)
+    rows = count_stored_rows(scenario.duration, period, settings.log_decimation)
+    folder, temporary = _log_folder(log_folder, in_memory, rows)
     thin = LogStore(settings.log_decimation, rows, folder)
 
     def consume(t: np.ndarray, rows: dict, final: dict | None = None) -> None:
         """Names one aligned chunk's signals, adds every sample to the metrics, keeps 1 in d."""
         if len(t):
-            named = _NamedSignals(loop, scenario, t, rows, final)
+            named = _named_signals(loop, scenario, t, rows, final)
             full.add(named)
             thin.add(named)
 
@@ -134,7 +134,7 @@ def SimulateClosedLoop(
     if repeated and loop.fused is not None and full.samples:
         # The run ended on this sample, whose update did not happen: the held rows repeat the one before;
         # the measured y, P, ψ are those of the final state, as a sensor on the plant would log them.
-        final = loop.fused.Measure(loop.fused.GetMyContextFromRoot(context))
+        final = loop.fused.measure_now(loop.fused.GetMyContextFromRoot(context))
     consume(t, rows, final)
     result = RunResult(
         scenario.name,
@@ -156,7 +156,7 @@ def SimulateClosedLoop(
     return result
 
 
-def _LogFolder(log_folder: Path | str | None, in_memory: bool | None, rows: int) -> tuple[Path | None, bool]:
+def _log_folder(log_folder: Path | str | None, in_memory: bool | None, rows: int) -> tuple[Path | None, bool]:
     """(the folder of a run's signal files or None: in memory, whether it is a temporary one)."""
     if in_memory or (in_memory is None and log_folder is None and rows <= IN_MEMORY_ROWS):
         return None, False
@@ -165,7 +165,7 @@ def _LogFolder(log_folder: Path | str | None, in_memory: bool | None, rows: int)
     return Path(tempfile.mkdtemp(prefix="rrc-drake-logs-")), True
 
 
-def _NamedSignals(
+def _named_signals(
     loop: ClosedLoop, scenario: Scenario, t: np.ndarray, rows: dict[str, np.ndarray], final: dict | None
 ) -> dict[str, np.ndarray]:
     """The named signals of aligned log rows (the diagram's logger names, E_p, E_o, E_f, θ, θ̇).
@@ -178,13 +178,13 @@ def _NamedSignals(
     if loop.fused is not None:
         # The fused system logs its samples (y_k, P_k, F_k, T_k …) in one state vector; x_d, P_d are the
         # trajectory's functions of time, evaluated at the log times.
-        signals.update(loop.fused.Unpack(signals.pop("control_state")))
+        signals.update(loop.fused.unpack_signals(signals.pop("control_state")))
         for key, value in (final or {}).items():
             signals[key] = signals[key].copy()
             signals[key][-1] = value
         traj = loop.fused.trajectory
-        signals["x_d"] = SampledAt(traj.x_d, t, frame.l_p)
-        signals["P_d"] = SampledAt(traj.P_d, t, frame.j)
+        signals["x_d"] = sampled_at(traj.x_d, t, frame.l_p)
+        signals["P_d"] = sampled_at(traj.P_d, t, frame.j)
     for name in ("P", "P_d", "x_d"):  # a subspace of size 0 has no sensor, no set-point and no logger
         signals.setdefault(name, np.zeros((len(t), 0)))
     # Tracking errors E_p = x_d − x, E_f = P_d − P from the logged signals (the same numbers as Adder/Gain
@@ -199,7 +199,7 @@ def _NamedSignals(
     return signals
 
 
-def SampledAt(fn, t: np.ndarray, size: int) -> np.ndarray:
+def sampled_at(fn, t: np.ndarray, size: int) -> np.ndarray:
     """fn(t_i) for every log time, into one (len(t), size) array (no list of small arrays)."""
     out = np.empty((len(t), size))
     for i, ti in enumerate(t):
@@ -207,6 +207,8 @@ def SampledAt(fn, t: np.ndarray, size: int) -> np.ndarray:
     return out
 
 
-def RunScenario(scenario: Scenario, controller_name: str, theta0: np.ndarray | None = None) -> RunResult:
+def simulate_controller(
+    scenario: Scenario, controller_name: str, theta0: np.ndarray | None = None
+) -> RunResult:
     """Builds and simulates one controller of ``scenario``."""
-    return SimulateClosedLoop(MakeClosedLoop(scenario, controller_name, theta0), scenario)
+    return simulate_closed_loop(MakeClosedLoop(scenario, controller_name, theta0), scenario)

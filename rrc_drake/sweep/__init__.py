@@ -28,7 +28,7 @@ A sweep file (paths relative to it)::
 An override sets a field of the scenario's YAML document at its dotted path, creating mappings as needed
 (``controllers.wp.rho``; a part that meets a list is an index: ``plant.gravity.1``); the key ``scenario``
 picks another scenario file for that run. The document is loaded as ``rrc-drake simulate`` loads a file
-(``LoadScenario``, ``CheckScenario``, θ(0), ``CheckPlausible``): every run's scenario is checked before the
+(``LoadScenario``, ``check_scenario``, θ(0), ``check_plausible``): every run's scenario is checked before the
 first run starts, and a bad override exits 2 naming it, e.g. ``rrc-drake: error: sweep grid
 'plant.wall.stifness' = 5000.0: scenario: plant.wall.stifness: unknown key; plant.wall has stiffness, ...``.
 

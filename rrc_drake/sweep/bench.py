@@ -24,7 +24,7 @@ from pathlib import Path
 from rrc_drake.sweep.engine import SweepOutcome, run_sweep
 from rrc_drake.sweep.folder import SweepFolder, spec_sha256
 from rrc_drake.sweep.spec import Sweep, expand
-from rrc_drake.sweep.worker import run_one, warm_up
+from rrc_drake.sweep.worker import prepare_worker, run_one
 
 __all__ = ["bench_sweep", "format_bench"]
 
@@ -58,7 +58,7 @@ def _pool_pass(jobs: list[dict], workers: int) -> tuple[float, float]:
     """Wall time of the same runs in a plain process pool (no scheduler), its processes started and warm:
     what this machine's cores give at that moment, the reference for the engine's speedup."""
     with ProcessPoolExecutor(
-        workers, mp_context=multiprocessing.get_context("spawn"), initializer=warm_up
+        workers, mp_context=multiprocessing.get_context("spawn"), initializer=prepare_worker
     ) as pool:
         list(pool.map(time.sleep, [0.5] * workers))  # every process started (and warmed up) first
         start = time.perf_counter()

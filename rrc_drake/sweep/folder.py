@@ -34,7 +34,7 @@ import os
 from pathlib import Path
 from types import TracebackType
 
-from rrc_drake.outputs import FirstExistingFolder
+from rrc_drake.outputs import first_existing_folder
 from rrc_drake.sweep.spec import Run, Sweep, SweepError
 
 __all__ = ["LOCK", "MANIFEST", "RESULTS", "SweepFolder", "spec_sha256"]
@@ -94,7 +94,7 @@ class SweepFolder:
 
     def _check_path(self) -> None:
         path, text = self.path, self.text
-        existing = FirstExistingFolder(path, text, _error)
+        existing = first_existing_folder(path, text, _error)
         if not os.access(existing, os.W_OK | os.X_OK):
             what = "it" if existing == path else f"{str(existing)!r}"
             raise _error(text, f"cannot write into {what} (permission denied)")

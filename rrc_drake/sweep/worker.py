@@ -29,14 +29,14 @@ from collections import OrderedDict
 import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
-__all__ = ["WMAX_CACHE_SIZE", "WarmUp", "run_one", "simulate_metrics", "warm_up"]
+__all__ = ["WMAX_CACHE_SIZE", "WarmUp", "prepare_worker", "run_one", "simulate_metrics"]
 
 #: w_max profiles kept per worker process.
 WMAX_CACHE_SIZE = 8
 _WMAX: OrderedDict[str, tuple[np.ndarray, np.ndarray]] = OrderedDict()
 
 
-def warm_up(ignore_sigint: bool = False) -> int:
+def prepare_worker(ignore_sigint: bool = False) -> int:
     """Imports what a run needs (so the first run's time is its own). With ``ignore_sigint`` (a worker of
     the sweep's own LocalCluster, whose stderr is the sweep's), it ignores SIGINT, so that Ctrl-C reaches
     only the sweep's process, which then closes the cluster, and Python warnings, as ``rrc-drake`` does
@@ -54,7 +54,8 @@ def warm_up(ignore_sigint: bool = False) -> int:
 
 
 class WarmUp(WorkerPlugin):
-    """:func:`warm_up` on every worker, also on those that join later (a nanny restarting a killed one)."""
+    """:func:`prepare_worker` on every worker, also on those that join later (a nanny restarting a killed
+    one)."""
 
     def __init__(self, ignore_sigint: bool = False) -> None:
         self.ignore_sigint = ignore_sigint
@@ -62,7 +63,7 @@ class WarmUp(WorkerPlugin):
     def setup(self, worker) -> None:
         import threading
 
-        warm_up(self.ignore_sigint and threading.current_thread() is threading.main_thread())
+        prepare_worker(self.ignore_sigint and threading.current_thread() is threading.main_thread())
 
 
 def _wmax_key(scenario, run, theta0: np.ndarray, objective_name: str) -> str:
@@ -107,31 +108,31 @@ def _manipulability(scenario, run, theta0: np.ndarray) -> tuple[np.ndarray | Non
 
 def simulate_metrics(text: str, controller: str) -> dict:
     """The metrics of one controller of the scenario YAML ``text``, as ``rrc-drake simulate`` writes them."""
-    from rrc_drake.checks.input import CheckModel
+    from rrc_drake.checks.input import check_model
     from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-    from rrc_drake.diagrams.initial_pose import InitialConfiguration
+    from rrc_drake.diagrams.initial_pose import initial_configuration
     from rrc_drake.metrics import acceptance_verdict, compute_metrics
     from rrc_drake.plant.arm_and_wall import MakeControllerPlant
-    from rrc_drake.plant.arm_model import ArmModelNotes, EffortLimits
-    from rrc_drake.scenario.schema import FAST_SIMULATOR, ControllerAcceptance, ReadScenario
-    from rrc_drake.simulation.simulate import SimulateClosedLoop
+    from rrc_drake.plant.arm_model import arm_model_notes, plant_effort_limits
+    from rrc_drake.scenario.schema import FAST_SIMULATOR, ReadScenario, controller_acceptance
+    from rrc_drake.simulation.simulate import simulate_closed_loop
 
     # The sweep checked this text (LoadChecked, in sweep.validate) before any worker ran it.
-    scenario, _ = CheckModel(ReadScenario(data=text))
-    theta0 = InitialConfiguration(scenario)
+    scenario, _ = check_model(ReadScenario(data=text))
+    theta0 = initial_configuration(scenario)
     fast = dataclasses.replace(FAST_SIMULATOR, log_period=scenario.simulator.log_period)
     scenario = dataclasses.replace(scenario, simulator=fast)
     loop = MakeClosedLoop(scenario, controller, theta0, fused=True)
-    run = SimulateClosedLoop(loop, scenario)
+    run = simulate_closed_loop(loop, scenario)
     w, wmax = _manipulability(scenario, run, theta0)
-    limits = EffortLimits(MakeControllerPlant(scenario.plant))
+    limits = plant_effort_limits(MakeControllerPlant(scenario.plant))
     metrics = {
         **compute_metrics(run, w, wmax, scenario.settle_time, limits),
         "configuration": "fused",
         "expected_status": scenario.controllers[controller].expected_status,
-        "model_notes": list(ArmModelNotes(scenario.plant)),
+        "model_notes": list(arm_model_notes(scenario.plant)),
     }
-    metrics["acceptance"] = acceptance_verdict(metrics, *ControllerAcceptance(scenario, controller))
+    metrics["acceptance"] = acceptance_verdict(metrics, *controller_acceptance(scenario, controller))
     return metrics
 
 

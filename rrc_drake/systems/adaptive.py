@@ -59,7 +59,7 @@ block per law: the position/constraint block is [I (l·p) | G (l·p)], the force
 [X = ∫E_f (j) | I (j·p) | G (j·p)]; I and G are the l×p matrices above flattened row-major, with column
 blocks [d | K_1 | … | K_q] (position/constraint: [d_p | K_pp | K_vp | C | B | A]; force:
 [d_f | K_I | K_pf | K_vf]). The stored G is G_k, the gain that produced the held u_k; the stored I and X are
-those to use at the next sample. Initially u = 0, I = 0, X = 0, G = G(0). ``UnpackAdaptiveState`` returns
+those to use at the next sample. Initially u = 0, I = 0, X = 0, G = G(0). ``unpack_adaptive_state`` returns
 named arrays, also from logged data.
 """
 
@@ -624,7 +624,7 @@ class _AdaptiveLawSystem(LeafSystem):
         for update, ports, u_sl, z_sl in self._update_plan:
             x_new[u_sl] = update([p.Eval(context) for p in ports], x[z_sl], x_new[z_sl])
 
-    def StepLaws(self, inputs: Sequence[Sequence[np.ndarray]], x: np.ndarray, x_new: np.ndarray) -> None:
+    def step_laws(self, inputs: Sequence[Sequence[np.ndarray]], x: np.ndarray, x_new: np.ndarray) -> None:
         """The periodic update without ports: ``inputs`` per law, in the order of its input port names.
 
         Reads the state ``x`` (this system's layout) and writes the next state into ``x_new``, exactly as the
@@ -633,7 +633,7 @@ class _AdaptiveLawSystem(LeafSystem):
         for (update, _, u_sl, z_sl), values in zip(self._update_plan, inputs, strict=True):
             x_new[u_sl] = update(values, x[z_sl], x_new[z_sl])
 
-    def UnpackAdaptiveState(self, x: np.ndarray) -> dict[str, np.ndarray]:
+    def unpack_adaptive_state(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Splits a discrete-state vector (n,), or a log of them (n, N), into named arrays.
 
         Names: each law's held output ("F_p", "F_o", "F_f", "F_c"); per gain g ("d_p", "K_pp", …, "d_f",
@@ -776,7 +776,7 @@ class AdaptiveCartesianController(_AdaptiveLawSystem):
         super().__init__(laws, period, combined_output_name="F")
         self._zeros_o = np.zeros(self.l_o)
 
-    def LawInputs(
+    def law_inputs(
         self,
         x_d: np.ndarray,
         xdot_d: np.ndarray,
@@ -786,7 +786,7 @@ class AdaptiveCartesianController(_AdaptiveLawSystem):
         ydot: np.ndarray,
         P: np.ndarray,
     ) -> list[list[np.ndarray]]:
-        """The inputs of :meth:`StepLaws` from the samples: desired x_d… (l_p), P_d (j), y, ẏ (m), P (j)."""
+        """The inputs of :meth:`step_laws` from the samples: desired x_d… (l_p), P_d (j), y, ẏ (m), P (j)."""
         l_p, l = self.l_p, self.l_p + self.l_o
         inputs = []
         if self.l_p:

@@ -25,7 +25,7 @@ from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuil
 
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import KinematicObjective, NullspaceBasis, OptimalityConstraint
-from rrc_drake.systems.sensors import ExportSplit
+from rrc_drake.systems.sensors import AddSplitOutputs
 
 
 class ConstraintSignals(LeafSystem):
@@ -84,5 +84,5 @@ class KinematicConstraint(Diagram):
         leaf = builder.AddNamedSystem("constraint_signals", ConstraintSignals(self.constraint))
         builder.ExportInput(leaf.get_input_port(), "joint_state")
         r, n = self.r, self.n
-        ExportSplit(builder, leaf.get_output_port(), (("psi", r), ("psidot", r), ("dg_dtheta", r * n)))
+        AddSplitOutputs(builder, leaf.get_output_port(), (("psi", r), ("psidot", r), ("dg_dtheta", r * n)))
         builder.BuildInto(self)

@@ -1,7 +1,7 @@
 """The constants of the compiled dynamics kernel (:func:`rrc_drake.kernels.dynamics.dynamics_terms`), read
 off the controller plant and its context once, so that the fast step gets H, V_cc, G without Drake.
 
-:func:`dynamics_constants` returns them, or None and the reason when the kernel does not cover the plant
+:func:`read_dynamics_constants` returns them, or None and the reason when the kernel does not cover the plant
 (then the caller keeps Drake's queries, :meth:`~rrc_drake.systems.maps.ControllerModel.terms`).
 """
 
@@ -60,7 +60,7 @@ def _moving_joints(plant: MultibodyPlant) -> list:
     )
 
 
-def dynamics_constants(
+def read_dynamics_constants(
     plant: MultibodyPlant, context: Context, chain: ChainConstants | None, check: bool = True
 ) -> tuple[DynamicsConstants | None, str]:
     """The kernel's constants for ``plant`` in ``context`` (the controller plant's own context, after its

@@ -49,7 +49,7 @@ from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.objectives import OptimalityConstraint
 from rrc_drake.objectives.constraint import pack_constraint
 from rrc_drake.systems.adaptive import AdaptiveCartesianController, AdaptiveConstraintController
-from rrc_drake.systems.dynamics_model import DynamicsConstants, dynamics_constants
+from rrc_drake.systems.dynamics_model import DynamicsConstants, read_dynamics_constants
 from rrc_drake.systems.maps import (
     KERNEL_FAILURES,
     ConstrainedMap,
@@ -331,7 +331,7 @@ class FusedControlSystem(LeafSystem):
             return None, ""
         if chain is None:
             return None, "the serial-chain kernel does not cover the arm"
-        return dynamics_constants(model.plant, model.context, chain)
+        return read_dynamics_constants(model.plant, model.context, chain)
 
     def _model_terms(self, q: np.ndarray, v: np.ndarray) -> None:
         """[H | V_cc | V_f | G] at (q, v) into the step's model input: the compiled kernel, or Drake."""
@@ -464,7 +464,7 @@ class FusedControlSystem(LeafSystem):
             return P
         return self._read_force(context)[0].copy()
 
-    def Measure(self, context: Context) -> dict[str, np.ndarray]:
+    def measure_now(self, context: Context) -> dict[str, np.ndarray]:
         """y, P (and ψ) from this system's inputs in ``context`` now: the sample the next update takes."""
         q = self._joint_state.Eval(context)[: self.n]
         out = {"y": self._kin.evaluate(q).y.copy(), "P": self._measure_P(context, q)}  # the plant's truth
@@ -484,7 +484,7 @@ class FusedControlSystem(LeafSystem):
             columns.append(sl["constraint_controller"].start + np.arange(self.r))
         return np.concatenate(columns)
 
-    def Unpack(self, data: np.ndarray, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    def unpack_signals(self, data: np.ndarray, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Named signals, in the modular diagram's logger names, from a log of ``control_state`` (rows:
         samples) or, with ``state`` given, from its :meth:`full_rate_columns` (``data``) and a decimated log
         of the whole state (``state``, for the adaptive states only)."""

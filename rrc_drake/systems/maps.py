@@ -124,7 +124,7 @@ def force_map_matrix(J: np.ndarray, H: np.ndarray) -> np.ndarray:
     return _solve_m(Linv, X.T, "J H⁻¹ Jᵀ")  # J H⁻¹ = Xᵀ since H = Hᵀ
 
 
-def jacobian_transpose_map(J: np.ndarray, F: np.ndarray) -> np.ndarray:
+def jacobian_transpose_torque(J: np.ndarray, F: np.ndarray) -> np.ndarray:
     """(16) T = JᵀF [N·m]. Model-free: the paper's proposed map (approximate minimum kinetic energy)."""
     J = _jacobian(J)
     T = np.empty(J.shape[1])
@@ -132,7 +132,7 @@ def jacobian_transpose_map(J: np.ndarray, F: np.ndarray) -> np.ndarray:
     return T
 
 
-def constrained_map(
+def constrained_torque(
     J: np.ndarray, F: np.ndarray, dg_dtheta: np.ndarray, F_c: np.ndarray, rho: float
 ) -> np.ndarray:
     """(18) T = JᵀF + ρ (∂g/∂θ)ᵀ F_c [N·m]. Model-free.
@@ -191,7 +191,7 @@ def _weighted_pseudoinverse(J, H, F, V_cc, V_f, G) -> np.ndarray:  # (27)
     return _checked(kernels.null_space_compensation(J, H, F, V_cc + V_f + G, T), T)
 
 
-def min_torque_map(J: np.ndarray, H: np.ndarray, F: np.ndarray) -> np.ndarray:
+def min_torque_torque(J: np.ndarray, H: np.ndarray, F: np.ndarray) -> np.ndarray:
     """(8) T = H⁻¹Jᵀ (J H⁻² Jᵀ)⁻¹ J H⁻¹ Jᵀ F [N·m], the minimum-norm T with M T = F (= M⁺F). Model-based (H).
 
     With X = H⁻¹Jᵀ: T = X (XᵀX)⁻¹ (J X) F.
@@ -200,7 +200,7 @@ def min_torque_map(J: np.ndarray, H: np.ndarray, F: np.ndarray) -> np.ndarray:
     return _min_torque(J, H, F)
 
 
-def min_kinetic_energy_map(
+def min_kinetic_energy_torque(
     J: np.ndarray, H: np.ndarray, F: np.ndarray, V_f: np.ndarray, G: np.ndarray
 ) -> np.ndarray:
     """(15) T = JᵀF + [I − JᵀΛJH⁻¹](V_f + G) [N·m], exact minimum kinetic energy. Model-based (H, V_f, G)."""
@@ -209,7 +209,7 @@ def min_kinetic_energy_map(
     return _min_kinetic_energy(J, H, F, None, _vector("V_f", V_f, n), _vector("G", G, n))
 
 
-def weighted_pseudoinverse_map(
+def weighted_pseudoinverse_torque(
     J: np.ndarray,
     H: np.ndarray,
     F: np.ndarray,
@@ -258,7 +258,7 @@ class ControllerModel:
         """Args:
         plant: the controller plant (finalized).
         configure: ``configure(plant, context)`` sets the model's parameters in its private context (e.g.
-            :func:`~rrc_drake.plant.arm_model.SetArmParameters`: the masses the controller believes in).
+            :func:`~rrc_drake.plant.arm_model.set_arm_parameters`: the masses the controller believes in).
         """
         if not plant.is_finalized():
             raise ValueError("the controller plant must be finalized")
@@ -488,7 +488,7 @@ class WeightedPseudoinverseMap(_ModelBasedMap):
     _kernel = staticmethod(_weighted_pseudoinverse)
 
 
-#: The map systems by name (:func:`make_map`).
+#: The map systems by name (:func:`map_system`).
 MAP_SYSTEMS: dict[str, type[FTMapSystem]] = {
     "jacobian_transpose": JacobianTransposeMap,
     "constrained": ConstrainedMap,
@@ -498,7 +498,7 @@ MAP_SYSTEMS: dict[str, type[FTMapSystem]] = {
 }
 
 
-def make_map(
+def map_system(
     name: str,
     kinematics: TaskKinematics,
     *,

@@ -23,7 +23,7 @@ from pydrake.systems.primitives import Selector, SelectorParams
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 
 
-def SliceSelector(size: int, parts: Sequence[tuple[str, int]]) -> Selector:
+def MakeSliceSelector(size: int, parts: Sequence[tuple[str, int]]) -> Selector:
     """A C++ :class:`~pydrake.systems.primitives.Selector` with one input ``u`` (``size``) whose outputs,
     named and sized by ``parts``, are its consecutive slices (exact copies; a part may be empty).
 
@@ -53,12 +53,12 @@ def SliceSelector(size: int, parts: Sequence[tuple[str, int]]) -> Selector:
     return Selector(params)
 
 
-def ExportSplit(
+def AddSplitOutputs(
     builder: DiagramBuilder, port: OutputPort, parts: Sequence[tuple[str, int]], prefix: str = "split"
 ) -> None:
     """Exports consecutive slices of the vector ``port`` as outputs named ``parts``' names, cut in C++.
 
-    Reading a slice then costs no Python callback (:func:`SliceSelector`).
+    Reading a slice then costs no Python callback (:func:`MakeSliceSelector`).
 
     Args:
         builder: the builder of the Diagram that exports the slices.
@@ -66,7 +66,7 @@ def ExportSplit(
         parts: (name, size) of each slice, in order; the sizes add up to the port's size.
         prefix: name of the Selector in ``builder``.
     """
-    selector = builder.AddNamedSystem(prefix, SliceSelector(port.size(), parts))
+    selector = builder.AddNamedSystem(prefix, MakeSliceSelector(port.size(), parts))
     builder.Connect(port, selector.get_input_port())
     for name, _ in parts:
         builder.ExportOutput(selector.GetOutputPort(name), name)
@@ -117,9 +117,9 @@ class TaskSpaceSensor(Diagram):
         leaf = builder.AddNamedSystem("task_kinematics", TaskSpaceKinematics(kinematics))
         builder.ExportInput(leaf.get_input_port(), "joint_state")
         both = leaf.get_output_port()
-        ExportSplit(builder, both, (("y", m), ("ydot", m)), prefix="split_y")
+        AddSplitOutputs(builder, both, (("y", m), ("ydot", m)), prefix="split_y")
         parts = (("x", l_p), ("o", l_o), ("z", j), ("xdot", l_p), ("odot", l_o), ("zdot", j))
-        ExportSplit(builder, both, parts, prefix="split_xz")
+        AddSplitOutputs(builder, both, parts, prefix="split_xz")
         builder.BuildInto(self)
 
     @property

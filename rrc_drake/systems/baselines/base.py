@@ -24,8 +24,8 @@ law's kernel, clips T to the effort limits and holds it. Modular configuration: 
 Fused configuration (``fused=True``, the fast one): it also does the sensing (the contact results through
 :class:`~rrc_drake.systems.sensors.ContactForceSensor`, with the measurement inputs of
 :class:`~rrc_drake.systems.fused.FusedControlSystem`), the trajectory and the runtime monitor's check, and has
-that system's ``Unpack``/``Measure`` interface. State layout: [T (n) | y (m) | ẏ (m) | P (j) | F (m) | the
-law's own state].
+that system's ``unpack_signals``/``measure_now`` interface. State layout: [T (n) | y (m) | ẏ (m) | P (j) | F
+(m) | the law's own state].
 """
 
 from __future__ import annotations
@@ -265,7 +265,7 @@ class BaselineController(LeafSystem):
     def trajectory(self) -> DesiredTrajectory | None:
         return self._traj
 
-    def Measure(self, context: Context) -> dict[str, np.ndarray]:
+    def measure_now(self, context: Context) -> dict[str, np.ndarray]:
         """y, P from the inputs in ``context`` now (the plant's truth): the sample the next update takes."""
         q = self._joint_state.Eval(context)[: self.n]
         return {"y": self.kin.evaluate(q).y.copy(), "P": self._measure_P(context, self._contact_results)}
@@ -274,7 +274,7 @@ class BaselineController(LeafSystem):
         """The columns of ``control_state`` the metrics read (T, y, ẏ, P, F)."""
         return np.arange(0, self.slices["F"].stop)
 
-    def Unpack(self, data: np.ndarray, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    def unpack_signals(self, data: np.ndarray, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Named signals (the modular diagram's logger names) from a log of ``control_state`` (rows:
         samples)."""
         sl = self.slices
