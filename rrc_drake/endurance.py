@@ -2,7 +2,7 @@
 
 ``python -m rrc_drake.endurance --duration 600 3600 --out DIR`` (``make endurance``) runs sim1b's scenario
 (the cosine profile keeps oscillating: x_d(t) = 2.8 − 0.8 cos(1.25 t)) with the proposed controller, in the
-fast configuration with the default logs (``simulator.log_decimation`` = 1: every 1 ms sample of every signal
+fused configuration with the default logs (``simulator.log_decimation`` = 1: every 1 ms sample of every signal
 is stored, streamed to ``.npy`` files as the run goes, rrc_drake.simulation.logs), once with the paper's
 law and once with the σ-modification (``leakage``) on laws (4) and (5) (``--leakage 0``: the paper's law
 only). After the run the signals are packed into an ``.npz`` as ``reproduce`` does (``write_npz``), then

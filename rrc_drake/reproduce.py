@@ -90,7 +90,7 @@ def run_scenario(
     out: Path,
     results: dict,
     animate: bool = False,
-    reference: bool = False,
+    modular: bool = False,
 ) -> dict[str, RunResult]:
     """Runs every controller of ``scenario``; writes logs and diagrams; fills ``results`` with metrics.
 
@@ -99,15 +99,15 @@ def run_scenario(
     block at a time); :func:`drop_signal_files` removes the folders once the figures are drawn.
 
     Args:
-        reference: the reference-accuracy configuration (modular diagram, the scenario's own simulator
-            settings) instead of the fast one (fused control system, :data:`FAST_SIMULATOR`).
+        modular: the modular configuration with the scenario's own simulator
+            settings) instead of the fused one (fused control system, :data:`FAST_SIMULATOR`).
 
     Returns:
         The runs' views (``RunResult.view``: a long run thinned for its figures), by controller.
     """
-    configuration = "modular" if reference else "fused"
+    configuration = "modular" if modular else "fused"
     scenario, theta0 = checked.scenario, checked.theta0  # θ(0) is shared by all controllers
-    if not reference:  # the fast integration; the logs keep the scenario's period
+    if not modular:  # the fast integration; the logs keep the scenario's period
         fast = dataclasses.replace(FAST_SIMULATOR, log_period=scenario.simulator.log_period)
         scenario = dataclasses.replace(scenario, simulator=fast)
     runs: dict[str, RunResult] = {}
@@ -116,15 +116,15 @@ def run_scenario(
         print(f"{scenario.name:>8s} model: {note}", flush=True)
     meshcat = _meshcat() if animate else None
     for name in scenario.controllers:
-        # The modular diagram's graph is written in both configurations: it shows the data flow.
-        modular = MakeClosedLoop(scenario, name, theta0, meshcat=meshcat if reference else None)
-        write_diagram(modular, out / "diagrams")
-        loop = modular if reference else checked.loop(name, meshcat=meshcat)
-        if not reference:
+        # The modular configuration's graph is written in both configurations: it shows the data flow.
+        modular_loop = MakeClosedLoop(scenario, name, theta0, meshcat=meshcat if modular else None)
+        write_diagram(modular_loop, out / "diagrams")
+        loop = modular_loop if modular else checked.loop(name, meshcat=meshcat)
+        if not modular:
             write_diagram(loop, out / "diagrams")
             source, why = choose_force_source(scenario)
             if why:  # the configuration line's exception: the force from the contact results
-                print(f"{scenario.name:>8s} {name:>9s}: fast configuration, P from {source} ({why})")
+                print(f"{scenario.name:>8s} {name:>9s}: fused configuration, P from {source} ({why})")
             if getattr(loop.fused, "dynamics_note", ""):  # and the model's terms from Drake's queries
                 print(f"{scenario.name:>8s} {name:>9s}: H, V_cc, G from Drake ({loop.fused.dynamics_note})")
         run = simulate_closed_loop(
@@ -226,7 +226,7 @@ def _announce_compile(modular: bool) -> None:
 def reproduce(
     out: Path | str,
     animate: bool = False,
-    reference: bool = False,
+    modular: bool = False,
     force: bool = False,
     stability_check: bool = True,
 ) -> dict:
@@ -250,12 +250,12 @@ def reproduce(
     names = PAPER_SCENARIOS + OTHER_EXAMPLES
     # Every scenario's input first (nothing written yet), then every stability check.
     checked = [LoadChecked(EXAMPLES / f"{name}.yaml", target.path.parent, stability=False) for name in names]
-    _announce_compile(reference)
+    _announce_compile(modular)
     for c in checked:
         c.run_stability_check(refuse=stability_check)
     with target as stage:
         for name, c in zip(names, checked, strict=True):
-            all_runs[name] = (c.scenario, run_scenario(c, stage, results, animate, reference))
+            all_runs[name] = (c.scenario, run_scenario(c, stage, results, animate, modular))
             _add_stability(results, c)
         write_outputs(results, stage)
         write_paper_figures({k: v for k, v in all_runs.items() if k in PAPER_SCENARIOS}, stage / "figures")
@@ -274,7 +274,7 @@ def simulate(
     path: Path | str,
     out: Path | str,
     animate: bool = False,
-    reference: bool = False,
+    modular: bool = False,
     force: bool = False,
     stability_check: bool = True,
 ) -> dict:
@@ -284,10 +284,10 @@ def simulate(
     target = OutputFolder(out, force=force)
     # All bad input, before anything is written.
     checked = LoadChecked(path, target.path.parent, refuse_unstable=stability_check)
-    _announce_compile(reference)
+    _announce_compile(modular)
     results: dict = {}
     with target as stage:
-        runs = run_scenario(checked, stage, results, animate, reference)
+        runs = run_scenario(checked, stage, results, animate, modular)
         _add_stability(results, checked)
         write_outputs(results, stage)
         write_scenario_figures(checked.scenario, runs, stage / "figures")

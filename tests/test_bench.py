@@ -1,5 +1,5 @@
 """Smoke test of the benchmark (issues 6, 10): it runs end to end in --quick mode and writes bench.json with
-the agreed keys, for the fast (fused) configuration and the modular diagram; every measurement of the
+the agreed keys, for the fast (fused) configuration and the modular configuration; every measurement of the
 registry fills its keys; the targets' verdicts. No timing is asserted (wall times depend on the machine)."""
 
 from __future__ import annotations
@@ -96,49 +96,50 @@ def quick_bench(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, dict, s
 def test_run_benchmark_smoke(quick_bench: tuple[dict, dict, str]) -> None:
     result, saved, text = quick_bench
     scaling_n = list(QUICK.scaling_n)
-    sections = {"profile", "configuration", "diagram", "fast_vs_reference", "integrators"}
+    sections = {"profile", "configuration", "modular", "fused_vs_modular", "integrators"}
     assert set(saved) == ISSUE_KEYS | NEW_KEYS | sections | {"hil_memq"}
     hil = saved["hil_memq"]
     assert set(hil) == HIL_KEYS and hil["status"] == "complete" and hil["cycles"] >= 250  # 0.3 s at 1 kHz
-    # The issue's keys: the fast configuration; the modular diagram's under "diagram", same structure.
+    # The issue's keys: the fused configuration; the modular configuration's under "modular", same structure.
     _check_issue_keys(saved, scaling_n, RUN_KEYS | {"plant_only_sim1b"})
-    assert set(saved["diagram"]) == ISSUE_KEYS  # no reference runs: no realtime_factor_reference
-    _check_issue_keys(saved["diagram"], scaling_n)
-    assert set(saved["configuration"]) == {"fast", "diagram"}
-    assert saved["configuration"]["fast"] == "fused + runge_kutta3 1e-4 max_step 1e-2"
-    assert saved["fast_vs_reference"] is None  # skipped with reference_runs=False
+    assert set(saved["modular"]) == ISSUE_KEYS  # no reference runs: no realtime_factor_reference
+    _check_issue_keys(saved["modular"], scaling_n)
+    assert set(saved["configuration"]) == {"fused", "modular"}
+    assert saved["configuration"]["fused"] == "fused + runge_kutta3 1e-4 max_step 1e-2"
+    assert saved["fused_vs_modular"] is None  # skipped with reference_runs=False
     assert saved["integrators"] is None  # (it compares with the reference runs)
     profile = saved["profile"]
-    assert set(profile["stages_us"]) == {"proposed", "wp", "constrained"}  # the modular diagram's
+    assert set(profile["stages_us"]) == {"proposed", "wp", "constrained"}  # the modular configuration's
     assert "kinematic constraint" in profile["stages_us"]["constrained"]
-    for c in ("fast", "diagram"):
+    for c in ("fused", "modular"):
         assert set(profile["runs"][c]) == RUN_KEYS
         assert set(profile["cprofile_top"][c]) == {"proposed", "wp", "constrained"}
         assert profile["cprofile_top"][c]["proposed"]
-    assert any("fused.py" in row["function"] for row in profile["cprofile_top"]["fast"]["proposed"])
+    assert any("fused.py" in row["function"] for row in profile["cprofile_top"]["fused"]["proposed"])
     assert result["update_us"]["proposed"]["median"] == saved["update_us"]["proposed"]["median"]
     assert "controller update" in text and "real-time factor" in text and "scaling" in text
-    assert "fused + runge_kutta3" in text and "diagram median" in text
-    assert "fast vs reference accuracy: skipped" in text
+    assert "fused + runge_kutta3" in text and "modular median" in text
+    assert "fused vs modular at reference accuracy: skipped" in text
     assert all(math.isfinite(v) for v in saved["scaling"]["proposed_us"])
 
 
 def test_both_timers_replay_the_reference_torques_exactly() -> None:
     """What is timed is the update that computes T_k: both configurations, fed the reference run's samples,
-    give its torques (the constrained map (18), the one with the most parts): the modular diagram's bit for
+    give its torques (the constrained map (18), the one with the most parts): the modular configuration's bit
+    for
     bit, the compiled step's to 1e-12 relative (its products are loops, not BLAS; P from τ_c)."""
     scenario = LoadScenario(filename=EXAMPLES / "sim2.yaml")
     scenario.duration = 0.02
     timers = update_timers(scenario, "proposed", initial_configuration(scenario), log=lambda _: None)
-    assert isinstance(timers["fast"], FusedUpdateTimer) and isinstance(timers["diagram"], UpdateTimer)
+    assert isinstance(timers["fused"], FusedUpdateTimer) and isinstance(timers["modular"], UpdateTimer)
     reference = simulate_closed_loop(
-        MakeClosedLoop(scenario, "proposed", timers["fast"].loop.theta0), scenario
+        MakeClosedLoop(scenario, "proposed", timers["fused"].loop.theta0), scenario
     )
     # (The last logged row repeats the one before: the run ends on that sample, before its update.)
     T_ref = reference.signals["T"][:-1]
-    np.testing.assert_array_equal(timers["diagram"].replay()[:-1], T_ref)
+    np.testing.assert_array_equal(timers["modular"].replay()[:-1], T_ref)
     scale = max(1.0, float(np.abs(T_ref).max()))
-    np.testing.assert_allclose(timers["fast"].replay()[:-1], T_ref, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(timers["fused"].replay()[:-1], T_ref, rtol=0, atol=1e-12 * scale)
 
 
 def _fake_run(scale: float = 1.0, terminated: str = "") -> RunResult:
@@ -171,20 +172,20 @@ def test_compare_runs_reports_the_worst_relative_difference() -> None:
 
 def test_format_table_names_what_dominates_a_missed_target() -> None:
     result = {
-        "configuration": {"fast": f"fused + {describe_settings(FAST_SIMULATOR)}", "diagram": "modular"},
+        "configuration": {"fused": f"fused + {describe_settings(FAST_SIMULATOR)}", "modular": "modular"},
         "update_us": {"proposed": {"median": 80.0, "p95": 90.0}},
         "realtime_factor": {"sim1b_proposed": 5.0},
         "scaling": {"n": [4, 32], "proposed_us": [80.0, 90.0], "wp_us": [1.0, 1.0], "constrained_us": [1, 1]},
-        "diagram": {
+        "modular": {
             "update_us": {"proposed": {"median": 90.0, "p95": 99.0}},
             "realtime_factor": {"sim1b_proposed": 4.0},
             "scaling": {"n": [4, 32], "proposed_us": [90.0, 99.0], "wp_us": [1, 1], "constrained_us": [1, 1]},
         },
-        "fast_vs_reference": None,
+        "fused_vs_modular": None,
         "profile": {
             "stages_us": {"proposed": {"adaptive laws": 30.0, "F→T map": 10.0}},
             "cprofile_top": {
-                "fast": {
+                "fused": {
                     "proposed": [
                         {
                             "function": "fused.py:1(_Update)",
@@ -199,26 +200,26 @@ def test_format_table_names_what_dominates_a_missed_target() -> None:
     }
     text = format_table(result)
     assert "NOT MET" in text and "dominated by: adaptive laws" in text
-    assert "fast proposed (16) misses its target; dominated by (cProfile, own time): fused.py" in text
+    assert "fused proposed (16) misses its target; dominated by (cProfile, own time): fused.py" in text
     assert "fused + runge_kutta3 1e-4 max_step 1e-2" in text
 
 
 def test_every_measurement_fills_its_keys_in_quick_mode(quick_bench: tuple[dict, dict, str]) -> None:
     """The registry is the benchmark: names are unique, each measurement's keys are filled (in --quick
-    mode the reference runs are skipped: fast_vs_reference is null, there is no realtime_factor_reference)."""
+    mode the reference runs are skipped: fused_vs_modular is null, there is no realtime_factor_reference)."""
     _, saved, _ = quick_bench
     names = [m.name for m in MEASUREMENTS]
     assert len(set(names)) == len(names)
     assert {"update_us", "realtime_factor", "realtime_factor.plant_only_sim1b", "scaling"} <= set(names)
-    assert {"closed_loop_vs_plant_sim1b", "fast_vs_reference", "jit_compile_s", "profile.runs"} <= set(names)
+    assert {"closed_loop_vs_plant_sim1b", "fused_vs_modular", "jit_compile_s", "profile.runs"} <= set(names)
     for m in MEASUREMENTS:
         assert any(k == m.name or k.startswith(f"{m.name}.") for k in m.keys), m.name  # named by its key
         assert all(names.index(r) < names.index(m.name) for r in m.requires), m.name
         for path in m.keys:
-            if m.name in ("fast_vs_reference", "integrators"):
+            if m.name in ("fused_vs_modular", "integrators"):
                 continue  # below, with reference runs
             assert get(saved, path, None) is not None, f"{m.name}: {path}"
-    assert saved["fast_vs_reference"] is None and saved["integrators"] is None
+    assert saved["fused_vs_modular"] is None and saved["integrators"] is None
 
 
 def test_new_keys_of_issue_10(quick_bench: tuple[dict, dict, str]) -> None:
@@ -226,9 +227,9 @@ def test_new_keys_of_issue_10(quick_bench: tuple[dict, dict, str]) -> None:
     rtf = saved["realtime_factor"]
     assert list(rtf)[-1] == "plant_only_sim1b"
     assert rtf["plant_only_sim1b"] > 0 and rtf["panda_proposed"] > 0 and rtf["sim2_wp"] > 0
-    assert saved["diagram"]["realtime_factor"]["panda_proposed"] > 0
+    assert saved["modular"]["realtime_factor"]["panda_proposed"] > 0
     # The plant alone has no control configuration: its real-time factor is the fast block's only.
-    assert "plant_only_sim1b" not in saved["diagram"]["realtime_factor"]
+    assert "plant_only_sim1b" not in saved["modular"]["realtime_factor"]
     assert saved["closed_loop_vs_plant_sim1b"] == pytest.approx(
         rtf["sim1b_proposed"] / rtf["plant_only_sim1b"]
     )
@@ -236,22 +237,22 @@ def test_new_keys_of_issue_10(quick_bench: tuple[dict, dict, str]) -> None:
     assert saved["jit_compile_s"] == pytest.approx(jit["cold_s"] - jit["warm_s"])
     assert jit["cold_s"] > 0 and jit["warm_s"] > 0 and "NUMBA_CACHE_DIR" in jit["method"]
     # The Panda's runs are cut to the quick duration too.
-    assert saved["profile"]["runs"]["fast"]["panda_proposed"]["sim_s"] == pytest.approx(QUICK.run_duration)
+    assert saved["profile"]["runs"]["fused"]["panda_proposed"]["sim_s"] == pytest.approx(QUICK.run_duration)
     assert "closed loop / plant alone" in text and "jit_compile_s" in text and "plant_only_sim1b" in text
     assert "targets (docs/performance.md; fused configuration):" in text
 
 
-def test_fast_vs_reference_on_short_runs(tmp_path: Path) -> None:
+def test_fused_vs_modular_on_short_runs(tmp_path: Path) -> None:
     """With reference runs (runs just past the paper scenarios' 0.1 s settle time): every run compared at
     its tolerance (0.5 % proposed, 3 % WP), the diagram's real-time factors at the scenarios' own settings.
     The measurement pulls in the runs it needs (realtime_factor) and nothing else."""
     config = BenchConfig(repeats=1, run_duration=0.12, reference_runs=True)
     bench = Bench.create(tmp_path, config, log=lambda _: None)
-    assert run_measurements(bench, ["fast_vs_reference"]) == ["realtime_factor", "fast_vs_reference"]
-    fvr = bench.result["fast_vs_reference"]
+    assert run_measurements(bench, ["fused_vs_modular"]) == ["realtime_factor", "fused_vs_modular"]
+    fvr = bench.result["fused_vs_modular"]
     assert fvr["tolerance"] == FAST_TOLERANCE == {"proposed": 5e-3, "wp": 3e-2}
     assert set(fvr["runs"]) == RUN_KEYS and fvr["worst_run"] in RUN_KEYS
-    assert set(bench.result["diagram"]["realtime_factor_reference"]) == RUN_KEYS
+    assert set(bench.result["modular"]["realtime_factor_reference"]) == RUN_KEYS
     assert bench.result["update_us"] == {}  # not run
     for key in ("sim1b_proposed", "sim2_wp"):
         assert fvr["runs"][key]["worst_rel_diff"] < 1e-2, key  # the fast settings agree closely
@@ -325,22 +326,22 @@ def test_verdicts_of_the_targets() -> None:
         "scaling": {"n": [4, 32], "proposed_us": [10, 30], "wp_us": [1, 1], "constrained_us": [40.0, 100.0]},
         "jit_compile_s": 4.0,
         "profile": {"jit_compile": {"cold_s": 5.0, "warm_s": 1.0}},
-        "fast_vs_reference": {
+        "fused_vs_modular": {
             "tolerance": {"proposed": 5e-3, "wp": 3e-2},
             "agree": False,
             "runs": {
                 "sim1b_proposed": {
                     "worst_rel_diff": 2e-4,
                     "worst_metric": "m",
-                    "fast": 1,
-                    "reference": 1,
+                    "fused": 1,
+                    "modular": 1,
                     "agree": True,
                 },
                 "panda_proposed": {
                     "worst_rel_diff": 3e-3,
                     "worst_metric": "m",
-                    "fast": 1,
-                    "reference": 1,
+                    "fused": 1,
+                    "modular": 1,
                     "agree": False,
                 },
             },
@@ -361,8 +362,8 @@ def test_verdicts_of_the_targets() -> None:
     assert "targets (docs/performance.md; fused configuration): 4 of 9 met" in text
     assert "≤  15  met" in text and "≤  20  NOT MET" in text and "≥  25  met" in text
     assert "closed loop / plant alone        0.75" in text and "≥ 0.7  met" in text
-    assert "fast constrained n = 32 / n = 4: 2.50× (target ≤ 2×: NOT MET)" in text
-    assert "fast proposed n = 32 / n = 4: 3.00×" in text  # no target for the proposed map
+    assert "fused constrained n = 32 / n = 4: 2.50× (target ≤ 2×: NOT MET)" in text
+    assert "fused proposed n = 32 / n = 4: 3.00×" in text  # no target for the proposed map
     assert "4.00 s (cold 5.00 s − warm 1.00 s)   ≤  10  met" in text
     assert "(tolerance 0.5 % proposed, 3 % WP)" in text
     assert "all within 0.5 % proposed, 3 % WP: NOT MET (pass: sim1b_proposed; fail: panda_proposed)" in text
@@ -418,7 +419,7 @@ def test_the_integrator_table_picks_the_fastest_setting_within_the_tolerances() 
         "tolerance": {"proposed": 5e-3, "wp": 3e-2},
         "chosen": "b",
         "settings": {
-            "a": {"settings": "fast", "wall_s": 1.0, "runs": {"x_proposed": row(30.0, 2e-2, False)}},
+            "a": {"settings": "fused", "wall_s": 1.0, "runs": {"x_proposed": row(30.0, 2e-2, False)}},
             "b": {"settings": "slow", "wall_s": 2.0, "runs": {"x_proposed": row(15.0, 1e-4, True)}},
         },
     }

@@ -138,3 +138,15 @@ def test_animate_writes_a_self_contained_html_per_run(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())["anim"]["proposed"]
     assert metrics["max_abs_Ef_after_0.1s"] is None and metrics["max_abs_Ep"] > 0
     assert "n/a" in (out / "metrics.md").read_text()
+
+
+@pytest.mark.parametrize("command", [["reproduce"], ["simulate", "examples/sim1a.yaml"]])
+def test_modular_flag_and_its_former_name(command):
+    """``--modular`` selects the modular configuration; ``--reference-accuracy`` (its former name) too."""
+    from rrc_drake.cli.main import _parser
+
+    parser = _parser()
+    assert parser.parse_args([*command, "--modular"]).modular
+    assert parser.parse_args([*command, "--reference-accuracy"]).modular
+    assert not parser.parse_args(command).modular
+    assert "modular configuration" in parser._subparsers._group_actions[0].choices[command[0]].format_help()

@@ -137,7 +137,7 @@ def test_bad_scenarios_name_the_field():
 
 @pytest.mark.parametrize("case", [("sim1b", "proposed"), ("sim1b", "wp"), ("sim2", "proposed")])
 def test_fused_configuration_equals_the_modular_diagram(short_runs, case):
-    """The fast configuration's compiled step computes what the diagram of systems does (not bitwise: its
+    """The fused configuration's compiled step computes what the diagram of systems does (not bitwise: its
     products are loops, not BLAS, and it reads P from τ_c; rounding grows through the closed loop, so 1e-10
     relative here; sample by sample 1e-12: tests/test_compiled_step.py)."""
     scenario, _, modular = short_runs[case]

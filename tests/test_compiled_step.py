@@ -1,8 +1,8 @@
-"""The fast configuration's compiled step against the modular diagram, and the force from τ_c.
+"""The fused configuration's compiled step against the modular configuration, and the force from τ_c.
 
 - Sample by sample over 0.2 s (the modular run's plant states replayed through both configurations), the
-  compiled step (kernels/step.py) gives the modular diagram's T_k to 1e-12 relative on every paper run and
-  the Panda (WP's H, V_cc, G by the compiled dynamics kernel in the fused step, by Drake in the diagram);
+  compiled step (kernels/step.py) gives the modular configuration's T_k to 1e-12 relative on every paper run
+  and the Panda (WP's H, V_cc, G by the compiled dynamics kernel in the fused step, by Drake in the diagram);
   closed loop, their T, y, P, F (ψ, F_c) agree to 1e-11 (rounding carried through the loop).
 - P from τ_c = J_cᵀ f equals the contact results' reading to 1e-9 N at poses in contact.
 """

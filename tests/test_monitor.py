@@ -40,7 +40,7 @@ def test_limit_violation(v, T, P, match):
 def test_a_run_past_a_limit_stops_at_that_sample(fused):
     """sim1b's first torque is ‖T₀‖ ≈ 115 N·m (the 10 N force error); with max_torque_norm = 100 the run
     stops with status diverged — the fused system checks T_k in the update that computes it (t = 0), the
-    modular diagram's monitor publishes before the update at t_k and so sees T_k at t_{k+1} (t = 1 ms);
+    modular configuration's monitor publishes before the update at t_k and so sees T_k at t_{k+1} (t = 1 ms);
     with 120 it runs to its end."""
     scenario = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
     scenario.duration = 0.05

@@ -28,8 +28,8 @@ from rrc_drake.objectives import (
     WeightedSum,
     _contract_second_derivatives,
     _skew,
-    make_null_space,
     max_manipulability_along,
+    null_space_named,
     objective_named,
     optimal_configuration,
     tip_derivative_tensors,
@@ -247,9 +247,9 @@ def test_unknown_names_and_singular_arm(kin4: TaskKinematics) -> None:
     with pytest.raises(ValueError, match="objective"):
         objective_named("dexterity")
     with pytest.raises(ValueError, match="null space"):
-        make_null_space("qr")
+        null_space_named("qr")
     with pytest.raises(ValueError, match="reference"):
-        make_null_space("projected", kin4)
+        null_space_named("projected", kin4)
     with pytest.raises(ValueError, match="measure"):
         Manipulability("relative")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="joint limits"):

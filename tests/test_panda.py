@@ -212,7 +212,7 @@ def test_before_finalize_adds_a_welded_body():
 def _panda_scenario(duration: float, fast: bool = True):
     scenario = LoadScenario(filename=PANDA_YAML)
     scenario = dataclasses.replace(scenario, duration=duration, settle_time=0.5)
-    if fast:  # as rrc_drake.reproduce.run_scenario builds the fast configuration
+    if fast:  # as rrc_drake.reproduce.run_scenario builds the fused configuration
         simulator = dataclasses.replace(FAST_SIMULATOR, log_period=scenario.simulator.log_period)
         scenario = dataclasses.replace(scenario, simulator=simulator)
     return scenario

@@ -28,7 +28,7 @@ from rrc_drake.objectives import (
     PostureObjective,
     ProjectedNullspace,
     SerialChainKinematics,
-    make_null_space,
+    null_space_named,
     objective_named,
 )
 from rrc_drake.objectives.null_space import AUTO_PARTITIONED_MAX_GAIN
@@ -344,14 +344,14 @@ def test_auto_null_space_choice():
     sim2 = LoadScenario(filename=EXAMPLES / "sim2.yaml")
     theta_sim2 = initial_configuration(sim2)
     kin = scenario_kinematics(sim2, theta_sim2)
-    assert isinstance(make_null_space("auto", kin, theta_sim2), PartitionedNullspace)
+    assert isinstance(null_space_named("auto", kin, theta_sim2), PartitionedNullspace)
     gain = np.linalg.norm(PartitionedNullspace().matrix(kin.jacobian(theta_sim2)), 2)
     assert gain == pytest.approx(2.236, abs=0.01) and gain <= AUTO_PARTITIONED_MAX_GAIN
 
     table = LoadScenario(filename=EXAMPLES / "panda_table.yaml")
     theta_panda = np.asarray(table.theta0, dtype=float)
     kin = scenario_kinematics(table, theta_panda)
-    basis = make_null_space("auto", kin, theta_panda)
+    basis = null_space_named("auto", kin, theta_panda)
     assert isinstance(basis, ProjectedNullspace)
     gain = np.linalg.norm(PartitionedNullspace().matrix(kin.jacobian(theta_panda)), 2)
     assert gain == pytest.approx(7.74, abs=0.01) and gain > AUTO_PARTITIONED_MAX_GAIN

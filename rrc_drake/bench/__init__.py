@@ -11,11 +11,11 @@ Two configurations of the closed loop are measured (``configuration`` in bench.j
   trajectory, adaptive laws, constraint and map in one periodic discrete update), integrated with
   :data:`FAST_SIMULATOR`. The top-level ``update_us``, ``realtime_factor`` and ``scaling`` (the keys of the
   issue, with its targets) are this configuration's.
-- **diagram** — the modular diagram (one Drake system per signal, ``MakeClosedLoop(...)``), what
-  ``reproduce --reference-accuracy`` runs with the scenarios' own simulator settings. Its numbers are under
+- **diagram** — the modular configuration (one Drake system per signal, ``MakeClosedLoop(...)``), what
+  ``reproduce --modular`` runs with the scenarios' own simulator settings. Its numbers are under
   ``diagram`` with the same sub-structure: ``update_us``, ``realtime_factor`` (with :data:`FAST_SIMULATOR`,
-  so that the difference to the fast configuration is the fusion alone), ``scaling``, and
-  ``realtime_factor_reference`` (the scenarios' own settings, as ``--reference-accuracy`` runs it).
+  so that the difference to the fused configuration is the fusion alone), ``scaling``, and
+  ``realtime_factor_reference`` (the scenarios' own settings, as ``--modular`` runs it).
 
 Both give bit-identical signals at the same simulator settings.
 
@@ -23,19 +23,19 @@ Both give bit-identical signals at the same simulator settings.
 WP (27) (sim1b) and the constrained map (18) with the absolute-angle manipulability objective (sim2). One
 update is everything the control subsystem does at a sample t_k. In the fused configuration: the fused
 system's discrete update (reading the plant state and contact results, the trajectory, the adaptive laws,
-the constraint, the map) and its held output T. In the modular diagram: the periodic discrete update of
+the constraint, the map) and its held output T. In the modular configuration: the periodic discrete update of
 every adaptive controller (which pulls its inputs through the ports: the desired trajectory, the task-space
 and force sensors, the kinematic constraint, and so the plant's contact results), the zero-order holds'
 sampling of the joint state (and of ∂g/∂θ), and the F→T map's output T that the plant then reads. Method:
 
-1. simulate the scenario once with the modular diagram and its own (reference-accuracy) simulator settings,
-   logging the plant state x(t_k) at every sample;
+1. simulate the scenario once with the modular configuration and its own (reference-accuracy) simulator
+   settings, logging the plant state x(t_k) at every sample;
 2. on a fresh context of the diagram of each configuration, for every sample k in order: set t_k and x(t_k)
    (this invalidates every cache, as an integration step does), then time
    ``diagram.CalcForcedDiscreteVariableUpdate`` (the control systems declare their periodic update also as
    a forced update: the same callback) [+ the ∂g/∂θ hold's sampling (modular, map (18))] +
    ``context.SetDiscreteState`` + ``T.Eval`` (the fused system's "T", or the modular F→T map's). In the
-   modular diagram the joint-state hold is set to x(t_k) with the sample, untimed (the simulator's
+   modular configuration the joint-state hold is set to x(t_k) with the sample, untimed (the simulator's
    ZeroOrderHold update is a C++ copy of that same vector). The discrete state is carried from sample to
    sample, so the controllers' adaptive states follow the reference run exactly (both configurations
    compute the same T_k from the same x(t_k)).
@@ -66,15 +66,15 @@ the paper's pose). The constrained controller (ρ = 0.1, absolute-angle manipula
 the optimal configuration (29) at the start of the task, found from the folded pose (as Simulation 2 does),
 or at the folded pose where that search does not get ‖g‖ below 1e-6.
 
-**fast_vs_reference** — for each timed run, the metrics of :func:`rrc_drake.metrics.compute_metrics` of
-the fast run (fused, :data:`FAST_SIMULATOR`) against those of the modular diagram at the scenario's own
+**fused_vs_modular** — for each timed run, the metrics of :func:`rrc_drake.metrics.compute_metrics` of
+the fast run (fused, :data:`FAST_SIMULATOR`) against those of the modular configuration at the scenario's own
 settings: the relative difference |fast − reference| / |reference| of every float metric except the wall
 and simulated times (the "after" metrics from each scenario's settle time), the worst of them, and whether
 it is within ``FAST_TOLERANCE`` (0.5 % on proposed runs, 3 % on WP runs); the table says which runs pass.
 Skipped (null) with ``reference_runs=False`` (``--quick``: the runs are too short for the metrics after the
 settle time).
 
-**profile** — for each of the three updates of the modular diagram: the median cost of each stage, timed
+**profile** — for each of the three updates of the modular configuration: the median cost of each stage, timed
 separately on the same samples (reference signals, task-space sensing, force sensing, kinematic constraint,
 adaptive laws, holds, map) and the stage that dominates (stages exist only there); the top cProfile entries
 per update of both configurations (``cprofile_top.fast``, ``cprofile_top.diagram``); for each timed run of
@@ -85,7 +85,7 @@ stop check).
 
 Structure: :data:`~rrc_drake.bench.measurements.MEASUREMENTS` is the benchmark, a list of named
 measurements (update_us, realtime_factor, realtime_factor.plant_only_sim1b, closed_loop_vs_plant_sim1b,
-profile.runs, fast_vs_reference, scaling, jit_compile_s), each a short function of the shared
+profile.runs, fused_vs_modular, scaling, jit_compile_s), each a short function of the shared
 :class:`~rrc_drake.bench.context.Bench` returning the bench.json paths it declares; :func:`run_benchmark`
 runs them in order. Modules: ``settings`` (cases, targets), ``timers`` (one update), ``runs`` (whole runs,
 the plant alone, run comparison), ``scaling``, ``jit``, ``context`` (the shared state, bench.json's layout),

@@ -39,8 +39,8 @@ class BenchConfig:
         scaling_n: the arm sizes of the scaling row.
         scaling_duration: simulated seconds of each scaling arm's reference run.
         profile_samples: samples of the stage breakdown and of cProfile.
-        reference_runs: also run the modular diagram at the scenarios' own settings: its real-time factors
-            and ``fast_vs_reference`` (which needs runs longer than the scenarios' settle times).
+        reference_runs: also run the modular configuration at the scenarios' own settings: its real-time
+            factors and ``fused_vs_modular`` (which needs runs longer than the scenarios' settle times).
     """
 
     repeats: int = 3
@@ -87,7 +87,7 @@ class Bench:
     runs: dict[str, dict[str, TimedRun]] = field(default_factory=lambda: {c: {} for c in CONFIGURATIONS})
     plant_s: dict[str, float] = field(default_factory=dict)
     references: dict[str, RunResult] = field(default_factory=dict)
-    """The modular diagram's runs at the scenarios' own settings (``fast_vs_reference``), by run key."""
+    """The modular configuration's runs at the scenarios' own settings (``fused_vs_modular``), by run key."""
 
     @classmethod
     def create(cls, out: Path, config: BenchConfig, log: Callable[[str], None] = print) -> Bench:
@@ -114,10 +114,10 @@ def new_result(reference_settings: str) -> dict:
     fast = describe_settings(FAST_SIMULATOR)
     return {
         "configuration": {
-            "fast": f"fused + {fast}",
-            "diagram": (
-                f"modular diagram; realtime_factor with {fast} (as fast), realtime_factor_reference with the "
-                f"scenarios' own settings ({reference_settings}), as reproduce --reference-accuracy runs it"
+            "fused": f"fused + {fast}",
+            "modular": (
+                f"modular configuration; realtime_factor with {fast} (as fused), realtime_factor_reference "
+                f"with the scenarios' own settings ({reference_settings}), as reproduce --modular runs it"
             ),
         },
         "update_us": {},
@@ -125,8 +125,8 @@ def new_result(reference_settings: str) -> dict:
         "scaling": {},
         "closed_loop_vs_plant_sim1b": None,
         "jit_compile_s": None,
-        "diagram": {"update_us": {}, "realtime_factor": {}, "scaling": {}},
-        "fast_vs_reference": None,
+        "modular": {"update_us": {}, "realtime_factor": {}, "scaling": {}},
+        "fused_vs_modular": None,
         "profile": {
             "method": METHOD,
             "machine": {
@@ -139,7 +139,7 @@ def new_result(reference_settings: str) -> dict:
                 "accuracy": FAST_SIMULATOR.accuracy,
                 "max_step": FAST_SIMULATOR.max_step,
             },
-            "stages_us": {},  # the modular diagram's (stages exist only there)
+            "stages_us": {},  # the modular configuration's (stages exist only there)
             "dominant_stage": {},
             "cprofile_top": {c: {} for c in CONFIGURATIONS},
             "runs": {c: {} for c in CONFIGURATIONS},
@@ -150,11 +150,11 @@ def new_result(reference_settings: str) -> dict:
 
 #: profile.method in bench.json.
 METHOD = {
-    "fast": (
+    "fused": (
         "update: diagram.CalcForcedDiscreteVariableUpdate (the fused system's) + SetDiscreteState + "
         "fused_control T.Eval on a fresh context replaying the reference run's plant states"
     ),
-    "diagram": (
+    "modular": (
         "update: diagram.CalcForcedDiscreteVariableUpdate + hold sampling + SetDiscreteState + T.Eval on "
         "a fresh context replaying the reference run's plant states (see rrc_drake/bench/timers.py)"
     ),

@@ -64,7 +64,7 @@ def _rtf(sim_s: float, wall_s: float) -> float:
 
 def measure_update_costs(bench: Bench) -> dict[str, Any]:
     """update_us of both configurations (median, p95 of the best pass); for each update the stages of the
-    modular diagram (and the dominant one) and the top cProfile entries of both configurations."""
+    modular configuration (and the dominant one) and the top cProfile entries of both configurations."""
     cfg, out = bench.config, {}
     for key, scen, controller in UPDATE_CASES:
         timers = update_timers(bench.scenarios[scen], controller, bench.theta0[scen], bench.log)
@@ -73,7 +73,7 @@ def measure_update_costs(bench: Bench) -> dict[str, Any]:
                 timer.time_updates(cfg.repeats, cfg.update_samples)
             )
             out[f"profile.cprofile_top.{c}.{key}"] = timer.cprofile(cfg.profile_samples)
-        stages = timers["diagram"].time_stages(cfg.profile_samples)  # type: ignore[attr-defined]
+        stages = timers["modular"].time_stages(cfg.profile_samples)  # type: ignore[attr-defined]
         out[f"profile.stages_us.{key}"] = stages
         out[f"profile.dominant_stage.{key}"] = max(stages, key=stages.get)
     return out
@@ -86,7 +86,7 @@ def measure_realtime_factors(bench: Bench) -> dict[str, Any]:
     for key, scen, controller in RUN_CASES:
         s = with_simulator(bench.scenarios[scen], FAST_SIMULATOR, bench.config.run_duration)
         for c in CONFIGURATIONS:
-            loop, run = time_run(s, controller, bench.theta0[scen], bench.config.repeats, fused=c == "fast")
+            loop, run = time_run(s, controller, bench.theta0[scen], bench.config.repeats, fused=c == "fused")
             bench.runs[c][key] = TimedRun(s, loop, run)
             out[conf_key(c, f"realtime_factor.{key}")] = _rtf(run.sim_time_s, run.wall_time_s)
     return out
@@ -95,13 +95,13 @@ def measure_realtime_factors(bench: Bench) -> dict[str, Any]:
 def measure_plant_only(bench: Bench) -> dict[str, Any]:
     """The plant alone, with a ZeroOrderHold replaying each fast run's logged torques, same integrator
     settings (best of ``repeats``; kept for profile.runs); the real-time factor of sim1b proposed's."""
-    for key, timed in bench.runs["fast"].items():  # the same torques in both configurations
+    for key, timed in bench.runs["fused"].items():  # the same torques in both configurations
         walls = [
             plant_only_wall_time(timed.loop, timed.scenario, timed.run.t, timed.run.signals["T"])
             for _ in range(max(1, bench.config.repeats))
         ]
         bench.plant_s[key] = min(walls)
-    run = bench.runs["fast"][PLANT_ONLY_RUN].run
+    run = bench.runs["fused"][PLANT_ONLY_RUN].run
     sim_s = float(run.t[-1]) if len(run.t) else 0.0
     return {"realtime_factor.plant_only_sim1b": _rtf(sim_s, bench.plant_s[PLANT_ONLY_RUN])}
 
@@ -140,24 +140,25 @@ def measure_run_split(bench: Bench) -> dict[str, Any]:
     return out
 
 
-def measure_fast_vs_reference(bench: Bench) -> dict[str, Any]:
-    """The modular diagram at the scenarios' own settings (diagram.realtime_factor_reference) and the fast
+def measure_fused_vs_modular(bench: Bench) -> dict[str, Any]:
+    """The modular configuration at the scenarios' own settings (diagram.realtime_factor_reference) and the
+    fast
     runs' metrics against its (null without reference runs: ``--quick``)."""
     if not bench.config.reference_runs:
-        return {"fast_vs_reference": None}
+        return {"fused_vs_modular": None}
     out, comparisons = {}, {}
     for key, scen, controller in RUN_CASES:
         s = bench.scenarios[scen]
         _, run = time_run(s, controller, bench.theta0[scen], 1)
-        out[f"diagram.realtime_factor_reference.{key}"] = _rtf(run.sim_time_s, run.wall_time_s)
+        out[f"modular.realtime_factor_reference.{key}"] = _rtf(run.sim_time_s, run.wall_time_s)
         bench.references[key] = run
         comparisons[key] = compare_runs(
-            bench.runs["fast"][key].run, run, fast_tolerance(controller), settle_time=s.settle_time
+            bench.runs["fused"][key].run, run, fast_tolerance(controller), settle_time=s.settle_time
         )
     worst = max(comparisons, key=lambda k: comparisons[k]["worst_rel_diff"])
-    out["fast_vs_reference"] = {
-        "fast": bench.result["configuration"]["fast"],
-        "reference": f"modular diagram, the scenarios' own settings ({bench.reference_settings})",
+    out["fused_vs_modular"] = {
+        "fused": bench.result["configuration"]["fused"],
+        "reference": f"modular configuration, the scenarios' own settings ({bench.reference_settings})",
         "tolerance": FAST_TOLERANCE,
         "worst_rel_diff": comparisons[worst]["worst_rel_diff"],
         "worst_run": worst,
@@ -290,13 +291,13 @@ MEASUREMENTS: tuple[Measurement, ...] = (
     Measurement(
         "update_us",
         measure_update_costs,
-        _paths(("update_us", "diagram.update_us", "profile.stages_us", "profile.dominant_stage"), UPDATE_KEYS)
+        _paths(("update_us", "modular.update_us", "profile.stages_us", "profile.dominant_stage"), UPDATE_KEYS)
         + _paths((f"profile.cprofile_top.{c}" for c in CONFIGURATIONS), UPDATE_KEYS),
     ),
     Measurement(
         "realtime_factor",
         measure_realtime_factors,
-        _paths(("realtime_factor", "diagram.realtime_factor"), RUN_KEYS),
+        _paths(("realtime_factor", "modular.realtime_factor"), RUN_KEYS),
     ),
     Measurement(
         "realtime_factor.plant_only_sim1b",
@@ -317,13 +318,13 @@ MEASUREMENTS: tuple[Measurement, ...] = (
         requires=("realtime_factor", "realtime_factor.plant_only_sim1b"),
     ),
     Measurement(
-        "fast_vs_reference",
-        measure_fast_vs_reference,
-        ("fast_vs_reference", *_paths(("diagram.realtime_factor_reference",), RUN_KEYS)),
+        "fused_vs_modular",
+        measure_fused_vs_modular,
+        ("fused_vs_modular", *_paths(("modular.realtime_factor_reference",), RUN_KEYS)),
         requires=("realtime_factor",),
     ),
-    Measurement("integrators", measure_integrators, ("integrators",), requires=("fast_vs_reference",)),
-    Measurement("scaling", measure_scaling, _paths(("scaling", "diagram.scaling"), SCALING_KEYS)),
+    Measurement("integrators", measure_integrators, ("integrators",), requires=("fused_vs_modular",)),
+    Measurement("scaling", measure_scaling, _paths(("scaling", "modular.scaling"), SCALING_KEYS)),
     Measurement("jit_compile_s", measure_jit_compile, ("jit_compile_s", "profile.jit_compile")),
     Measurement("hil_memq", measure_hil, ("hil_memq",)),
 )

@@ -20,7 +20,7 @@ from rrc_drake.diagrams.loop_parts import ClosedLoop
 from rrc_drake.metrics import SETTLE_S, RunResult, compute_metrics
 from rrc_drake.plant.arm_and_wall import AddArmAndWall
 from rrc_drake.scenario.schema import Scenario, SimulatorSettings
-from rrc_drake.simulation.simulate import configure_integrator, simulate_closed_loop
+from rrc_drake.simulation.simulate import apply_simulator_settings, simulate_closed_loop
 
 
 def with_simulator(scenario: Scenario, settings: SimulatorSettings, duration: float | None) -> Scenario:
@@ -51,7 +51,7 @@ def plant_only_wall_time(loop: ClosedLoop, scenario: Scenario, t: np.ndarray, T:
     diagram = builder.Build()
     simulator = Simulator(diagram)
     settings = scenario.simulator
-    configure_integrator(simulator, settings)
+    apply_simulator_settings(simulator, settings)
     context = simulator.get_mutable_context()
     plant_context = arm.plant.GetMyMutableContextFromRoot(context)
     arm.plant.SetPositions(plant_context, arm.model_instance, loop.theta0)
@@ -98,13 +98,13 @@ def compare_runs(
     entry = {
         "worst_metric": worst,
         "worst_rel_diff": rel[worst],
-        "fast": a[worst],
-        "reference": b[worst],
+        "fused": a[worst],
+        "modular": b[worst],
         "agree": bool(
             rel[worst] <= tolerance and not fast.terminated_early and not reference.terminated_early
         ),
         "rel_diff": rel,
     }
     if fast.terminated_early or reference.terminated_early:
-        entry["terminated_early"] = {"fast": fast.terminated_early, "reference": reference.terminated_early}
+        entry["terminated_early"] = {"fused": fast.terminated_early, "modular": reference.terminated_early}
     return entry

@@ -12,7 +12,7 @@ EXAMPLES = EXAMPLES_DIR
 
 #: The fast simulator settings: RK3 with error control loose enough that every controller period is one
 #: integration step where the arm allows it, chosen by the integrator table below (:data:`FAST_TOLERANCE`).
-FAST_SIMULATOR = _FAST_SIMULATOR  # the fast configuration (rrc_drake.scenario.schema)
+FAST_SIMULATOR = _FAST_SIMULATOR  # the fused configuration (rrc_drake.scenario.schema)
 
 #: The performance targets (docs/performance.md), for the fused configuration: update medians [µs] (≤) ...
 UPDATE_TARGET_US = {"proposed": 15.0, "wp": 20.0, "constrained": 25.0}
@@ -27,7 +27,7 @@ SCALING_TARGET_CONTROLLER = "constrained"
 #: ... and the first run's compile time from a cold numba cache [s] (≤).
 JIT_COMPILE_TARGET_S = 10.0
 
-#: The integrator table (``rrc-drake bench``): (name, settings) on the fast configuration. "Fixed
+#: The integrator table (``rrc-drake bench``): (name, settings) on the fused configuration. "Fixed
 #: step" RK3 is Drake's error-controlled RK3 with its error control off (accuracy 1: no step is shrunk; the
 #: first steps grow from h/10 to max_step); at 1e-4 with max_step 1e-2 each 1 ms period is one step too.
 INTEGRATORS = (
@@ -39,9 +39,9 @@ INTEGRATORS = (
     ("rk3_0.25ms", SimulatorSettings(integrator="runge_kutta3", accuracy=1.0, max_step=2.5e-4)),
     ("rk3_1e-4", SimulatorSettings(integrator="runge_kutta3", accuracy=1e-4, max_step=1e-2)),
 )
-#: The fast configuration's metrics agree with the reference-accuracy runs within this relative difference
+#: The fused configuration's metrics agree with the reference-accuracy runs within this relative difference
 #:: WP's runs leave the wall and their peaks are sensitive, so they get the wider one. The
-#: integrator table chooses the fast configuration's integrator under the same bound.
+#: integrator table chooses the fused configuration's integrator under the same bound.
 FAST_TOLERANCE = {"proposed": 5e-3, "wp": 3e-2}
 INTEGRATOR_TOLERANCE = FAST_TOLERANCE
 #: The integrator table keeps an error-controlled setting unless a fixed step is faster by more than this
@@ -76,13 +76,13 @@ SCALING_N = (4, 8, 16, 32)
 SCALING_CONTROLLERS = ("proposed", "wp", "constrained")
 WARMUP = 5
 #: The two configurations, in the order they are reported.
-CONFIGURATIONS = ("fast", "diagram")
+CONFIGURATIONS = ("fused", "modular")
 
 
 def conf_key(configuration: str, key: str) -> str:
-    """The dotted bench.json path of ``key`` for a configuration: the fast one's at the top, the modular
+    """The dotted bench.json path of ``key`` for a configuration: the fused one's at the top, the modular
     diagram's under ``diagram``."""
-    return key if configuration == "fast" else f"diagram.{key}"
+    return key if configuration == "fused" else f"modular.{key}"
 
 
 def _sci(x: float) -> str:

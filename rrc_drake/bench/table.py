@@ -89,16 +89,16 @@ def _configuration_lines(result: dict) -> list[str]:
     configuration = result.get("configuration", {})
     if not configuration:
         return []
-    lines = ["", "configurations (the targets are the fast configuration's):"]
+    lines = ["", "configurations (the targets are the fused configuration's):"]
     return lines + [f"  {name:<8s} {text}" for name, text in configuration.items()]
 
 
 def _update_lines(result: dict) -> list[str]:
-    d_updates = result.get("diagram", {}).get("update_us", {})
+    d_updates = result.get("modular", {}).get("update_us", {})
     lines = [
         "",
-        f"  {'controller update [µs]':<24s}{'fast median':>12s}{'p95':>8s}{'diagram median':>16s}{'p95':>8s}"
-        "   target (fast)",
+        f"  {'controller update [µs]':<24s}{'fused median':>12s}{'p95':>8s}{'modular median':>16s}{'p95':>8s}"
+        "   target (fused)",
     ]
     for key, stats in result["update_us"].items():
         d = d_updates.get(key, {})
@@ -111,11 +111,12 @@ def _update_lines(result: dict) -> list[str]:
 
 
 def _realtime_lines(result: dict) -> list[str]:
-    diagram = result.get("diagram", {})
+    diagram = result.get("modular", {})
     d_rtf, d_ref = diagram.get("realtime_factor", {}), diagram.get("realtime_factor_reference", {})
     lines = [
         "",
-        f"  {'real-time factor [×]':<24s}{'fast':>12s}{'diagram':>10s}{'diagram, ref.':>15s}   target (fast)",
+        f"  {'real-time factor [×]':<24s}{'fused':>12s}{'modular':>10s}{'modular, ref.':>15s}"
+        "   target (fused)",
     ]
     for key, rtf in result["realtime_factor"].items():
         cell = Target(key, RTF_TARGET[key], False).cell(rtf) if key in RTF_TARGET else ""
@@ -124,8 +125,8 @@ def _realtime_lines(result: dict) -> list[str]:
             + cell
         )
     lines.append(
-        "  (fast and diagram at the fast simulator settings; diagram, ref.: the scenarios' own settings, as "
-        "reproduce --reference-accuracy runs it; plant_only_sim1b: the plant alone replaying the torques of "
+        "  (fused and modular at the fast simulator settings; modular, ref.: the scenarios' own settings, as "
+        "reproduce --modular runs it; plant_only_sim1b: the plant alone replaying the torques of "
         "sim1b_proposed)"
     )
     if "closed_loop_vs_plant_sim1b" in result:
@@ -138,7 +139,7 @@ def _realtime_lines(result: dict) -> list[str]:
 
 
 def _scaling_lines(result: dict) -> list[str]:
-    blocks = [("fast", result.get("scaling", {})), ("diagram", result.get("diagram", {}).get("scaling", {}))]
+    blocks = [("fused", result.get("scaling", {})), ("modular", result.get("modular", {}).get("scaling", {}))]
     blocks = [(c, sc) for c, sc in blocks if sc.get("n")]
     if not blocks:
         return []
@@ -150,13 +151,13 @@ def _scaling_lines(result: dict) -> list[str]:
             lines.append(f"  {c + ' ' + key:<24s}" + "".join(_num(v, 9) for v in sc[f"{key}_us"]))
     for key in SCALING_CONTROLLERS:
         ratios = {c: scaling_ratio(sc, key) for c, sc in blocks}
-        if ratios.get("fast") is None:
+        if ratios.get("fused") is None:
             continue
-        line = f"  fast {key} n = {n[-1]} / n = {n[0]}: {ratios['fast']:.2f}×"
+        line = f"  fused {key} n = {n[-1]} / n = {n[0]}: {ratios['fused']:.2f}×"
         if key == SCALING_TARGET_CONTROLLER:
-            line += f" (target ≤ {SCALING_TARGET:.0f}×: {verdict(ratios['fast'] <= SCALING_TARGET)})"
-        if ratios.get("diagram") is not None:
-            line += f"; diagram {ratios['diagram']:.2f}×"
+            line += f" (target ≤ {SCALING_TARGET:.0f}×: {verdict(ratios['fused'] <= SCALING_TARGET)})"
+        if ratios.get("modular") is not None:
+            line += f"; modular {ratios['modular']:.2f}×"
         lines.append(line)
     return lines
 
@@ -179,22 +180,23 @@ def _percent(x: float) -> str:
     return f"{100 * x:g} %"
 
 
-def _fast_vs_reference_lines(result: dict) -> list[str]:
-    if "fast_vs_reference" not in result:
+def _fused_vs_modular_lines(result: dict) -> list[str]:
+    if "fused_vs_modular" not in result:
         return []
-    fvr = result["fast_vs_reference"]
+    fvr = result["fused_vs_modular"]
     if fvr is None:
-        return ["", "fast vs reference accuracy: skipped (no reference runs)"]
+        return ["", "fused vs modular at reference accuracy: skipped (no reference runs)"]
     tol = fvr["tolerance"]
     tolerance = f"{_percent(tol['proposed'])} proposed, {_percent(tol['wp'])} WP"
     lines = [
         "",
-        f"fast vs reference accuracy: worst relative difference of the run metrics (tolerance {tolerance})",
+        "fused vs modular at reference accuracy: worst relative difference of the run metrics "
+        f"(tolerance {tolerance})",
     ]
     for key, e in fvr["runs"].items():
         lines.append(
             f"  {key:<24s}{_num(100 * e['worst_rel_diff'], 10, 4)} %  ({e['worst_metric']}: "
-            f"{e['fast']:.6g} vs {e['reference']:.6g})  "
+            f"{e['fused']:.6g} vs {e['modular']:.6g})  "
             + ("agree" if e["agree"] else "DISAGREE")
             + (f"  terminated: {e['terminated_early']}" if "terminated_early" in e else "")
         )
@@ -221,17 +223,17 @@ def _stage_lines(result: dict) -> list[str]:
 
 
 def _missed_update_lines(result: dict) -> list[str]:
-    """What dominates an update over its target: cProfile (fast), the stages (modular diagram)."""
+    """What dominates an update over its target: cProfile (fused), the stages (modular configuration)."""
     profile = result.get("profile", {})
     stages, top = profile.get("stages_us", {}), profile.get("cprofile_top", {})
-    d_updates = result.get("diagram", {}).get("update_us", {})
+    d_updates = result.get("modular", {}).get("update_us", {})
     lines = []
     for key, stats in result["update_us"].items():
         target = UPDATE_TARGET_US[key]
-        rows = top.get("fast", {}).get(key)
+        rows = top.get("fused", {}).get(key)
         if stats["median"] > target and rows:
             lines.append(
-                f"  fast {LABELS[key]} misses its target; dominated by (cProfile, own time): "
+                f"  fused {LABELS[key]} misses its target; dominated by (cProfile, own time): "
                 + ", ".join(f"{r['function']} {r['own_us_per_update']:.1f} µs" for r in rows[:3])
             )
         d = d_updates.get(key)
@@ -239,7 +241,7 @@ def _missed_update_lines(result: dict) -> list[str]:
             st = stages[key]
             order = sorted(st, key=st.get, reverse=True)  # type: ignore[arg-type]
             lines.append(
-                f"  diagram {LABELS[key]} is over the target; dominated by: "
+                f"  modular {LABELS[key]} is over the target; dominated by: "
                 + ", ".join(f"{n} {st[n]:.1f} µs" for n in order[:3])
             )
     return lines
@@ -257,7 +259,7 @@ def _run_profile_lines(result: dict) -> list[str]:
             lines.append(f"  {c + ' ' + key:<24s}" + "".join(_num(r[k], 10, 3) for k in columns))
     for key, target in RTF_TARGET.items():
         rtf = result["realtime_factor"].get(key)
-        r = runs.get("fast", {}).get(key)
+        r = runs.get("fused", {}).get(key)
         if rtf is not None and rtf < target and r and r["controller_updates_s"] is not None:
             parts = {
                 "plant integration": r["plant_integration_s"],
@@ -266,7 +268,7 @@ def _run_profile_lines(result: dict) -> list[str]:
             }
             worst = max(parts, key=parts.get)  # type: ignore[arg-type]
             lines.append(
-                f"  fast {key} misses ≥ {target:.0f}×; dominated by {worst} "
+                f"  fused {key} misses ≥ {target:.0f}×; dominated by {worst} "
                 f"({parts[worst] / r['wall_s']:.0%} of the wall time)"
             )
     return lines
@@ -297,7 +299,7 @@ def _integrator_lines(result: dict) -> list[str]:
     tol = table["tolerance"]
     lines = [
         "",
-        "integrators (fast configuration): real-time factor [×] / worst relative metric difference vs the "
+        "integrators (fused configuration): real-time factor [×] / worst relative metric difference vs the "
         f"reference runs (within {tol['proposed']:.1%} proposed, {tol['wp']:.0%} WP: *)",
         f"  {'':<12s}" + "".join(f"{k:>22s}" for k in runs) + f"{'wall [s]':>10s}",
     ]
@@ -346,7 +348,7 @@ SECTIONS = (
     _realtime_lines,
     _scaling_lines,
     _jit_lines,
-    _fast_vs_reference_lines,
+    _fused_vs_modular_lines,
     _hil_lines,
     _integrator_lines,
     _stage_lines,
@@ -359,6 +361,7 @@ SECTIONS = (
 
 def format_table(result: dict) -> str:
     """The printed report: both configurations' updates, real-time factors and scaling, with the targets and
-    verdicts of the fast configuration; the cold compile time; fast vs reference accuracy; the profile, and
+    verdicts of the fused configuration; the cold compile time; fused vs modular at reference accuracy; the
+    profile, and
     what dominates where a target is not met; a summary of the targets."""
     return "\n".join(line for section in SECTIONS for line in section(result))

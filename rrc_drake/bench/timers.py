@@ -18,7 +18,7 @@ from rrc_drake.diagrams.loop_parts import ClosedLoop
 from rrc_drake.scenario.schema import Scenario
 from rrc_drake.simulation.simulate import simulate_closed_loop
 
-#: Stages of one update of the modular diagram: the input ports of the controllers that belong to each.
+#: Stages of one update of the modular configuration: the input ports of the controllers that belong to each.
 STAGES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("reference signals", ("x_d", "xdot_d", "xddot_d", "P_d", "psi_d", "psidot_d", "psiddot_d")),
     ("task-space sensing", ("x", "xdot", "zdot")),
@@ -139,11 +139,13 @@ class FusedUpdateTimer(_ReplayTimer):
 
 
 class UpdateTimer(_ReplayTimer):
-    """One update of the modular diagram (module docstring), and its stages."""
+    """One update of the modular configuration (module docstring), and its stages."""
 
     def __init__(self, loop: ClosedLoop, times: np.ndarray, states: np.ndarray) -> None:
         if loop.fused is not None:
-            raise ValueError("UpdateTimer times the modular diagram; use FusedUpdateTimer for a fused loop")
+            raise ValueError(
+                "UpdateTimer times the modular configuration; use FusedUpdateTimer for a fused loop"
+            )
         super().__init__(loop, times, states)
         d = self._diagram
         # The joint-state hold samples the plant state x(t_k), which is set with the sample (untimed: the
@@ -222,14 +224,15 @@ def update_stats(us: np.ndarray) -> dict[str, float]:
 def update_timers(
     scenario: Scenario, controller: str, theta0: np.ndarray, log: Callable[[str], None] = print
 ) -> dict[str, _ReplayTimer]:
-    """The reference run (the modular diagram, the scenario's own settings) and, per configuration, a timer
-    replaying its samples on a fresh context of that configuration's diagram: {"fast": …, "diagram": …}."""
+    """The reference run (the modular configuration, the scenario's own settings) and, per configuration, a
+    timer
+    replaying its samples on a fresh context of that configuration's diagram: {"fused": …, "modular": …}."""
     loop = MakeClosedLoop(scenario, controller, theta0)
     run = simulate_closed_loop(loop, scenario)
     if run.terminated_early:
         log(f"  note: the reference run of {scenario.name} {controller} stopped: {run.terminated_early}")
     states = run.signals["state"]
     return {
-        "fast": FusedUpdateTimer(MakeClosedLoop(scenario, controller, theta0, fused=True), run.t, states),
-        "diagram": UpdateTimer(loop, run.t, states),
+        "fused": FusedUpdateTimer(MakeClosedLoop(scenario, controller, theta0, fused=True), run.t, states),
+        "modular": UpdateTimer(loop, run.t, states),
     }

@@ -102,7 +102,7 @@ def _sim_robot(args) -> int:
 
     from rrc_drake.hardware.robot_side import MakeRobotSide, set_robot_initial_state
     from rrc_drake.scenario.schema import FAST_SIMULATOR
-    from rrc_drake.simulation.simulate import configure_integrator
+    from rrc_drake.simulation.simulate import apply_simulator_settings
 
     scenario, _name, theta0 = _load(args)
     lcm = DrakeLcm(scenario.hardware.lcm_url)
@@ -111,7 +111,7 @@ def _sim_robot(args) -> int:
     builder.AddNamedSystem("lcm_bus", LcmInterfaceSystem(lcm))
     builder.AddSystem(robot.diagram)
     simulator = Simulator(builder.Build())
-    configure_integrator(simulator, FAST_SIMULATOR)
+    apply_simulator_settings(simulator, FAST_SIMULATOR)
     simulator.set_target_realtime_rate(1.0)
     context = simulator.get_mutable_context()
     set_robot_initial_state(robot, context, scenario, theta0)

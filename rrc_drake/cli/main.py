@@ -58,6 +58,18 @@ def _add_stability_flag(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_modular_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--modular",
+        "--reference-accuracy",  # its former name
+        dest="modular",
+        action="store_true",
+        help="run the modular configuration (one Drake system per signal) with the scenario's own "
+        "simulator settings (default RK3 at 1e-6) instead of the fused one (one compiled call per sample, "
+        "RK3 at 1e-4); the metrics agree within 0.5 %% (WP runs: 3 %%)",
+    )
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="rrc-drake",
@@ -69,22 +81,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     _add_out(rep)
     rep.add_argument("--animate", action="store_true", help="also write Meshcat HTML animations")
-    rep.add_argument(
-        "--reference-accuracy",
-        action="store_true",
-        help="run the reference configuration (one Drake system per signal, RK3 at 1e-6) instead of the fast "
-        "one (fused control system, RK3 at 1e-4); the metrics agree within 0.5 %% (WP runs: 3 %%)",
-    )
+    _add_modular_flag(rep)
     _add_stability_flag(rep)
     sim = sub.add_parser("simulate", help="one scenario YAML file: same outputs for it")
     sim.add_argument("scenario", help="scenario YAML file (see examples/)")
     _add_out(sim)
     sim.add_argument("--animate", action="store_true", help="also write Meshcat HTML animations")
-    sim.add_argument(
-        "--reference-accuracy",
-        action="store_true",
-        help="the modular diagram with the scenario's own simulator settings (default: fast configuration)",
-    )
+    _add_modular_flag(sim)
     _add_stability_flag(sim)
     pose = sub.add_parser(
         "pose", help="θ(0) for a tool pose (inverse kinematics): prints θ, the task coordinates, the wall gap"
@@ -157,7 +160,7 @@ def _run(argv: list[str]) -> int:
     from rrc_drake.metrics import diverged_runs, failed_bounds
     from rrc_drake.reproduce import reproduce, simulate
 
-    options = {"animate": args.animate, "reference": args.reference_accuracy, "force": args.force}
+    options = {"animate": args.animate, "modular": args.modular, "force": args.force}
     options["stability_check"] = not args.no_stability_check
     if args.command == "reproduce":
         results = reproduce(args.out, **options)

@@ -8,7 +8,7 @@ Modular (``fused=False``)::
     plant.state, T, P ─► runtime_monitor
     loggers: state, T, F, adaptive_state (the controller's state), y, P, x_d, P_d
 
-Fused (``fused=True``, the fast configuration): the baseline system does the sensing, the trajectory, the
+Fused (``fused=True``, the fused configuration): the baseline system does the sensing, the trajectory, the
 law, the effort clip and the monitor's check in its one update and is logged like the paper's
 :class:`~rrc_drake.systems.fused.FusedControlSystem` (``state``, ``control_state``). Both reuse the project's
 measurements (noise, delay), sensors, trajectory, kinematics, monitor and loggers; the laws and their

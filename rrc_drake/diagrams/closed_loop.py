@@ -1,8 +1,8 @@
 """The closed loop of the paper: plant + wall + sensors + trajectory + adaptive controller + one F→T map.
 
 The entry points: :func:`MakeClosedLoop` builds the named Diagram of one controller of a scenario, either
-the modular diagram (:mod:`rrc_drake.diagrams.modular_loop`: one Drake system per signal, the readable
-reference) or the fast configuration (``fused=True``, :mod:`rrc_drake.diagrams.fused_loop`: the plant and one
+the modular configuration (:mod:`rrc_drake.diagrams.modular_loop`: one Drake system per signal, the readable
+reference) or the fused configuration (``fused=True``, :mod:`rrc_drake.diagrams.fused_loop`: the plant and one
 :class:`~rrc_drake.systems.fused.FusedControlSystem`, one compiled call per sample; the two agree to 1e-12,
 tested); :func:`~rrc_drake.simulation.simulate.simulate_closed_loop` runs it. The parts both builders use
 are in :mod:`rrc_drake.diagrams.loop_parts`.
@@ -68,7 +68,7 @@ def MakeClosedLoop(
     Args:
         theta0: θ(0), if already known (saves recomputing "optimal" for each controller).
         meshcat: if given, a MeshcatVisualizer of the arm and the wall is added.
-        fused: the fast configuration: the whole control subsystem as one
+        fused: the fused configuration: the whole control subsystem as one
             :class:`~rrc_drake.systems.fused.FusedControlSystem` (the same objects and math, one Python
             callback per sample) instead of one system per signal.
 

@@ -1,4 +1,4 @@
-"""The fast configuration of the closed loop: the plant and ONE FusedControlSystem (one compiled call per
+"""The fused configuration of the closed loop: the plant and ONE FusedControlSystem (one compiled call per
 sample, :mod:`rrc_drake.systems.fused`), two loggers.
 
 The contact force: by default from the plant's generalized contact forces on the arm (a vector port; P is
@@ -92,7 +92,7 @@ def MakeFusedClosedLoop(
     meshcat: Meshcat | None,
     force_source: str | None = None,
 ) -> ClosedLoop:
-    """The fast configuration of :func:`~rrc_drake.diagrams.closed_loop.MakeClosedLoop`: plant + one
+    """The fused configuration of :func:`~rrc_drake.diagrams.closed_loop.MakeClosedLoop`: plant + one
     FusedControlSystem + two loggers, on ``builder`` that already holds the plant ``arm``.
 
     Args:

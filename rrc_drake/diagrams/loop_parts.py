@@ -14,7 +14,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, VectorLogSink
 
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
-from rrc_drake.objectives import KinematicObjective, NullspaceBasis, make_null_space, objective_named
+from rrc_drake.objectives import KinematicObjective, NullspaceBasis, null_space_named, objective_named
 from rrc_drake.plant.arm_and_wall import ArmAndWall, MakeControllerPlant, PlantConfig, Sensors
 from rrc_drake.plant.arm_model import PayloadConfig, set_arm_parameters
 from rrc_drake.plant.measurement import Measurements
@@ -92,7 +92,7 @@ def MakeCartesianController(frame: TaskFrameConfig, config: ControllerConfig) ->
 
 def MakeNullSpace(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndarray) -> NullspaceBasis:
     """The null-space basis A of (23): the configured one; "auto" and "projected" are built at θ(0)."""
-    return make_null_space(config.null_space, kin, theta0)
+    return null_space_named(config.null_space, kin, theta0)
 
 
 def AddStatePrefix(builder: DiagramBuilder, controller, size: int, name: str):

@@ -1,4 +1,4 @@
-"""The modular closed loop: one Drake system per signal, the readable reference of the fast configuration.
+"""The modular closed loop: one Drake system per signal, the readable reference of the fused configuration.
 
 Data flow (every signal on a port)::
 
@@ -54,7 +54,8 @@ def MakeModularClosedLoop(
     theta0: np.ndarray,
     meshcat: Meshcat | None,
 ) -> ClosedLoop:
-    """The modular diagram of :func:`~rrc_drake.diagrams.closed_loop.MakeClosedLoop` (module docstring), on
+    """The modular configuration of :func:`~rrc_drake.diagrams.closed_loop.MakeClosedLoop` (module
+    docstring), on
     ``builder`` that already holds the plant ``arm``."""
     config = scenario.controllers[controller_name]
     n = arm.plant.num_velocities()

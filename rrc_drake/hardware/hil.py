@@ -33,7 +33,7 @@ from rrc_drake.hardware.robot_side import (
 )
 from rrc_drake.metrics import RunResult
 from rrc_drake.scenario.schema import FAST_SIMULATOR, Scenario
-from rrc_drake.simulation.simulate import configure_integrator, sampled_at
+from rrc_drake.simulation.simulate import apply_simulator_settings, sampled_at
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
 
@@ -82,7 +82,7 @@ def run_hil(
     """
     diagram, robot, controller, lcm = MakeHil(scenario, controller_name, theta0)
     simulator = Simulator(diagram)
-    configure_integrator(simulator, FAST_SIMULATOR)  # the fast configuration's integrator, as simulate's
+    apply_simulator_settings(simulator, FAST_SIMULATOR)  # the fused configuration's integrator, as simulate's
     if monitor is not None:
         simulator.set_monitor(monitor)
     simulator.set_target_realtime_rate(realtime_rate)

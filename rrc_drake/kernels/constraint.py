@@ -1,6 +1,6 @@
 """The optimality constraint (23), g = A ∂G/∂θ, and its exact Jacobian ∂g/∂θ = (∂A/∂θ)∂G/∂θ + A ∂²G/∂θ²,
 as one compiled kernel: what :class:`rrc_drake.objectives.OptimalityConstraint` composes in Python from the
-kernels of :mod:`rrc_drake.kernels.objectives`, for the fast configuration's step (map (18)).
+kernels of :mod:`rrc_drake.kernels.objectives`, for the fused configuration's step (map (18)).
 
 The objective G = Σ_t c_t G_t is packed as ``count`` terms of :func:`term_size` floats each,
 [kind, c_t, min_value | L (n×n) | centre (n) | weights (n)]:

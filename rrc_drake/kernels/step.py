@@ -1,7 +1,7 @@
-"""The fast configuration's whole controller update as ONE compiled call per sample.
+"""The fused configuration's whole controller update as ONE compiled call per sample.
 
-:func:`control_step` composes the kernels of the other modules in the order of the modular diagram's data
-flow (no equation is written here a second time):
+:func:`control_step` composes the kernels of the other modules in the order of the modular configuration's
+data flow (no equation is written here a second time):
 
     y, J (chain)  →  ẏ = J θ̇  →  P (τ_c, eq. below, or given)  →  x_d, ẋ_d, ẍ_d, P_d (profile)
     →  laws (4) [position, orientation], (5)  →  [(19) on ψ, ψ̇ = ∂g/∂θ θ̇]  →  map (16)/(18)/(8)/(15)/(27)

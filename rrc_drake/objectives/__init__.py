@@ -9,7 +9,7 @@ Modules, each importing only the ones before it:
   kinematics, :class:`ChainState`, :class:`SerialChainKinematics` (and the array layouts used throughout).
 - :mod:`~rrc_drake.objectives.measures`: objectives G(θ) (:class:`Manipulability`, ...),
   :func:`objective_named`.
-- :mod:`~rrc_drake.objectives.null_space`: null-space bases A(θ), :func:`make_null_space`.
+- :mod:`~rrc_drake.objectives.null_space`: null-space bases A(θ), :func:`null_space_named`.
 - :mod:`~rrc_drake.objectives.constraint`: g = A ∂G/∂θ (23) and ∂g/∂θ, :class:`OptimalityConstraint`.
 - :mod:`~rrc_drake.objectives.optimal`: :func:`optimal_configuration` (29), :func:`max_manipulability_along`.
 """
@@ -31,7 +31,7 @@ from rrc_drake.objectives.null_space import (
     NullspaceBasis,
     PartitionedNullspace,
     ProjectedNullspace,
-    make_null_space,
+    null_space_named,
 )
 from rrc_drake.objectives.optimal import (
     DidNotConvergeError,
@@ -71,8 +71,8 @@ __all__ = [
     "SerialChainKinematics",
     "WeightedSum",
     "constraint_and_jacobian",
-    "make_null_space",
     "max_manipulability_along",
+    "null_space_named",
     "objective_named",
     "optimal_configuration",
     "planar_absolute_angle_transform",

@@ -26,7 +26,7 @@ from rrc_drake.objectives.null_space import (
     NullspaceBasis,
     PartitionedNullspace,
     ProjectedNullspace,
-    make_null_space,
+    null_space_named,
 )
 from rrc_drake.objectives.tensors import ChainState, SerialChainKinematics
 
@@ -69,7 +69,7 @@ class OptimalityConstraint:
         if null_space is None:
             null_space = PartitionedNullspace()
         elif isinstance(null_space, str):
-            null_space = make_null_space(null_space, self.chain, reference)
+            null_space = null_space_named(null_space, self.chain, reference)
         self.null_space = null_space
         self.n = self.chain.n
         self.m = self.chain.m

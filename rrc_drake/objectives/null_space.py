@@ -188,7 +188,7 @@ def _c(x: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=float)
 
 
-#: Null-space bases by name (:func:`make_null_space`).
+#: Null-space bases by name (:func:`null_space_named`).
 NULL_SPACE_NAMES: dict[str, str] = {
     "partitioned": "(24) A = [−J₂ᵀJ₁⁻ᵀ | I_r]",
     "projected": "A = B(I − J⁺J), B an orthonormal null-space basis at a reference pose",
@@ -203,7 +203,7 @@ NULL_SPACE_NAMES: dict[str, str] = {
 AUTO_PARTITIONED_MAX_GAIN = 3.0
 
 
-def make_null_space(
+def null_space_named(
     name: str,
     kinematics: TaskKinematics | SerialChainKinematics | None = None,
     reference: Sequence[float] | np.ndarray | None = None,

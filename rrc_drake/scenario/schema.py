@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
-from pydrake.systems.analysis import GetIntegrationSchemes
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from rrc_drake.console import first_line
 from rrc_drake.kinematics import TaskFrameConfig
@@ -156,8 +156,18 @@ class SimulatorSettings:
     log_period: float = 1e-3
     log_decimation: int = 1
 
+    def drake_config(self) -> SimulatorConfig:
+        """The integration part as Drake's ``SimulatorConfig`` (applied by ``ApplySimulatorConfig``): the
+        scheme, its max step and, for the error-controlled schemes, the target accuracy."""
+        return SimulatorConfig(
+            integration_scheme=self.integrator,
+            max_step_size=self.max_step,
+            accuracy=self.accuracy,
+            use_error_control=self.integrator not in FIXED_STEP_INTEGRATORS,
+        )
 
-#: The fast configuration's integration: RK3 with error control loose enough that every 1 ms controller
+
+#: The fused configuration's integration: RK3 with error control loose enough that every 1 ms controller
 #: period is one step on the paper's arm and the Panda, which shrinks its step where an arm is stiffer.
 #: Chosen by ``rrc-drake bench``'s integrator table (rrc_drake.bench.settings.INTEGRATORS: the fastest
 #: setting whose run metrics stay within 0.5 % on proposed runs and 3 % on WP runs of the reference

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Meshcat
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.diagrams.loop_parts import (
@@ -28,7 +28,6 @@ from rrc_drake.metrics import FullRateMetrics, RunResult
 from rrc_drake.plant.arm_model import set_arm_parameters
 from rrc_drake.plant.measurement import fill_delays, initialize_measurements
 from rrc_drake.scenario.schema import (
-    FIXED_STEP_INTEGRATORS,
     Scenario,
     ScenarioError,
     SimulatorSettings,
@@ -36,19 +35,17 @@ from rrc_drake.scenario.schema import (
 from rrc_drake.simulation.logs import CHUNK_SAMPLES, IN_MEMORY_ROWS, LogCollector, LogStore, count_stored_rows
 
 
-def configure_integrator(simulator: Simulator, settings: SimulatorSettings) -> None:
-    """The integrator of ``settings``: the scheme, its max step and, for the error-controlled schemes, the
-    target accuracy.
+def apply_simulator_settings(simulator: Simulator, settings: SimulatorSettings) -> None:
+    """The scenario's integrator on ``simulator``: Drake's ``ApplySimulatorConfig`` with
+    ``settings.drake_config()``.
 
     Raises:
         ScenarioError: an integrator Drake does not know.
     """
     try:
-        ResetIntegratorFromFlags(simulator, settings.integrator, settings.max_step)
+        ApplySimulatorConfig(settings.drake_config(), simulator)
     except Exception as e:
         raise ScenarioError(f"simulator.integrator: {settings.integrator!r}: {e}") from e
-    if settings.integrator not in FIXED_STEP_INTEGRATORS:
-        simulator.get_mutable_integrator().set_target_accuracy(settings.accuracy)
 
 
 def simulate_closed_loop(
@@ -73,7 +70,7 @@ def simulate_closed_loop(
     """
     simulator = Simulator(loop.diagram)
     settings = scenario.simulator
-    configure_integrator(simulator, settings)
+    apply_simulator_settings(simulator, settings)
     context = simulator.get_mutable_context()
     if loop.measurements is not None:  # first: seeding the noise randomizes the whole context
         initialize_measurements(loop.diagram, context, loop.measurements, scenario.sensors)

@@ -33,7 +33,7 @@ first run starts, and a bad override exits 2 naming it, e.g. ``rrc-drake: error:
 'plant.wall.stifness' = 5000.0: scenario: plant.wall.stifness: unknown key; plant.wall has stiffness, ...``.
 
 Each run is (overrides, controller, seed). Workers get its scenario text, the controller's name and the seed
-and run ``rrc-drake simulate``'s fast configuration (:mod:`rrc_drake.sweep.worker`); a row's ``metrics``
+and run ``rrc-drake simulate``'s fused configuration (:mod:`rrc_drake.sweep.worker`); a row's ``metrics``
 are the keys simulate writes to metrics.json for that scenario and controller (w/w_max included).
 
 Outputs in DIR, written as each run finishes (:mod:`rrc_drake.sweep.store`). DIR is new, empty or this

@@ -25,24 +25,21 @@ import sys
 import threading
 import warnings
 from collections.abc import Iterator
-from typing import NoReturn
 
-from rrc_drake.console import one_line
-
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-
-
-class _UsageError(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:  # one line, not usage + message
-        raise _UsageError(f"{message} (see {self.prog} --help)")
+from rrc_drake.console import (
+    EXIT_BAD_INPUT,
+    EXIT_DIVERGED,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    OneLineParser,
+    UsageError,
+    one_line,
+)
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = OneLineParser(
         prog="rrc-drake sweep",
         description="Run a scenario over a grid of overrides on dask.distributed (resumable).",
     )
@@ -117,9 +114,9 @@ def _report(sweep, out: str, outcome) -> int:
 def _main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     if args.bench and (args.scheduler is not None or args.dry_run):
-        raise _UsageError("argument --bench: runs its own local clusters; not with --scheduler or --dry-run")
+        raise UsageError("argument --bench: runs its own local clusters; not with --scheduler or --dry-run")
     if not 1 <= args.bench_repeats <= 100:
-        raise _UsageError(f"argument --bench-repeats: must be 1 to 100, got {args.bench_repeats}")
+        raise UsageError(f"argument --bench-repeats: must be 1 to 100, got {args.bench_repeats}")
     from rrc_drake.sweep.checks import check_scheduler, check_workers, probe_scheduler
     from rrc_drake.sweep.folder import SweepFolder
     from rrc_drake.sweep.spec import load_sweep
@@ -136,7 +133,7 @@ def _main(argv: list[str]) -> int:
     try:
         import distributed  # noqa: F401
     except ImportError:
-        raise _UsageError("rrc-drake sweep needs dask.distributed: pip install distributed") from None
+        raise UsageError("rrc-drake sweep needs dask.distributed: pip install distributed") from None
     logging.getLogger("distributed").setLevel(logging.ERROR)
     if args.dry_run:
         return _dry_run(sweep, args.out, args.force)
@@ -202,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"rrc-drake: {one_line(str(e))}", file=sys.stderr)
                 return EXIT_INTERRUPTED
             except Exception as e:
-                if not isinstance(e, (_UsageError, SweepError, *_scenario_error())):
+                if not isinstance(e, (UsageError, SweepError, *_scenario_error())):
                     raise
                 print(f"rrc-drake: error: {one_line(str(e))}", file=sys.stderr)
                 return EXIT_BAD_INPUT

@@ -150,7 +150,7 @@ def summary_markdown(sweep: Sweep, runs: list[Run], rows: list[dict]) -> str:
         "",
         f"{len(runs)} runs of {', '.join(files)} ({sweep.path.name}); {len(rows)} recorded"
         + (f", {len(runs) - len(rows)} not run yet" if len(rows) < len(runs) else "")
-        + ". Each run is `rrc-drake simulate`'s fast configuration (fused control system, RK3 at 1e-4) and"
+        + ". Each run is `rrc-drake simulate`'s fused configuration (fused control system, RK3 at 1e-4) and"
         " its metrics are those of simulate's metrics.json, w/w_max included where the scenario has a"
         " manipulability objective (w_max is computed once per worker for each plant, objective, θ(0) and"
         " trajectory). Statistics: the complete and diverged runs.",

@@ -1,6 +1,6 @@
-"""The whole digital control subsystem in ONE LeafSystem: the fast configuration of the closed loop.
+"""The whole digital control subsystem in ONE LeafSystem: the fused configuration of the closed loop.
 
-The modular diagram (:mod:`rrc_drake.diagrams.modular_loop`) wires one Drake system per signal: sensors,
+The modular configuration (:mod:`rrc_drake.diagrams.modular_loop`) wires one Drake system per signal: sensors,
 trajectory, the adaptive controllers, the holds and the F→T map; it is the readable reference. In Python
 every one of them costs a callback and port crossings per sample. :class:`FusedControlSystem` takes the
 *same objects* — the :class:`~rrc_drake.kinematics.TaskKinematics`, the
@@ -485,7 +485,7 @@ class FusedControlSystem(LeafSystem):
         return np.concatenate(columns)
 
     def unpack_signals(self, data: np.ndarray, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """Named signals, in the modular diagram's logger names, from a log of ``control_state`` (rows:
+        """Named signals, in the modular configuration's logger names, from a log of ``control_state`` (rows:
         samples) or, with ``state`` given, from its :meth:`full_rate_columns` (``data``) and a decimated log
         of the whole state (``state``, for the adaptive states only)."""
         sl = self.slices

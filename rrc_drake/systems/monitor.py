@@ -9,8 +9,9 @@ state). The first violation ends the simulation through Drake's event status
 the run is then reported as diverged, with the reason and the time.
 
 Two places run the same checks, :func:`limit_violation` and :class:`ChatterCheck`: the fused control
-system's update (no extra cost but a few comparisons), and, in the modular diagram, :class:`RuntimeMonitor`,
-a LeafSystem whose periodic discrete update reads the plant state, the torque and the force sensor.
+system's update (no extra cost but a few comparisons), and, in the modular configuration,
+:class:`RuntimeMonitor`, a LeafSystem whose periodic discrete update reads the plant state, the torque and
+the force sensor.
 """
 
 import math

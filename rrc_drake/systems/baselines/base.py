@@ -21,7 +21,7 @@ F = S_v W_f + S_w W_τ.
 force P and the trajectory, gets the model terms from the controller plant (Drake, in Python), calls the
 law's kernel, clips T to the effort limits and holds it. Modular configuration: inputs ``joint_state``,
 ``P``, ``x_d``, ``xdot_d``, ``xddot_d``, ``P_d`` (from the project's sensors and trajectory systems).
-Fused configuration (``fused=True``, the fast one): it also does the sensing (the contact results through
+Fused configuration (``fused=True``, the fused one): it also does the sensing (the contact results through
 :class:`~rrc_drake.systems.sensors.ContactForceSensor`, with the measurement inputs of
 :class:`~rrc_drake.systems.fused.FusedControlSystem`), the trajectory and the runtime monitor's check, and has
 that system's ``unpack_signals``/``measure_now`` interface. State layout: [T (n) | y (m) | ẏ (m) | P (j) | F
@@ -104,7 +104,7 @@ class BaselineController(LeafSystem):
         period: the sample period [s].
         effort_limits: the actuators' limits (n,) [N·m] that clip T, or None.
         limits: the runtime monitor's limits (fused only).
-        fused: the fast configuration (sensing, trajectory and monitor inside; module docstring).
+        fused: the fused configuration (sensing, trajectory and monitor inside; module docstring).
         plant, force_sensor, trajectory, measured, force_noise: for ``fused``, as
             :class:`~rrc_drake.systems.fused.FusedControlSystem`.
     """
@@ -275,7 +275,7 @@ class BaselineController(LeafSystem):
         return np.arange(0, self.slices["F"].stop)
 
     def unpack_signals(self, data: np.ndarray, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """Named signals (the modular diagram's logger names) from a log of ``control_state`` (rows:
+        """Named signals (the modular configuration's logger names) from a log of ``control_state`` (rows:
         samples)."""
         sl = self.slices
         state = data if state is None else state
