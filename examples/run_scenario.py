@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
 from rrc_drake.simulation.simulate import simulate_closed_loop
 
 

@@ -24,7 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.metrics import compute_metrics
-from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import FAST_SIMULATOR
 from rrc_drake.simulation.simulate import simulate_closed_loop
 
 BOUNDS = {"Ep": 1e-3, "Eo": 0.01, "Ef": 1.0, "excursion": 0.5}

@@ -23,7 +23,8 @@ def _task_bounds() -> tuple[dict[str, float], dict[str, float]]:
     """The Panda task's (upper, lower) bounds, read from panda_table.yaml's acceptance (its ``proposed``
     controller's): metric key → bound."""
     from rrc_drake import EXAMPLES_DIR
-    from rrc_drake.scenario.schema import LoadScenario, controller_acceptance
+    from rrc_drake.scenario.loading import LoadScenario
+    from rrc_drake.scenario.schema import controller_acceptance
 
     upper, lower, _ = controller_acceptance(
         LoadScenario(filename=EXAMPLES_DIR / "panda_table.yaml"), "proposed"

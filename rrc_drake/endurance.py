@@ -84,7 +84,8 @@ def run_case(duration: float, leakage: float, window: float, logs: Path) -> dict
     from rrc_drake import EXAMPLES_DIR
     from rrc_drake.diagrams.closed_loop import MakeClosedLoop
     from rrc_drake.metrics import compute_metrics
-    from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
+    from rrc_drake.scenario.loading import LoadScenario
+    from rrc_drake.scenario.schema import FAST_SIMULATOR
     from rrc_drake.simulation.logs import read_rows, write_npz
     from rrc_drake.simulation.simulate import simulate_closed_loop
 

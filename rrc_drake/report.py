@@ -10,7 +10,7 @@ from pathlib import Path
 
 from rrc_drake.metrics import SETTLE_S, after_key
 
-#: What each configuration runs (README, "Fast and modular configurations").
+#: What each configuration runs (docs/performance.md, "The modular and fused configurations").
 CONFIGURATIONS = {
     "fused": "fused control system (one update per sample), runge_kutta3, accuracy 1e-4, max_step 1e-2",
     "modular": "one Drake system per signal, the scenario's simulator settings (default runge_kutta3, "

@@ -13,7 +13,9 @@ from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.metrics import acceptance_verdict, compute_metrics, metric_keys
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import plant_effort_limits
-from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError, controller_acceptance
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import FAST_SIMULATOR, controller_acceptance
 from rrc_drake.simulation.simulate import simulate_closed_loop
 
 SIM1B = (EXAMPLES_DIR / "sim1b.yaml").read_text()

@@ -23,7 +23,9 @@ from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
 from rrc_drake.metrics import compute_metrics
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME
-from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import FAST_SIMULATOR
 from rrc_drake.simulation.simulate import simulate_closed_loop
 from rrc_drake.systems.baselines.impedance import CartesianImpedanceController, ImpedanceParams
 from rrc_drake.systems.baselines.osc import OperationalSpaceController, OscParams
@@ -319,7 +321,7 @@ def test_unknown_wall_tilt_must_be_declared():
     scenario = LoadScenario(filename=PANDA_YAML)
     a = math.radians(5.0)
     scenario.plant.wall.normal = [0.0, -math.sin(a), math.cos(a)]
-    from rrc_drake.scenario.schema import validate_scenario
+    from rrc_drake.scenario.validation import validate_scenario
 
     with pytest.raises(ScenarioError, match="force axis"):
         validate_scenario(scenario)

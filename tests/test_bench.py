@@ -44,7 +44,7 @@ from rrc_drake.bench.table import _integrator_lines
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.diagrams.initial_pose import initial_configuration
 from rrc_drake.metrics import RunResult
-from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
 from rrc_drake.simulation.simulate import simulate_closed_loop
 
 ISSUE_KEYS = {"update_us", "realtime_factor", "scaling"}

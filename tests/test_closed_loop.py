@@ -10,7 +10,9 @@ from pydrake.common.yaml import yaml_dump_typed
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
-from rrc_drake.scenario.schema import LoadScenario, Scenario, ScenarioError
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import Scenario
 from rrc_drake.simulation.simulate import simulate_closed_loop
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"

@@ -22,7 +22,7 @@ from rrc_drake.diagrams.initial_pose import initial_configuration
 from rrc_drake.kernels.step import force_from_generalized
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.plant.arm_and_wall import AddArmAndWall
-from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
 from rrc_drake.simulation.simulate import simulate_closed_loop
 from rrc_drake.systems.fused import motion_rows
 from rrc_drake.systems.sensors import ContactForceSensor

@@ -14,7 +14,7 @@ from rrc_drake.diagrams.loop_parts import controller_model_config
 from rrc_drake.kinematics import ChainConstants
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant, PlantConfig
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME, PayloadConfig, set_arm_parameters
-from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
 from rrc_drake.systems.dynamics_model import (
     DynamicsConstants,
     _moving_joints,

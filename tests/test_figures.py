@@ -24,11 +24,11 @@ from rrc_drake.figures.planar import (
 )
 from rrc_drake.figures.writers import PAPER_LABELS, write_scenario_figures
 from rrc_drake.metrics import RunResult
-from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-#: θ*(0) of Simulation 2 (the maximizer of (29) from examples/sim2.yaml's start), as in the README.
+#: θ*(0) of Simulation 2 (the maximizer of (29) from examples/sim2.yaml's start), as in docs/paper.md.
 THETA_STAR = np.array([1.697136, -math.pi / 2, -0.252680, -math.pi / 2])
 SIM1_THETA0 = np.array([math.pi / 3, -2 * math.pi / 3, 2 * math.pi / 3, -2 * math.pi / 3])
 

@@ -20,7 +20,9 @@ from rrc_drake.hardware.controller_side import MakeControllerSide, command_zero_
 from rrc_drake.hardware.hil import hil_run_result, run_hil, simulate_equivalent
 from rrc_drake.hardware.safety import joint_limit_violation, rate_limited
 from rrc_drake.metrics import compute_metrics
-from rrc_drake.scenario.schema import AcceptanceConfig, LoadScenario, ScenarioError
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import AcceptanceConfig
 from rrc_drake.simulation.simulate import simulate_closed_loop
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
-from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
 from rrc_drake.simulation.simulate import simulate_closed_loop
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"

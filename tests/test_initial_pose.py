@@ -19,7 +19,9 @@ from rrc_drake.diagrams.initial_pose import joint_range_centres, solve_tool_pose
 from rrc_drake.kinematics import rotation_vector
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME
-from rrc_drake.scenario.schema import LoadScenario, ScenarioError, ToolPose
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import ToolPose
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 PANDA = (EXAMPLES / "panda_table.yaml").read_text()

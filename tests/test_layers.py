@@ -94,3 +94,27 @@ def test_every_import_points_down_the_layers():
     done = subprocess.run([str(lint)], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
     assert "KEPT" in done.stdout
+
+
+def test_light_modules_load_no_drake():
+    """A sweep's parent process and the YAML checks import no Drake (its libraries cost about 250 MB of
+    resident memory): the package faces (rrc_drake.scenario, .checks, .simulation) import lazily."""
+    code = (
+        "import sys; import rrc_drake.sweep.engine, rrc_drake.sweep.spec, rrc_drake.scenario.strict_yaml, "
+        "rrc_drake.metrics, rrc_drake.console; "
+        "from rrc_drake.scenario import strict_yaml; "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'pydrake'))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]", done.stdout
+
+
+def test_the_package_faces_hand_out_their_names():
+    from rrc_drake.checks import LoadChecked
+    from rrc_drake.checks import input as checks_input
+    from rrc_drake.scenario import LoadScenario, Scenario, ScenarioError
+    from rrc_drake.simulation import simulate_closed_loop
+
+    assert LoadChecked is checks_input.LoadChecked
+    assert LoadScenario.__module__ == "rrc_drake.scenario.loading" and Scenario.__name__ == "Scenario"
+    assert issubclass(ScenarioError, ValueError) and callable(simulate_closed_loop)

@@ -10,7 +10,8 @@ import pytest
 from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.metrics import compute_metrics
-from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import FAST_SIMULATOR
 from rrc_drake.simulation import logs
 from rrc_drake.simulation.simulate import simulate_closed_loop
 

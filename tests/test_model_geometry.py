@@ -19,7 +19,7 @@ from rrc_drake.diagrams.loop_parts import controller_model_config
 from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, PlantConfig, TipConfig
 from rrc_drake.plant.arm_model import MakeParser, arm_model_notes
 from rrc_drake.plant.model_notes import summarize
-from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
 
 ROBOTS = "package://example-robot-data/robots/"
 XARM7 = ROBOTS + "xarm_description/urdf/xarm7.urdf"

@@ -10,7 +10,10 @@ from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.kernels.monitor import CHATTER_FLIPPING, CHATTER_NONE, CHATTER_SATURATED, chatter_step
 from rrc_drake.metrics import compute_metrics
-from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError, validate_scenario
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import FAST_SIMULATOR
+from rrc_drake.scenario.validation import validate_scenario
 from rrc_drake.simulation.simulate import simulate_closed_loop
 from rrc_drake.systems.monitor import ChatterCheck, RuntimeLimits, limit_violation
 

@@ -17,7 +17,8 @@ from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.metrics import compute_metrics
 from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, PlantConfig, TipConfig
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME, BaseConfig, plant_effort_limits, resolve_model_file
-from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import FAST_SIMULATOR
 from rrc_drake.simulation.simulate import simulate_closed_loop
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"

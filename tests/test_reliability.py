@@ -27,7 +27,9 @@ from hypothesis import strategies as st
 import rrc_drake.reproduce
 from rrc_drake.checks import plausibility
 from rrc_drake.cli import main
-from rrc_drake.scenario.schema import LoadScenario, Scenario, ScenarioError
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import Scenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SIM1B = (EXAMPLES / "sim1b.yaml").read_text()

@@ -34,7 +34,7 @@ from rrc_drake.objectives import (
 from rrc_drake.objectives.null_space import AUTO_PARTITIONED_MAX_GAIN
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant, PlantConfig, TipConfig
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME, plant_effort_limits, resolve_model_file
-from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
 from rrc_drake.simulation.simulate import simulate_closed_loop
 from rrc_drake.systems.maps import (
     force_map_matrix,

@@ -20,7 +20,7 @@ from rrc_drake.checks.stability_model import (
 from rrc_drake.cli import main
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.plant.arm_model import _example_robot_data_root
-from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
 from rrc_drake.simulation.simulate import simulate_closed_loop
 from rrc_drake.systems.adaptive import (
     AdaptiveGain,

@@ -16,7 +16,8 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from rrc_drake.scenario.schema import LoadScenario, Scenario  # noqa: E402
+from rrc_drake.scenario.loading import LoadScenario  # noqa: E402
+from rrc_drake.scenario.schema import Scenario  # noqa: E402
 from rrc_drake.sweep import expand, load_sweep, main  # noqa: E402
 from rrc_drake.sweep import worker as sweep_worker  # noqa: E402
 from rrc_drake.sweep.engine import run_sweep  # noqa: E402

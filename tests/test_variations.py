@@ -12,7 +12,10 @@ from rrc_drake.diagrams.loop_parts import controller_model_config
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import set_arm_parameters
-from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario, ScenarioError, validate_scenario
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import FAST_SIMULATOR
+from rrc_drake.scenario.validation import validate_scenario
 from rrc_drake.simulation.simulate import simulate_closed_loop
 
 THETA = np.array([np.pi / 3, -2 * np.pi / 3, 2 * np.pi / 3, -2 * np.pi / 3])

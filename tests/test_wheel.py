@@ -21,7 +21,7 @@ import rrc_drake
 from rrc_drake import EXAMPLES_DIR, FOUR_LINK_URDF
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.simulation.simulate import simulate_closed_loop
-from rrc_drake.scenario.schema import LoadScenario
+from rrc_drake.scenario import LoadScenario
 from rrc_drake.cli.hardware import main
 import rrc_drake.bench, rrc_drake.sweep, rrc_drake.objectives, rrc_drake.kernels
 assert "site-packages" in rrc_drake.__file__, rrc_drake.__file__

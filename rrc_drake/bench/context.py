@@ -25,7 +25,8 @@ from rrc_drake.bench.settings import (
 from rrc_drake.diagrams.initial_pose import initial_configuration
 from rrc_drake.diagrams.loop_parts import ClosedLoop
 from rrc_drake.metrics import RunResult
-from rrc_drake.scenario.schema import LoadScenario, Scenario
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import Scenario
 
 
 @dataclass(frozen=True)

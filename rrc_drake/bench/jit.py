@@ -29,7 +29,8 @@ from rrc_drake import EXAMPLES_DIR
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.diagrams.initial_pose import initial_configuration
 from rrc_drake.simulation.simulate import simulate_closed_loop
-from rrc_drake.scenario.schema import FAST_SIMULATOR, LoadScenario
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import FAST_SIMULATOR
 s = LoadScenario(filename=EXAMPLES_DIR / "sim1b.yaml")
 s.simulator = replace(FAST_SIMULATOR, log_period=s.simulator.log_period)
 s.duration = s.controllers["proposed"].period

@@ -33,7 +33,8 @@ from rrc_drake.bench.settings import (
 )
 from rrc_drake.bench.timers import update_stats, update_timers
 from rrc_drake.diagrams.initial_pose import initial_configuration
-from rrc_drake.scenario.schema import FIXED_STEP_INTEGRATORS, LoadScenario, Scenario
+from rrc_drake.scenario.loading import LoadScenario
+from rrc_drake.scenario.schema import FIXED_STEP_INTEGRATORS, Scenario
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ A user bringing up a new arm used to learn its mistakes one run at a time (a wro
 wrong tip frame, then ...). :func:`LoadChecked` runs the checks in stages, once, and keeps what they built
 (θ(0), the controller plant, the fused closed loops) in a :class:`CheckedScenario` for the run; every command
 goes through it, so every command refuses the same bad input with the same lines. Each stage reports every
-problem it finds (up to :data:`~rrc_drake.scenario.schema.MAX_ERRORS`, one line each, naming the dotted
+problem it finds (up to :data:`~rrc_drake.scenario.errors.MAX_ERRORS`, one line each, naming the dotted
 field), and a stage runs only if the ones it needs passed:
 
 1. the YAML against the schema (:mod:`~rrc_drake.scenario.strict_yaml`, in ``ReadScenario``): without a
@@ -37,14 +37,10 @@ from rrc_drake.plant.arm_and_wall import MakeControllerPlant, PlantConfig, valid
 from rrc_drake.plant.arm_model import MakeParser, resolve_model_file
 from rrc_drake.plant.model_geometry import parse_model
 from rrc_drake.plant.model_notes import parse_once
-from rrc_drake.scenario.schema import (
-    ErrorCollector,
-    ReadScenario,
-    Scenario,
-    ScenarioError,
-    ToolPose,
-    validate_scenario,
-)
+from rrc_drake.scenario.errors import ErrorCollector, ScenarioError
+from rrc_drake.scenario.loading import ReadScenario
+from rrc_drake.scenario.schema import Scenario, ToolPose
+from rrc_drake.scenario.validation import validate_scenario
 
 __all__ = ["CheckedScenario", "LoadChecked", "check_model", "check_model_names", "model_plant"]
 

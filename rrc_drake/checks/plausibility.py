@@ -4,7 +4,7 @@ Why: every field of a scenario can be valid on its own and the whole still impos
 start and exit 0 after minutes: θ(0) at a singular pose (the arm stretched, torques of 7e11 N·m), a
 trajectory beyond the arm's reach, a pulling force set-point against a wall that can only push, a 1e-7 s
 period (84 s and 541 MB for 0.05 s simulated), a wall stiffness of 1e30 N/m (88 s to reach 10 ms), gains of
-1e30. :func:`check_plausible` refuses them, each with a :class:`~rrc_drake.scenario.schema.ScenarioError`
+1e30. :func:`check_plausible` refuses them, each with a :class:`~rrc_drake.scenario.errors.ScenarioError`
 whose message names the field and gives the reason (the number that fails and the bound it fails):
 
 - **Sampling and cost**: the controller period is at least :data:`MIN_PERIOD_S`; a run has at most
@@ -51,13 +51,8 @@ from rrc_drake.diagrams.initial_pose import LIMIT_TOLERANCE, scenario_kinematics
 from rrc_drake.diagrams.loop_parts import ClosedLoop
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME
-from rrc_drake.scenario.schema import (
-    ErrorCollector,
-    Scenario,
-    ScenarioError,
-    ToolPose,
-    wall_surface_coordinates,
-)
+from rrc_drake.scenario.errors import ErrorCollector, ScenarioError
+from rrc_drake.scenario.schema import Scenario, ToolPose, wall_surface_coordinates
 from rrc_drake.simulation.logs import IN_MEMORY_ROWS, count_stored_rows
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
@@ -100,7 +95,7 @@ def check_plausible(
 ) -> None:
     """Refuses a validated scenario (``check_scenario``) that cannot run sensibly (module docstring).
 
-    Every problem is reported (:class:`~rrc_drake.scenario.schema.ErrorCollector`); a check that depends
+    Every problem is reported (:class:`~rrc_drake.scenario.errors.ErrorCollector`); a check that depends
     on another (θ(0)'s tip against x_d(0) needs a regular θ(0) and a reachable x_d) runs only if that one
     passed, and the memory estimate (which builds the closed loops) only if all others passed.
 

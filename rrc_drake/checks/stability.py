@@ -32,7 +32,8 @@ import numpy as np
 from rrc_drake.checks.stability_loop import GROWTH_TOLERANCE, LinearLoop, stable_bound
 from rrc_drake.checks.stability_model import PlantLinearizer, PlantModel
 from rrc_drake.kinematics import TaskKinematics
-from rrc_drake.scenario.schema import Scenario, ScenarioError
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.schema import Scenario
 
 __all__ = [
     "GROWTH_TOLERANCE",

@@ -21,10 +21,10 @@ import time
 
 import numpy as np
 
+from rrc_drake.console import EXIT_DIVERGED, OneLineParser, one_line
+
 
 def _parser(command: str) -> argparse.ArgumentParser:
-    from rrc_drake.console import OneLineParser
-
     parser = OneLineParser(prog=f"rrc-drake {command}")
     parser.add_argument("scenario", help="scenario YAML file (its hardware section)")
     if command in ("control", "hil"):
@@ -45,7 +45,8 @@ def _parser(command: str) -> argparse.ArgumentParser:
 
 def _load(args):
     from rrc_drake.checks.input import LoadChecked
-    from rrc_drake.scenario.schema import ReadScenario, ScenarioError
+    from rrc_drake.scenario.errors import ScenarioError
+    from rrc_drake.scenario.loading import ReadScenario
 
     scenario = ReadScenario(filename=args.scenario)
     if getattr(args, "lcm", None):
@@ -61,8 +62,6 @@ def _load(args):
 
 
 def _stopped(reason: str, t: float) -> int:
-    from rrc_drake.console import EXIT_DIVERGED, one_line
-
     print(one_line(f"rrc-drake: stopped at t = {t:.3f} s: {reason}; zero torque commanded"), file=sys.stderr)
     return EXIT_DIVERGED
 

@@ -184,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
         from rrc_drake.outputs import OutputError
-        from rrc_drake.scenario.schema import ScenarioError
+        from rrc_drake.scenario.errors import ScenarioError
 
         try:
             with warnings.catch_warnings():

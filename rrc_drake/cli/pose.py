@@ -7,10 +7,8 @@ import numpy as np
 from rrc_drake.console import shown
 from rrc_drake.diagrams.initial_pose import solve_tool_pose
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME
-from rrc_drake.scenario.schema import (
-    ScenarioError,
-    ToolPose,
-)
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.schema import ToolPose
 
 
 def print_tool_pose(path: str, tool_position: list[float], tool_rpy: list[float], seed: list[float]) -> int:

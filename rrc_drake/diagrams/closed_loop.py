@@ -20,11 +20,9 @@ from rrc_drake.diagrams.initial_pose import initial_configuration
 from rrc_drake.diagrams.loop_parts import ClosedLoop, MakeCartesianController
 from rrc_drake.diagrams.modular_loop import MakeModularClosedLoop
 from rrc_drake.plant.arm_and_wall import AddArmAndWall, MakeControllerPlant, validate_arm_and_wall
-from rrc_drake.scenario.schema import (
-    Scenario,
-    ScenarioError,
-    validate_scenario,
-)
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.schema import Scenario
+from rrc_drake.scenario.validation import validate_scenario
 from rrc_drake.systems.adaptive import AdaptiveConstraintController
 
 

@@ -36,7 +36,8 @@ from rrc_drake.kinematics import TaskKinematics, rotation_vector
 from rrc_drake.objectives import DidNotConvergeError, optimal_configuration
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME
-from rrc_drake.scenario.schema import Scenario, ScenarioError, ToolPose, wall_surface_coordinates
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.schema import Scenario, ToolPose, wall_surface_coordinates
 from rrc_drake.systems.trajectory import DesiredTrajectory
 
 if TYPE_CHECKING:  # imported where a tool pose is solved: pydrake's IK module (and pydrake.planning, which

@@ -28,6 +28,7 @@ from pydrake.math import RigidTransform
 
 from rrc_drake.figures.planar import ArmPoints, is_planar_xz, reach_limits
 from rrc_drake.scenario.schema import Scenario, wall_surface_coordinates
+from rrc_drake.systems.trajectory import DesiredTrajectory
 
 #: The window aspect (width / height) the view is centred for: the size `make check-browser` renders at.
 ASPECT = 1000.0 / 700.0
@@ -52,8 +53,6 @@ def _desired_path_world(scenario: Scenario, x_d: np.ndarray | None) -> np.ndarra
     if not frame.l_p:
         return None
     if x_d is None:
-        from rrc_drake.systems.trajectory import DesiredTrajectory
-
         trajectory = DesiredTrajectory(frame.l_p, frame.j, scenario.trajectory)
         context = trajectory.CreateDefaultContext()
         port = trajectory.GetOutputPort("x_d")

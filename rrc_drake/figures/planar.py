@@ -34,11 +34,13 @@ import numpy as np
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import LinearSegmentedColormap, Normalize
 
+from rrc_drake.diagrams.initial_pose import scenario_kinematics
 from rrc_drake.diagrams.loop_parts import MODEL_BASED_MAPS
 from rrc_drake.metrics import RunResult
+from rrc_drake.objectives import Manipulability, SerialChainKinematics
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME
-from rrc_drake.scenario.schema import Scenario
+from rrc_drake.scenario.schema import Scenario, wall_surface_coordinates
 
 STYLE = {
     "proposed": dict(color="tab:blue", ls="-", lw=1.2),
@@ -491,8 +493,6 @@ def _configurations(
     frame = scenario.task_frame
     desired = None
     if frame.l_p and "x_d" in first.signals:
-        from rrc_drake.scenario.schema import wall_surface_coordinates
-
         y = np.hstack([first.signals["x_d"], np.tile(wall_surface_coordinates(scenario), (len(first.t), 1))])
         axes_C = np.vstack([frame.R_CW[: frame.l_p], frame.R_force])
         desired = (frame.p_WCo + y @ axes_C)[:, [0, 2]]
@@ -602,9 +602,6 @@ def manipulability_events(
 def _manipulability_figure(scenario: Scenario, runs: dict[str, RunResult], title: str, path: Path) -> None:
     """w(t) of every run and w_max(x_d(t)) on an axis from 0, their ratio on its own axis; the measure
     named, with eq. (28)'s joint-angle value at the same θ(0)."""
-    from rrc_drake.diagrams.initial_pose import scenario_kinematics
-    from rrc_drake.objectives import Manipulability, SerialChainKinematics
-
     first = next(iter(runs.values()))
     objective = next(
         (c.objective for c in scenario.controllers.values() if c.map == "constrained"),

@@ -15,6 +15,7 @@ from rrc_drake.figures.planar import (
     is_planar_xz,
     time_figure,
 )
+from rrc_drake.figures.spatial import write_spatial_figures
 from rrc_drake.metrics import RunResult
 from rrc_drake.scenario.schema import Scenario
 
@@ -30,8 +31,6 @@ def write_scenario_figures(scenario: Scenario, runs: dict[str, RunResult], folde
     """
     first = next(iter(runs.values()))
     if not is_planar_xz(scenario, first.theta0):
-        from rrc_drake.figures.spatial import write_spatial_figures
-
         write_spatial_figures(scenario, runs, folder)
         return
     folder.mkdir(parents=True, exist_ok=True)

@@ -38,8 +38,9 @@ from rrc_drake.hardware.safety import SafetyFilter
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
 from rrc_drake.plant.arm_model import TIP_FRAME_NAME, plant_effort_limits
+from rrc_drake.scenario.errors import ScenarioError
 from rrc_drake.scenario.hardware import HardwareConfig
-from rrc_drake.scenario.schema import Scenario, ScenarioError
+from rrc_drake.scenario.schema import Scenario
 from rrc_drake.systems.fused import FusedControlSystem
 from rrc_drake.systems.sensors import MakeSliceSelector
 

@@ -96,7 +96,7 @@ class Manipulability(KinematicObjective):
 
     def evaluate(self, state: ChainState, order: int = 2) -> ObjectiveValue:
         """w, ∂w/∂θ, ∂²w/∂θ² (the module docstring's formulas) from the compiled kernel
-        :func:`rrc_drake.kernels.objectives.manipulability`."""
+        :func:`rrc_drake.kernels.objectives.manipulability_terms`."""
         n = state.n
         L = _column_matrix(self.measure, n)
         if order >= 2:

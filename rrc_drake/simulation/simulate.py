@@ -27,11 +27,8 @@ from rrc_drake.diagrams.loop_parts import (
 from rrc_drake.metrics import FullRateMetrics, RunResult
 from rrc_drake.plant.arm_model import set_arm_parameters
 from rrc_drake.plant.measurement import fill_delays, initialize_measurements
-from rrc_drake.scenario.schema import (
-    Scenario,
-    ScenarioError,
-    SimulatorSettings,
-)
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.schema import Scenario, SimulatorSettings
 from rrc_drake.simulation.logs import CHUNK_SAMPLES, IN_MEMORY_ROWS, LogCollector, LogStore, count_stored_rows
 
 

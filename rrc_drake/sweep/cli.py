@@ -36,6 +36,7 @@ from rrc_drake.console import (
     UsageError,
     one_line,
 )
+from rrc_drake.scenario.errors import ScenarioError  # a light module: no Drake
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -153,12 +154,6 @@ def _main(argv: list[str]) -> int:
     return _report(sweep, args.out, outcome)
 
 
-def _scenario_error() -> tuple[type, ...]:
-    """ScenarioError, if its module (Drake's) was imported: a bad input found by the scenario checks."""
-    module = sys.modules.get("rrc_drake.scenario.schema")
-    return (module.ScenarioError,) if module is not None else ()
-
-
 @contextlib.contextmanager
 def _sigterm_as_interrupt() -> Iterator[None]:
     """SIGTERM (``timeout``, SLURM) raises SweepTerminated, a KeyboardInterrupt, in the main thread."""
@@ -199,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"rrc-drake: {one_line(str(e))}", file=sys.stderr)
                 return EXIT_INTERRUPTED
             except Exception as e:
-                if not isinstance(e, (UsageError, SweepError, *_scenario_error())):
+                if not isinstance(e, (UsageError, SweepError, ScenarioError)):
                     raise
                 print(f"rrc-drake: error: {one_line(str(e))}", file=sys.stderr)
                 return EXIT_BAD_INPUT

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
+from rrc_drake.metrics import diverged_runs
 from rrc_drake.sweep.checks import check_scheduler, check_workers, cpu_count, probe_scheduler
 from rrc_drake.sweep.folder import MANIFEST, RESULTS, SweepFolder, spec_sha256
 from rrc_drake.sweep.report import report_files
@@ -313,8 +314,6 @@ def _counts(runs: list[Run], rows: dict[str, dict]) -> dict[str, int]:
 def unexpected_runs(runs: list[Run], rows: dict[str, dict]) -> list[str]:
     """One line per run whose status is not the one its scenario documents (``expected_status``), as
     ``rrc-drake simulate`` reports them, with the run's id and overrides."""
-    from rrc_drake.metrics import diverged_runs
-
     lines = []
     for run in runs:
         row = rows.get(run.id)

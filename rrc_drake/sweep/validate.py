@@ -34,7 +34,7 @@ def check_scenario_text(text: str) -> str | None:
     ``rrc-drake simulate`` runs them, without the stability check), else the one-line reason (line numbers
     of the generated text left out)."""
     from rrc_drake.checks.input import LoadChecked
-    from rrc_drake.scenario.schema import ReadScenario
+    from rrc_drake.scenario.loading import ReadScenario
 
     try:
         LoadChecked(ReadScenario(data=text), stability=False)

@@ -114,7 +114,8 @@ def simulate_metrics(text: str, controller: str) -> dict:
     from rrc_drake.metrics import acceptance_verdict, compute_metrics
     from rrc_drake.plant.arm_and_wall import MakeControllerPlant
     from rrc_drake.plant.arm_model import arm_model_notes, plant_effort_limits
-    from rrc_drake.scenario.schema import FAST_SIMULATOR, ReadScenario, controller_acceptance
+    from rrc_drake.scenario.loading import ReadScenario
+    from rrc_drake.scenario.schema import FAST_SIMULATOR, controller_acceptance
     from rrc_drake.simulation.simulate import simulate_closed_loop
 
     # The sweep checked this text (LoadChecked, in sweep.validate) before any worker ran it.

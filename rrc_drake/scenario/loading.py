@@ -1,0 +1,56 @@
+"""Loading a scenario from YAML: the strict check of the text (:mod:`~rrc_drake.scenario.strict_yaml`),
+Drake's ``yaml_load_typed``, and the field validation (:mod:`~rrc_drake.scenario.validation`). It reads
+text only and builds no plant."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydrake.common.yaml import yaml_load_typed
+
+from rrc_drake.console import first_line
+from rrc_drake.scenario.errors import ScenarioError
+from rrc_drake.scenario.schema import Scenario
+from rrc_drake.scenario.strict_yaml import StrictYamlError, check_document, read_yaml_text, tag_mapping
+from rrc_drake.scenario.validation import validate_scenario
+
+
+def ReadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:
+    """A :class:`Scenario` from a YAML file or string, checked against the schema only (strict YAML, then
+    Drake's ``yaml_load_typed``); its values are not validated (:func:`LoadScenario` does that).
+
+    Raises:
+        ScenarioError: a missing file, malformed YAML, an unknown field or a value of the wrong kind.
+    """
+    if (filename is None) == (data is None):
+        raise ScenarioError("LoadScenario needs exactly one of filename= or data=")
+    try:
+        if filename is not None:
+            data = read_yaml_text(Path(filename))
+        if not data or not data.strip():
+            raise StrictYamlError("the YAML is empty")
+        check_document(data, Scenario)  # what Drake's loader cannot see (module docstring)
+        data = tag_mapping(data, "theta0", "!ToolPose")  # Drake's loader needs the Union's tag
+    except StrictYamlError as e:
+        problems = e.problems or [str(e)]
+        raise ScenarioError(*(p if p.startswith("scenario") else f"scenario: {p}" for p in problems)) from e
+    try:
+        # The controllers are exactly the file's (by default Drake would keep the default "proposed" too).
+        return yaml_load_typed(schema=Scenario, data=data, retain_map_defaults=False)
+    except (RuntimeError, ValueError, TypeError) as e:
+        raise ScenarioError(f"scenario: {first_line(e)}") from e
+    except Exception as e:  # the YAML parser's own errors (malformed text)
+        raise ScenarioError(f"scenario: malformed YAML: {first_line(e)}") from e
+
+
+def LoadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:
+    """Loads a :class:`Scenario` from a YAML file or string (:func:`ReadScenario`) and validates its fields
+    (:func:`validate_scenario`). It reads text only and builds no plant: the checks that need the model are
+    :func:`rrc_drake.checks.LoadChecked`'s.
+
+    Raises:
+        ScenarioError: a missing file, malformed YAML, an unknown field or a bad value, naming it.
+    """
+    scenario = ReadScenario(filename=filename, data=data)
+    validate_scenario(scenario)
+    return scenario
