@@ -6,14 +6,14 @@ prints a table. Every number is wall time on this machine (the targets, docs/per
 
 Two configurations of the closed loop are measured (``configuration`` in bench.json):
 
-- **fast** — what ``rrc-drake reproduce`` runs by default: the plant and one
+- **fused** — what ``rrc-drake reproduce`` runs by default: the plant and one
   :class:`~rrc_drake.systems.fused.FusedControlSystem` (``MakeClosedLoop(..., fused=True)``: sensing,
   trajectory, adaptive laws, constraint and map in one periodic discrete update), integrated with
-  :data:`FAST_SIMULATOR`. The top-level ``update_us``, ``realtime_factor`` and ``scaling`` (the keys of the
-  issue, with its targets) are this configuration's.
-- **diagram** — the modular configuration (one Drake system per signal, ``MakeClosedLoop(...)``), what
+  :data:`FAST_SIMULATOR`. The top-level ``update_us``, ``realtime_factor`` and ``scaling`` (with the
+  targets of docs/performance.md) are this configuration's.
+- **modular** — the modular configuration (one Drake system per signal, ``MakeClosedLoop(...)``), what
   ``reproduce --modular`` runs with the scenarios' own simulator settings. Its numbers are under
-  ``diagram`` with the same sub-structure: ``update_us``, ``realtime_factor`` (with :data:`FAST_SIMULATOR`,
+  ``modular`` with the same sub-structure: ``update_us``, ``realtime_factor`` (with :data:`FAST_SIMULATOR`,
   so that the difference to the fused configuration is the fusion alone), ``scaling``, and
   ``realtime_factor_reference`` (the scenarios' own settings, as ``--modular`` runs it).
 
@@ -48,7 +48,7 @@ in C++, so the numbers slightly overstate the cost inside a simulation.
 **realtime_factor** — simulated time / wall time of whole runs (:func:`simulate_closed_loop`, as ``reproduce``
 runs them, loggers and all) of sim1b proposed and WP, sim2 proposed and WP, and the Panda on the table
 (``examples/panda_table.yaml``, "proposed"; best of ``repeats``). ``realtime_factor.plant_only_sim1b``: the
-plant alone, with a ZeroOrderHold at the controller period replaying the logged torques of the fast sim1b
+plant alone, with a ZeroOrderHold at the controller period replaying the logged torques of the fused sim1b
 proposed run, same integrator settings (no Python system; best of ``repeats``), and
 **closed_loop_vs_plant_sim1b** = realtime_factor.sim1b_proposed / realtime_factor.plant_only_sim1b (the
 wall time of the plant alone over that of the closed loop: 1 if the controller cost nothing).
@@ -67,8 +67,8 @@ the optimal configuration (29) at the start of the task, found from the folded p
 or at the folded pose where that search does not get ‖g‖ below 1e-6.
 
 **fused_vs_modular** — for each timed run, the metrics of :func:`rrc_drake.metrics.compute_metrics` of
-the fast run (fused, :data:`FAST_SIMULATOR`) against those of the modular configuration at the scenario's own
-settings: the relative difference |fast − reference| / |reference| of every float metric except the wall
+the fused run (:data:`FAST_SIMULATOR`) against those of the modular configuration at the scenario's own
+settings: the relative difference |fused − modular| / |modular| of every float metric except the wall
 and simulated times (the "after" metrics from each scenario's settle time), the worst of them, and whether
 it is within ``FAST_TOLERANCE`` (0.5 % on proposed runs, 3 % on WP runs); the table says which runs pass.
 Skipped (null) with ``reference_runs=False`` (``--quick``: the runs are too short for the metrics after the
@@ -77,7 +77,7 @@ settle time).
 **profile** — for each of the three updates of the modular configuration: the median cost of each stage, timed
 separately on the same samples (reference signals, task-space sensing, force sensing, kinematic constraint,
 adaptive laws, holds, map) and the stage that dominates (stages exist only there); the top cProfile entries
-per update of both configurations (``cprofile_top.fast``, ``cprofile_top.diagram``); for each timed run of
+per update of both configurations (``cprofile_top.fused``, ``cprofile_top.modular``); for each timed run of
 both configurations, the split of its wall time into plant integration (a C++-only diagram: the same plant
 driven by the run's logged torques through a ZeroOrderHold at the controller period, same integrator
 settings), controller updates (samples × median update) and the rest (loggers, event dispatch, the chunked
@@ -90,6 +90,8 @@ profile.runs, fused_vs_modular, scaling, jit_compile_s), each a short function o
 runs them in order. Modules: ``settings`` (cases, targets), ``timers`` (one update), ``runs`` (whole runs,
 the plant alone, run comparison), ``scaling``, ``jit``, ``context`` (the shared state, bench.json's layout),
 ``measurements``, ``table`` (the printed report), ``runner`` (:func:`run_benchmark`, :func:`main`).
+
+A job: may import every layer below the jobs (hardware, figures and down); never another job.
 """
 
 from rrc_drake.bench.context import QUICK, Bench, BenchConfig

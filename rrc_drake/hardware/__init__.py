@@ -6,4 +6,7 @@
 - :mod:`~rrc_drake.hardware.safety`: the safety stops.
 - :mod:`~rrc_drake.hardware.force`: the F/T sensor on both sides.
 - :mod:`~rrc_drake.hardware.hil`: both on one LCM bus, and the real-time runner.
+
+May import: rrc_drake.checks, rrc_drake.simulation, rrc_drake.diagrams and everything below them;
+never figures or a job. Its command line is :mod:`rrc_drake.cli.hardware`.
 """

@@ -33,6 +33,8 @@ save only 3 s):
   and code-generated again inside every caller;
 - what only some runs need gets its own compiled call: map (18)'s constraint
   (:func:`~rrc_drake.kernels.step.constraint_step`) inside the step took every first run to 55 s.
+
+May import: only other kernels (and numpy, numba).
 """
 
 import os

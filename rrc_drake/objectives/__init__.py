@@ -12,6 +12,8 @@ Modules, each importing only the ones before it:
 - :mod:`~rrc_drake.objectives.null_space`: null-space bases A(θ), :func:`null_space_named`.
 - :mod:`~rrc_drake.objectives.constraint`: g = A ∂G/∂θ (23) and ∂g/∂θ, :class:`OptimalityConstraint`.
 - :mod:`~rrc_drake.objectives.optimal`: :func:`optimal_configuration` (29), :func:`max_manipulability_along`.
+
+May import: rrc_drake.kinematics and rrc_drake.kernels.
 """
 
 from rrc_drake.objectives.constraint import ConstraintValue, OptimalityConstraint, constraint_and_jacobian

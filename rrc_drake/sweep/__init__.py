@@ -68,6 +68,8 @@ the Python API; the workers need rrc-drake installed and the scenario's model fi
     cluster.scale(jobs=64)                 # 64 single-core jobs, one worker each
     client = Client(cluster)               # or: rrc-drake sweep S.yaml --out DIR --scheduler <address>
     run_sweep(load_sweep("examples/sweeps/robustness.yaml"), Path("out/robustness"), client=client)
+
+A job: may import every layer below the jobs (hardware, figures and down); never another job.
 """
 
 from __future__ import annotations
