@@ -30,18 +30,17 @@ from rrc_drake.console import first_line
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.diagrams.fused_loop import choose_force_source
 from rrc_drake.kernels import FIRST_RUN_MESSAGE, cache_folder, cache_is_cold
-from rrc_drake.metrics import RunResult, acceptance_verdict, compute_metrics
+from rrc_drake.metrics import RunResult
 from rrc_drake.objectives import (
     DidNotConvergeError,
 )
 from rrc_drake.outputs import OutputFolder
-from rrc_drake.plant.arm_and_wall import MakeControllerPlant
-from rrc_drake.plant.arm_model import arm_model_notes, plant_effort_limits
+from rrc_drake.plant.arm_model import arm_model_notes
 from rrc_drake.report import PAPER_SCENARIOS, write_outputs
+from rrc_drake.scenario.errors import ScenarioError
 from rrc_drake.scenario.schema import (
     FAST_SIMULATOR,
     Scenario,
-    controller_acceptance,
 )
 from rrc_drake.simulation.logs import write_npz
 from rrc_drake.simulation.manipulability import (
@@ -49,6 +48,7 @@ from rrc_drake.simulation.manipulability import (
     manipulability_series,
     wmax_series,
 )
+from rrc_drake.simulation.results import run_metrics
 from rrc_drake.simulation.simulate import simulate_closed_loop
 
 EXAMPLES = EXAMPLES_DIR
@@ -91,6 +91,7 @@ def run_scenario(
     results: dict,
     animate: bool = False,
     modular: bool = False,
+    controllers: list[str] | None = None,
 ) -> dict[str, RunResult]:
     """Runs every controller of ``scenario``; writes logs and diagrams; fills ``results`` with metrics.
 
@@ -99,6 +100,7 @@ def run_scenario(
     block at a time); :func:`drop_signal_files` removes the folders once the figures are drawn.
 
     Args:
+        controllers: the controllers to run (None: every one of the scenario).
         modular: the modular configuration with the scenario's own simulator
             settings) instead of the fused one (fused control system, :data:`FAST_SIMULATOR`).
 
@@ -115,7 +117,7 @@ def run_scenario(
     for note in notes:
         print(f"{scenario.name:>8s} model: {note}", flush=True)
     meshcat = _meshcat() if animate else None
-    for name in scenario.controllers:
+    for name in controllers or scenario.controllers:
         # The modular configuration's graph is written in both configurations: it shows the data flow.
         modular_loop = MakeClosedLoop(scenario, name, theta0, meshcat=meshcat if modular else None)
         write_diagram(modular_loop, out / "diagrams")
@@ -180,20 +182,10 @@ def run_scenario(
     (out / "logs").mkdir(parents=True, exist_ok=True)
     for name, run in runs.items():
         write_npz(out / "logs" / f"{scenario.name}_{name}.npz", run.signals)
-    limits = plant_effort_limits(MakeControllerPlant(scenario.plant))
     results[scenario.name] = {
-        name: {
-            **compute_metrics(
-                run, w_runs.get(name), wmax_by_run.get(name, wmax), scenario.settle_time, limits
-            ),
-            "configuration": configuration,
-            "expected_status": scenario.controllers[name].expected_status,
-            "model_notes": notes,
-        }
+        name: run_metrics(run, scenario, configuration, w_runs.get(name), wmax_by_run.get(name, wmax))
         for name, run in runs.items()
     }
-    for name, metrics in results[scenario.name].items():
-        metrics["acceptance"] = acceptance_verdict(metrics, *controller_acceptance(scenario, name))
     return {name: _view(run) for name, run in runs.items()}
 
 
@@ -213,8 +205,10 @@ def drop_signal_files(out: Path) -> None:
 
 
 def _add_stability(results: dict, checked: CheckedScenario) -> None:
+    runs = results[checked.scenario.name]
     for name, entries in checked.stability.items():
-        results[checked.scenario.name][name].update(entries)
+        if name in runs:
+            runs[name].update(entries)
 
 
 def _announce_compile(modular: bool) -> None:
@@ -277,17 +271,28 @@ def simulate(
     modular: bool = False,
     force: bool = False,
     stability_check: bool = True,
+    controllers: list[str] | None = None,
 ) -> dict:
-    """One scenario file: metrics, figures, diagrams, logs into ``out`` (see :func:`reproduce`)."""
+    """One scenario file: metrics, figures, diagrams, logs into ``out`` (see :func:`reproduce`).
+
+    Args:
+        controllers: run only these of the scenario's controllers (None: every one); the checks still
+            cover the whole scenario.
+    """
     from rrc_drake.figures.writers import write_scenario_figures
 
     target = OutputFolder(out, force=force)
     # All bad input, before anything is written.
     checked = LoadChecked(path, target.path.parent, refuse_unstable=stability_check)
+    known = ", ".join(checked.scenario.controllers)
+    unknown = [name for name in controllers or [] if name not in checked.scenario.controllers]
+    if unknown:
+        lines = (f"--controller: no controller {n!r}; the scenario has {known}" for n in unknown)
+        raise ScenarioError(*lines)
     _announce_compile(modular)
     results: dict = {}
     with target as stage:
-        runs = run_scenario(checked, stage, results, animate, modular)
+        runs = run_scenario(checked, stage, results, animate, modular, controllers)
         _add_stability(results, checked)
         write_outputs(results, stage)
         write_scenario_figures(checked.scenario, runs, stage / "figures")

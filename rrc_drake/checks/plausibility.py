@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import RevoluteJoint
+from pydrake.multibody.tree import JacobianWrtVariable, RevoluteJoint
 
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.diagrams.initial_pose import LIMIT_TOLERANCE, scenario_kinematics
@@ -131,6 +131,8 @@ def check_plausible(
             _check_start(scenario, theta0)
         with errors.check():
             _check_approach(scenario, plant, context)
+        with errors.check():
+            _check_osc_rank(scenario, plant, context)
     if errors.ok:
         with errors.check():
             _check_memory(scenario, theta0, log_folder, built)
@@ -517,18 +519,49 @@ def _check_start(s: Scenario, theta0: np.ndarray) -> None:
 
 
 def _check_approach(s: Scenario, plant: MultibodyPlant, context) -> None:
-    """With force rows: the tip's gap to the wall at θ(0) closes in the settle time at the assumed speed."""
-    if s.task_frame.j == 0:
-        return
+    """The tip at θ(0) not inside the wall (deeper than its contact sphere's radius); with force rows, its
+    gap to the wall closes in the settle time at the assumed speed."""
     wall = s.plant.wall
     p_E = plant.GetFrameByName(TIP_FRAME_NAME).CalcPoseInWorld(context).translation()
     gap = float(wall.unit_normal @ (p_E - np.asarray(wall.point, dtype=float)))  # > 0: off the wall
+    radius = float(s.plant.tip.radius)
+    if gap < -radius:
+        raise ScenarioError(
+            f"{_theta0_name(s)}: the tip at θ(0) is {-gap:.4g} m inside the wall, deeper than its contact "
+            f"sphere's radius ({radius:g} m, plant.tip.radius): the first sample would meet a contact force "
+            f"of about {s.plant.wall.stiffness * -gap:.3g} N; start the tip on the wall's surface (rrc-drake "
+            "pose gives θ for a tool position)"
+        )
+    if s.task_frame.j == 0:
+        return
     allowed = s.max_approach_speed * s.settle_time
     if gap > allowed + 1e-12:
         raise ScenarioError(
             f"{_theta0_name(s)}: the tip at θ(0) is {gap:.4g} m from the wall, farther than it closes in "
             f"settle_time = {s.settle_time:g} s at max_approach_speed = {s.max_approach_speed:g} m/s "
             f"({allowed:.4g} m): start it nearer the wall (or lengthen settle_time)"
+        )
+
+
+def _check_osc_rank(s: Scenario, plant: MultibodyPlant, context) -> None:
+    """A controller of kind ``osc`` inverts the task-space inertia of the tip's whole 6-D motion (Isaac
+    Lab's operational_space.py): the arm must move its tip in all six directions at θ(0)."""
+    osc = [name for name, c in s.controllers.items() if c.kind == "osc"]
+    if not osc:
+        return
+    tip = plant.GetFrameByName(TIP_FRAME_NAME)
+    W = plant.world_frame()
+    J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, tip, np.zeros(3), W, W)
+    sigma = np.linalg.svd(J, compute_uv=False)
+    rank = int(np.sum(sigma > MIN_SINGULAR_RATIO * sigma[0])) if sigma.size and sigma[0] > 0 else 0
+    if rank < 6:
+        raise ScenarioError(
+            *(
+                f"controllers.{name}.kind: 'osc' inverts the task-space inertia of the tip's 6-D motion, "
+                f"but this arm moves its tip in {rank} of the 6 directions at θ(0) (rank of the spatial "
+                "Jacobian); use kind 'paper' (any task rows) or an arm that moves its tip in all six"
+                for name in osc
+            )
         )
 
 

@@ -88,6 +88,12 @@ def _parser() -> argparse.ArgumentParser:
     _add_out(sim)
     sim.add_argument("--animate", action="store_true", help="also write Meshcat HTML animations")
     _add_modular_flag(sim)
+    sim.add_argument(
+        "--controller",
+        action="append",
+        metavar="NAME",
+        help="run only this controller of the scenario (repeatable; default: every one)",
+    )
     _add_stability_flag(sim)
     pose = sub.add_parser(
         "pose", help="θ(0) for a tool pose (inverse kinematics): prints θ, the task coordinates, the wall gap"
@@ -165,7 +171,7 @@ def _run(argv: list[str]) -> int:
     if args.command == "reproduce":
         results = reproduce(args.out, **options)
     else:
-        results = simulate(args.scenario, args.out, **options)
+        results = simulate(args.scenario, args.out, controllers=args.controller, **options)
     diverged = diverged_runs(results)
     if diverged:
         more = f" (and {len(diverged) - 1} more)" if len(diverged) > 1 else ""

@@ -10,6 +10,9 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Joint
 
+#: The largest plausible reflected rotor inertia [kg·m²] of one joint (large industrial axes reach about 10).
+MAX_REFLECTED_INERTIA = 1e3
+
 
 def check_reflected_inertia(value: list[float], n: int | None = None) -> np.ndarray:
     """``plant.reflected_inertia`` as numbers ≥ 0 [kg·m²]: one, or n (one per actuated joint) if n is given.
@@ -26,6 +29,12 @@ def check_reflected_inertia(value: list[float], n: int | None = None) -> np.ndar
         count = "" if n is None else f" or {n} (one per actuated joint, from the base)"
         raise ValueError(
             f"plant.reflected_inertia must be a list of one number ≥ 0 [kg·m²]{count}, got {value!r}"
+        )
+    if np.any(v > MAX_REFLECTED_INERTIA):
+        raise ValueError(
+            f"plant.reflected_inertia = {value!r}: at most {MAX_REFLECTED_INERTIA:g} kg·m² per joint (a "
+            "rotor's inertia × gear ratio²: the Panda's and the xArm7's are below 1 kg·m²; give the data "
+            "sheet's value in kg·m²)"
         )
     return v
 

@@ -246,6 +246,7 @@ def _check_theta0(s: Scenario, num_joints: int | None) -> None:
             _vector("theta0.tool_rpy", pose.tool_rpy, 3)
         if len(pose.seed) and num_joints is not None:
             _vector("theta0.seed", pose.seed, num_joints)
+        _check_angles("theta0.seed", pose.seed)
         return
     if isinstance(s.theta0, str):
         if s.theta0 != "optimal":
@@ -258,6 +259,11 @@ def _check_theta0(s: Scenario, num_joints: int | None) -> None:
         name, values = "theta0", s.theta0
     if num_joints is not None:
         _vector(name, values, num_joints)
+    _check_angles(name, values)
+
+
+def _check_angles(name: str, values) -> None:
+    """No joint angle of θ(0) (or of a tool pose's seed) beyond :data:`MAX_ABS_THETA0` in magnitude."""
     big = [
         (i, v) for i, v in enumerate(values) if isinstance(v, (int, float)) and not abs(v) <= MAX_ABS_THETA0
     ]

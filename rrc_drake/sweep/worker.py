@@ -111,11 +111,9 @@ def simulate_metrics(text: str, controller: str) -> dict:
     from rrc_drake.checks.input import check_model
     from rrc_drake.diagrams.closed_loop import MakeClosedLoop
     from rrc_drake.diagrams.initial_pose import initial_configuration
-    from rrc_drake.metrics import acceptance_verdict, compute_metrics
-    from rrc_drake.plant.arm_and_wall import MakeControllerPlant
-    from rrc_drake.plant.arm_model import arm_model_notes, plant_effort_limits
     from rrc_drake.scenario.loading import ReadScenario
-    from rrc_drake.scenario.schema import FAST_SIMULATOR, controller_acceptance
+    from rrc_drake.scenario.schema import FAST_SIMULATOR
+    from rrc_drake.simulation.results import run_metrics
     from rrc_drake.simulation.simulate import simulate_closed_loop
 
     # The sweep checked this text (LoadChecked, in sweep.validate) before any worker ran it.
@@ -126,15 +124,7 @@ def simulate_metrics(text: str, controller: str) -> dict:
     loop = MakeClosedLoop(scenario, controller, theta0, fused=True)
     run = simulate_closed_loop(loop, scenario)
     w, wmax = _manipulability(scenario, run, theta0)
-    limits = plant_effort_limits(MakeControllerPlant(scenario.plant))
-    metrics = {
-        **compute_metrics(run, w, wmax, scenario.settle_time, limits),
-        "configuration": "fused",
-        "expected_status": scenario.controllers[controller].expected_status,
-        "model_notes": list(arm_model_notes(scenario.plant)),
-    }
-    metrics["acceptance"] = acceptance_verdict(metrics, *controller_acceptance(scenario, controller))
-    return metrics
+    return run_metrics(run, scenario, "fused", w, wmax)
 
 
 def _one_line(e: BaseException) -> str:

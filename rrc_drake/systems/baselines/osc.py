@@ -71,18 +71,33 @@ class OscParams:
             raise ValueError(f"gravity_compensation must be true or false, got {self.gravity_compensation!r}")
 
 
+#: The largest gain a baseline accepts in magnitude, as the paper's laws (rrc_drake.checks.plausibility).
+MAX_GAIN = 1e12
+
+
 def _numbers(name: str, values, size: int) -> np.ndarray:
     if not isinstance(values, list) or not all(
         isinstance(v, (int, float)) and not isinstance(v, bool) for v in values
     ):
         raise ValueError(f"{name} must be a list of numbers, got {values!r}")
+    for v in values:
+        _bounded(name, v)
     return per_axis(name, values, size) if size else np.zeros(0)
+
+
+def _bounded(name: str, value: float) -> None:
+    if math.isfinite(value) and abs(value) > MAX_GAIN:
+        raise ValueError(
+            f"{name} = {value:g} is beyond ±{MAX_GAIN:g}: a gain this large makes the closed loop impossibly "
+            "stiff to integrate"
+        )
 
 
 def _nonnegative(name: str, value) -> float:
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if not (ok and value >= 0):
         raise ValueError(f"{name} must be a finite number ≥ 0, got {value!r}")
+    _bounded(name, value)
     return float(value)
 
 
