@@ -45,8 +45,9 @@ from rrc_drake.scenario.validation import validate_scenario
 __all__ = ["CheckedScenario", "LoadChecked", "check_model", "check_model_names", "model_plant"]
 
 
-def _names_of(config: PlantConfig, where: str, errors: ErrorCollector) -> None:
-    """The joint and frame names of one plant section against its model file (parsed, not built)."""
+def _names_of(config: PlantConfig, where: str, errors: ErrorCollector) -> list[str] | None:
+    """The joint and frame names of one plant section against its model file (parsed, not built); returns
+    the model's frames (None: the model did not parse)."""
     plant = MultibodyPlant(0.0)  # no SceneGraph: the model's geometry is not registered, only its tree
     parser = MakeParser(plant)
     try:
@@ -54,9 +55,9 @@ def _names_of(config: PlantConfig, where: str, errors: ErrorCollector) -> None:
         # As the run parses it: Drake's warnings captured (summarized once per file), no collision geometry.
         models = parse_once(path, lambda: parse_model(parser, path, link_collisions=False))
     except Exception:  # a model that does not parse: the build in stage 2 words it, with its remedy
-        return
+        return None
     if len(models) != 1:
-        return
+        return None
     instance = models[0]
     joints = [plant.get_joint(i).name() for i in plant.GetJointIndices(instance)]
     frames = sorted(plant.get_frame(i).name() for i in plant.GetFrameIndices(instance))
@@ -74,6 +75,7 @@ def _names_of(config: PlantConfig, where: str, errors: ErrorCollector) -> None:
         errors.add(
             f"{where}.tip.frame: {config.tip.frame!r} is not a frame of the model (frames: {frame_list})"
         )
+    return frames
 
 
 def check_model_names(scenario: Scenario) -> None:
@@ -83,7 +85,11 @@ def check_model_names(scenario: Scenario) -> None:
         ScenarioError: one message per wrong name, each listing the model's names.
     """
     errors = ErrorCollector()
-    _names_of(scenario.plant, "plant", errors)
+    frames = _names_of(scenario.plant, "plant", errors)
+    ft = scenario.hardware.ft_sensor_frame
+    if ft and frames is not None and ft not in frames:
+        listed = ", ".join(frames)
+        errors.add(f"hardware.ft_sensor_frame: {ft!r} is not a frame of the model (frames: {listed})")
     if scenario.controller_model is not None:
         _names_of(scenario.controller_model, "controller_model", errors)
     errors.raise_if_any()

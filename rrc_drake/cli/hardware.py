@@ -10,14 +10,21 @@ protocol.
 
 Exit status as the other commands (0 complete, 2 bad input, 3 a safety stop or the monitor stopped the run,
 130 Ctrl-C); after a stop or Ctrl-C the controller commands zero torque once and sends nothing more.
+
+Bad input is refused before any connection, with the lines ``simulate`` prints (the scenario's checks) and
+the command line's own: ``--lcm`` (memq:// or udpm:// with a multicast group), ``--duration`` (at most the
+scenario limit), ``--controller`` (a controller of the scenario, of kind ``paper``: the LCM path runs the
+paper's controller only), ``sim-robot --out`` (a .npz file in a writable folder).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -43,17 +50,52 @@ def _parser(command: str) -> argparse.ArgumentParser:
     return parser
 
 
+def _options(args, controllers: dict) -> list[str]:
+    """The command line's own problems (module docstring), one line each, before any connection."""
+    from rrc_drake.scenario.hardware import lcm_url_problem
+    from rrc_drake.scenario.schema import MAX_DURATION_S
+
+    problems = []
+    lcm = getattr(args, "lcm", None)
+    if lcm is not None and lcm_url_problem(lcm):
+        problems.append(f"--lcm: {lcm_url_problem(lcm)}")
+    d = args.duration
+    if d is not None and not (np.isfinite(d) and 0 < d <= MAX_DURATION_S):
+        problems.append(f"--duration: a number of seconds in (0, {MAX_DURATION_S:g}], got {d!r}")
+    name = getattr(args, "controller", None)
+    if name is not None and name not in controllers:
+        problems.append(f"--controller: no controller {name!r}; the scenario has {', '.join(controllers)}")
+    elif args.command in ("control", "hil"):
+        name = name or next(iter(controllers))
+        if controllers[name].kind != "paper":
+            problems.append(
+                f"controllers.{name}.kind: the robot path runs the paper's controller (kind 'paper') only; "
+                f"{controllers[name].kind!r} runs in rrc-drake simulate"
+            )
+    out = getattr(args, "out", None)
+    if out is not None:
+        path = Path(out)
+        if path.suffix != ".npz" or path.is_dir():
+            problems.append(f"--out: a .npz file path for the robot's logs, got {out!r}")
+        elif not path.parent.is_dir() or not os.access(path.parent, os.W_OK):
+            problems.append(
+                f"--out {out!r}: its folder {str(path.parent)!r} does not exist or is not writable"
+            )
+    return problems
+
+
 def _load(args):
     from rrc_drake.checks.input import LoadChecked
     from rrc_drake.scenario.errors import ScenarioError
     from rrc_drake.scenario.loading import ReadScenario
 
     scenario = ReadScenario(filename=args.scenario)
-    if getattr(args, "lcm", None):
+    problems = _options(args, scenario.controllers)
+    if problems:
+        raise ScenarioError(*problems)
+    if getattr(args, "lcm", None) is not None:
         scenario.hardware.lcm_url = args.lcm
     if args.duration is not None:
-        if not (np.isfinite(args.duration) and args.duration > 0):
-            raise ScenarioError(f"--duration: a positive number of seconds, got {args.duration!r}")
         scenario.duration = args.duration
     name = getattr(args, "controller", None) or next(iter(scenario.controllers))
     # The checks simulate runs (the stability check of the robot's loop is not yet one of them).
@@ -159,4 +201,6 @@ COMMANDS = {"control": _control, "sim-robot": _sim_robot, "hil": _hil}
 
 def main(command: str, argv: list[str]) -> int:
     """Runs ``rrc-drake COMMAND ARGV`` (errors are reported by :func:`rrc_drake.cli.main`)."""
-    return COMMANDS[command](_parser(command).parse_args(argv))
+    args = _parser(command).parse_args(argv)
+    args.command = command
+    return COMMANDS[command](args)

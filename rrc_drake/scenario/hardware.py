@@ -6,10 +6,33 @@ The defaults are Drake's: the channels of ``drake-franka-driver`` (``PANDA_STATU
 
 # No `from __future__ import annotations`: Drake's yaml_load_typed reads the fields' real types.
 import math
+import re
 from dataclasses import dataclass
 
 #: hardware.force_source values: an F/T sensor on its own channel, or the status's external joint torques.
 FORCE_SOURCES = ("joint_torque_external", "ft_sensor")
+
+
+def lcm_url_problem(url: str) -> str | None:
+    """None for an LCM URL the robot path can use, else what is wrong with it: ``memq://`` (one process) or
+    ``udpm://GROUP:PORT[?ttl=N]`` with GROUP an IPv4 multicast address (224.0.0.0/4), PORT 1–65535 and
+    N 0–255 (ttl=0: this host only; two PCs need ttl=1)."""
+    expected = "memq:// or udpm://GROUP:PORT[?ttl=N] with a multicast GROUP (224.0.0.0 to 239.255.255.255)"
+    if not isinstance(url, str) or not url:
+        return f"{expected}, got {url!r}"
+    if url.startswith("memq://"):
+        return None
+    match = re.fullmatch(r"udpm://(\d+)\.(\d+)\.(\d+)\.(\d+):(\d+)(\?ttl=(\d+))?", url)
+    if not match:
+        return f"{expected}, got {url!r}"
+    octets, port, ttl = [int(match.group(i)) for i in range(1, 5)], int(match.group(5)), match.group(7)
+    if not (224 <= octets[0] <= 239 and all(0 <= o <= 255 for o in octets)):
+        return f"{expected}: {'.'.join(map(str, octets))} is not a multicast group, got {url!r}"
+    if not 1 <= port <= 65535:
+        return f"{expected}: port {port} is not in 1–65535, got {url!r}"
+    if ttl is not None and not 0 <= int(ttl) <= 255:
+        return f"{expected}: ttl {ttl} is not in 0–255, got {url!r}"
+    return None
 
 
 @dataclass
@@ -79,8 +102,15 @@ class HardwareConfig:
         for name in ("status_channel", "command_channel", "ft_channel"):
             if not getattr(self, name).strip():
                 errors.append(f"hardware.{name}: an LCM channel name, not empty")
-        if not (self.lcm_url.startswith("memq://") or self.lcm_url.startswith("udpm://")):
-            errors.append(f"hardware.lcm_url: memq:// or udpm://GROUP:PORT?ttl=N, got {self.lcm_url!r}")
+        problem = lcm_url_problem(self.lcm_url)
+        if problem:
+            errors.append(f"hardware.lcm_url: {problem}")
+        channels = [self.status_channel, self.command_channel, self.ft_channel]
+        if len(set(channels)) < len(channels):
+            errors.append(
+                "hardware: status_channel, command_channel and ft_channel must be distinct (a node would "
+                f"read its own messages), got {channels}"
+            )
         if self.force_source not in FORCE_SOURCES:
             errors.append(
                 f"hardware.force_source: one of {', '.join(FORCE_SOURCES)}, got {self.force_source!r}"
