@@ -14,6 +14,10 @@ line per problem found (up to 20):
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
 from typing import NoReturn
 
 #: Exit statuses (module docstring).
@@ -49,3 +53,25 @@ def first_line(e: BaseException) -> str:
 def shown(v) -> str:
     """A vector as ``[a, b, c]`` with 6 significant digits, as messages quote it."""
     return "[" + ", ".join(f"{float(x):.6g}" for x in v) + "]"
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, ``timeout``, SLURM), raised in the main thread as an interrupt: the command stops
+    as after Ctrl-C (exit 130, its clean-up done: outputs left untouched, zero torque commanded)."""
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt(exception: type[BaseException] = Terminated) -> Iterator[None]:
+    """While inside, SIGTERM raises ``exception`` (a KeyboardInterrupt) in the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise exception()
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -38,6 +38,7 @@ from rrc_drake.console import (
     OneLineParser,
     UsageError,
     one_line,
+    sigterm_as_interrupt,
 )
 
 
@@ -153,7 +154,8 @@ def _run(argv: list[str]) -> int:
     if argv[:1] and argv[0] in ("control", "sim-robot", "hil"):  # the LCM robot protocol (rrc_drake.hardware)
         from rrc_drake.cli.hardware import main as hardware_main
 
-        return hardware_main(argv[0], argv[1:])
+        with sigterm_as_interrupt():  # SIGTERM stops the loop as Ctrl-C does: zero torque, exit 130
+            return hardware_main(argv[0], argv[1:])
     if argv[:1] == ["sweep"]:  # the sweep has its own options (rrc-drake sweep --help)
         from rrc_drake.sweep import main as sweep_main
 

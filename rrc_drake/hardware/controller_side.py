@@ -98,6 +98,8 @@ class ControllerSide:
     hardware: HardwareConfig
     theta0: np.ndarray
     n: int
+    clock: str = "wall_clock"
+    """What the commands are stamped with: ``wall_clock`` (the real driver's) or ``diagram_time``."""
     stats: LoopStats = field(default_factory=LoopStats)
     """Loop timing, recorded at every controller update (``--stats``)."""
 
@@ -254,8 +256,8 @@ def MakeControllerSide(
     )
     b.Connect(split.GetOutputPort("T"), safety.GetInputPort("T_desired"))
     b.Connect(status_py.get_output_port(), safety.GetInputPort("lcmt_panda_status"))
-    clock = wall_clock_utime if clock == "wall_clock" else diagram_utime
-    sender = b.AddNamedSystem("command_sender", TorqueCommandSender(n, clock))
+    stamp = wall_clock_utime if clock == "wall_clock" else diagram_utime
+    sender = b.AddNamedSystem("command_sender", TorqueCommandSender(n, stamp))
     b.Connect(safety.GetOutputPort("T_command"), sender.GetInputPort("torque"))
     publisher = b.AddNamedSystem(
         "command_publisher",
@@ -275,38 +277,60 @@ def MakeControllerSide(
     }
     diagram = b.Build()
     diagram.set_name(f"{scenario.name}_{controller_name}_controller")
-    side = ControllerSide(diagram, control, safety, loggers, lcm, hw, np.asarray(theta0, float), n)
+    side = ControllerSide(diagram, control, safety, loggers, lcm, hw, np.asarray(theta0, float), n, clock)
     control.stats = side.stats
     lcm.Subscribe(hw.status_channel, lambda _data: side.stats.status_arrived(time.perf_counter()))
     return side
 
 
-def command_zero_torque(side: ControllerSide, utime: int = 0) -> None:
-    """Publishes one zero-torque command on the command channel (after a stop, before exiting)."""
+#: The zero-torque command after a stop is sent this many times, one :data:`ZERO_TORQUE_SPACING` apart: over
+#: UDP a single message can be lost, and the driver keeps the last command it got until it expires.
+ZERO_TORQUE_REPEATS = 10
+ZERO_TORQUE_SPACING = 1e-3
+
+
+def command_zero_torque(side: ControllerSide, utime: int | None = None) -> None:
+    """Publishes the zero-torque command on the command channel (after a stop, before exiting),
+    :data:`ZERO_TORQUE_REPEATS` times over about 10 ms.
+
+    Args:
+        utime: the stamp [µs]; None: the side's clock at each send (the wall clock by default:
+            drake-franka-driver discards a command whose stamp is not recent by its clock).
+    """
     msg = lcmt_panda_command()
-    msg.utime = int(utime)
     msg.control_mode_expected = PandaControlMode.kTorque
     msg.num_joint_position = msg.num_joint_velocity = 0
     msg.num_joint_torque = side.n
     msg.joint_position, msg.joint_velocity = [], []
     msg.joint_torque = [0.0] * side.n
-    side.lcm.Publish(side.hardware.command_channel, msg.encode())
+    wall = side.clock == "wall_clock"
+    for k in range(ZERO_TORQUE_REPEATS):
+        if k:
+            time.sleep(ZERO_TORQUE_SPACING)
+        msg.utime = int(utime) if utime is not None else (wall_clock_utime(None) if wall else 0)
+        side.lcm.Publish(side.hardware.command_channel, msg.encode())
 
 
 def advance_safely(simulator, side: ControllerSide, duration: float) -> tuple[str, float]:
-    """Runs ``simulator`` to ``duration``; after a stop, Ctrl-C or the end, commands zero torque once.
+    """Runs ``simulator`` to ``duration``; after a stop, Ctrl-C, SIGTERM or the end, commands zero torque
+    (:func:`command_zero_torque`).
 
     Returns:
         ("", t) at the end, or (the stop's reason, its time). Ctrl-C (KeyboardInterrupt) is re-raised after
         the zero-torque command.
     """
     context = simulator.get_context()
+    wall = side.clock == "wall_clock"
+
+    def stamp() -> int | None:  # the wall clock (the real driver's), or the Diagram's time
+        return None if wall else round(context.get_time() * 1e6)
+
     try:
         status = simulator.AdvanceTo(duration)
-    except KeyboardInterrupt:
-        command_zero_torque(side, round(context.get_time() * 1e6))
+    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (rrc_drake.console.sigterm_as_interrupt)
+        command_zero_torque(side, stamp())
         raise
-    command_zero_torque(side, round(context.get_time() * 1e6))
+    command_zero_torque(side, stamp())
     if status.reason() != status.ReturnReason.kReachedBoundaryTime:
         return status.message(), context.get_time()
     return "", context.get_time()

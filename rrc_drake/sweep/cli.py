@@ -18,13 +18,9 @@ Exit status, with one line on stderr besides the progress line (and a note on un
 from __future__ import annotations
 
 import argparse
-import contextlib
 import logging
-import signal
 import sys
-import threading
 import warnings
-from collections.abc import Iterator
 
 from rrc_drake.console import (
     EXIT_BAD_INPUT,
@@ -35,6 +31,7 @@ from rrc_drake.console import (
     OneLineParser,
     UsageError,
     one_line,
+    sigterm_as_interrupt,
 )
 from rrc_drake.scenario.errors import ScenarioError  # a light module: no Drake
 
@@ -154,32 +151,13 @@ def _main(argv: list[str]) -> int:
     return _report(sweep, args.out, outcome)
 
 
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM (``timeout``, SLURM) raises SweepTerminated, a KeyboardInterrupt, in the main thread."""
-    from rrc_drake.sweep.spec import SweepTerminated
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise SweepTerminated()
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def main(argv: list[str] | None = None) -> int:
     """The command line (module docstring); returns the exit status."""
     argv = sys.argv[1:] if argv is None else argv
     from rrc_drake.sweep.spec import SweepTerminated
 
     try:
-        with _sigterm_as_interrupt():
+        with sigterm_as_interrupt(SweepTerminated):
             from rrc_drake.sweep.spec import SweepError, SweepFailedError, SweepInterruptedError
 
             try:
