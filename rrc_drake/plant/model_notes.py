@@ -35,14 +35,21 @@ class _Collect(logging.Filter):
         return False
 
 
+#: The loggers whose messages about a parse become its notes: Drake's, and the one on which
+#: :mod:`.model_geometry` says what it filtered out of the model's text (its ``NOTES_LOGGER``).
+_LOGGERS = ("drake", "rrc_drake.model_text")
+
+
 @contextmanager
 def _captured() -> Iterator[list[str]]:
-    logger, collect = logging.getLogger("drake"), _Collect()
-    logger.addFilter(collect)
+    loggers, collect = [logging.getLogger(name) for name in _LOGGERS], _Collect()
+    for logger in loggers:
+        logger.addFilter(collect)
     try:
         yield collect.messages
     finally:
-        logger.removeFilter(collect)
+        for logger in loggers:
+            logger.removeFilter(collect)
 
 
 def parse_once(path: Path, parse: Callable[[], T]) -> T:
