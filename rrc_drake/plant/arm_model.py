@@ -304,6 +304,56 @@ def _add_missing_actuators(plant: MultibodyPlant, instance: ModelInstanceIndex, 
             plant.AddJointActuator(f"{joint.name()}_actuator", joint, limits.get(joint.name(), math.inf))
 
 
+def _tree_order(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list[Joint]:
+    """The one-dof joints of ``instance`` in the order of their velocities once the plant is finalized:
+    Drake numbers the mobilizers of a tree depth first from the world, so in a serial chain from the base
+    to the tip, whatever order the file lists them in (checked by :func:`check_arm`)."""
+    children: dict[int, list[Joint]] = {}
+    for i in plant.GetJointIndices():
+        joint = plant.get_joint(i)
+        children.setdefault(int(joint.parent_body().index()), []).append(joint)
+    order: list[Joint] = []
+    stack: list[Joint] = list(reversed(children.get(int(plant.world_body().index()), [])))
+    while stack:  # depth first: a joint's subtree before its next sibling
+        joint = stack.pop()
+        if joint.model_instance() == instance and joint.num_velocities() == 1:
+            order.append(joint)
+        stack.extend(reversed(children.get(int(joint.child_body().index()), [])))
+    return order
+
+
+def _order_actuators(plant: MultibodyPlant, instance: ModelInstanceIndex) -> None:
+    """Re-adds the actuators in the order of their joints' velocities (:func:`_tree_order`), so that the
+    actuation input's entry i drives joint i (B = I): Drake creates actuators in the file's order of its
+    transmissions, skips some (a joint of zero effort), and :func:`_add_missing_actuators` adds the rest
+    last. Each keeps its name, effort limit, rotor inertia, gear ratio and PD gains."""
+    actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
+    actuators = [a for a in actuators if a.model_instance() == instance]
+    by_joint = {int(a.joint().index()): a for a in actuators}
+    wanted = [by_joint[int(j.index())] for j in _tree_order(plant, instance) if int(j.index()) in by_joint]
+    if len(wanted) != len(actuators) or [a.index() for a in wanted] == [a.index() for a in actuators]:
+        return  # already in joint order (or not one actuator per joint: check_arm says so)
+    kept = [
+        (
+            a.name(),
+            a.joint(),
+            a.effort_limit(),
+            a.default_rotor_inertia(),
+            a.default_gear_ratio(),
+            a.get_controller_gains() if a.has_controller() else None,
+        )
+        for a in wanted
+    ]
+    for actuator in actuators:
+        plant.RemoveJointActuator(actuator)
+    for name, joint, effort, rotor_inertia, gear_ratio, gains in kept:
+        actuator = plant.AddJointActuator(name, joint, effort)
+        actuator.set_default_rotor_inertia(rotor_inertia)
+        actuator.set_default_gear_ratio(gear_ratio)
+        if gains is not None:
+            actuator.set_controller_gains(gains)
+
+
 def _weld_free_base(plant: MultibodyPlant, instance: ModelInstanceIndex, base: BaseConfig) -> None:
     """Welds the model's root body to the world at ``base`` if no joint holds it (a fixed-base arm)."""
     bodies = [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
@@ -350,11 +400,15 @@ def AddArmModel(
     try:
         models = parse_once(path, lambda: parse_model(parser, path, link_collisions))
     except Exception as e:  # Drake raises RuntimeError with the parser's message
-        hint = ""
         if "MakeConvexHull" in str(e):  # a collision mesh Drake's contact cannot read
             hint = (
                 "; Drake's contact reads collision meshes only as .obj, .vtk or .gltf: give the links convex "
                 ".obj collision meshes or primitive shapes, or set plant.link_collisions: false"
+            )
+        else:  # Drake's message names the model file's line (model_geometry.parse_model)
+            hint = (
+                f"; correct that line of {path} (or a copy of the file named by plant.model_file): Drake "
+                "parses the arm's links, joints, inertias and transmissions, and refuses what it cannot read"
             )
         raise ValueError(
             f"plant.model_file: cannot parse {config.model_file!r}: {first_line(e)}{hint}"
@@ -365,6 +419,7 @@ def AddArmModel(
     _weld_free_base(plant, instance, config.base)
     _lock_joints(plant, instance, config)
     _add_missing_actuators(plant, instance, path)
+    _order_actuators(plant, instance)
     _scale_damping(plant, instance, config.damping_scale)
     set_reflected_inertia(plant, _moving_joints(plant, instance), config.reflected_inertia)
     tip = _add_tip_frame(plant, instance, config.tip)
@@ -448,7 +503,9 @@ def set_arm_parameters(plant: MultibodyPlant, context: Context, config: ArmModel
 
 
 def check_arm(plant: MultibodyPlant, config: ArmModelConfig) -> None:
-    """What the controllers rely on, on a finalized plant of the arm: n one-dof joints, each actuated once.
+    """What the controllers rely on, on a finalized plant of the arm: n one-dof joints, each actuated once,
+    and the actuation input in joint order: B = I (``MakeActuationMatrix``), so that T_i of the laws drives
+    joint i (:func:`_order_actuators`).
 
     Raises:
         ValueError: naming plant.model_file.
@@ -464,9 +521,25 @@ def check_arm(plant: MultibodyPlant, config: ArmModelConfig) -> None:
             f"plant.model_file: {config.model_file!r} must be a fixed-base arm of one-dof joints "
             f"({plant.num_positions()} positions, {n} velocities; lock the others with plant.locked_joints)"
         )
-    if plant.num_actuators() != n or plant.MakeActuationMatrix().shape != (n, n):
+    B = plant.MakeActuationMatrix()
+    if plant.num_actuators() != n or B.shape != (n, n):
         raise ValueError(
             f"plant.model_file: {config.model_file!r} has {plant.num_actuators()} actuators for {n} joints"
+        )
+    if not np.array_equal(B, np.eye(n)):  # T_i must drive joint i: the actuation input in joint order
+        joints = sorted(
+            (plant.get_joint(i) for i in plant.GetJointIndices() if plant.get_joint(i).num_velocities() == 1),
+            key=lambda j: j.velocity_start(),
+        )
+        wrong = []
+        for k, i in enumerate(plant.GetJointActuatorIndices()):
+            driven = plant.get_joint_actuator(i).joint()
+            if driven.velocity_start() != k:
+                wrong.append(f"input {k} drives {driven.name()!r}, not {joints[k].name()!r}")
+        raise ValueError(
+            f"plant.model_file: the actuation input of {config.model_file!r} is not in joint order "
+            f"({'; '.join(wrong) or 'B is not the identity'}): the moving joints must form one chain from "
+            "the base; lock the joints of the other branches (plant.locked_joints)"
         )
 
 
