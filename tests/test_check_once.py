@@ -13,11 +13,13 @@ from rrc_drake import EXAMPLES_DIR
 from rrc_drake.cli import main
 from rrc_drake.plant import arm_and_wall, model_geometry
 
-#: The Panda task with three independent mistakes (a locked joint, the tip frame, the wall's stiffness).
+#: The Panda task with three independent mistakes (a locked joint, the tip frame, the wall's stiffness). The
+#: misspelt one is the leading finger: a free mimic finger (panda_finger_joint2) would be refused first, alone
+#: (checks.input.check_couplers).
 BAD_PANDA = (
     (EXAMPLES_DIR / "panda_table.yaml")
     .read_text()
-    .replace("panda_finger_joint2]", "panda_finger_jointX]")
+    .replace("[panda_finger_joint1,", "[panda_finger_jointX,")
     .replace("frame: panda_hand_tcp", "frame: panda_hand_tpc")
     .replace("stiffness: 1.0e4 ", "stiffness: -1.0e4 ")
 )
@@ -36,7 +38,7 @@ def test_every_command_refuses_a_bad_scenario_with_the_same_lines(tmp_path, caps
     path.write_text(BAD_PANDA)
     expected = _error_lines(capsys, ["simulate", str(path), "--out", str(tmp_path / "out")])
     assert len(expected) == 3
-    assert any("plant.locked_joints[1]: 'panda_finger_jointX'" in line for line in expected)
+    assert any("plant.locked_joints[0]: 'panda_finger_jointX'" in line for line in expected)
     for argv in (
         ["pose", str(path), "--tool-position", "0.4", "0", "0.3"],
         ["control", str(path), "--lcm", "memq://"],

@@ -9,7 +9,8 @@ field), and a stage runs only if the ones it needs passed:
 
 1. the YAML against the schema (:mod:`~rrc_drake.scenario.strict_yaml`, in ``ReadScenario``): without a
    document that fits, no scenario exists to check further;
-2. the names the scenario gives the model (:func:`check_model_names`: ``plant.locked_joints``,
+2. the model's mimic joints (couplers), first (:func:`check_couplers`: lock them, or a discrete plant); then
+   the names the scenario gives the model (:func:`check_model_names`: ``plant.locked_joints``,
    ``plant.tip.frame``, and the same in ``controller_model``), then the model itself (its joints and
    actuators), together with the fields (``validate_scenario``, with θ(0)'s size when the model is known);
 3. θ(0) (a list, "optimal", or a tool pose solved by inverse kinematics) and the plausibility of the whole
@@ -35,14 +36,21 @@ from rrc_drake.diagrams.initial_pose import initial_configuration
 from rrc_drake.diagrams.loop_parts import ClosedLoop
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant, PlantConfig, validate_arm_and_wall
 from rrc_drake.plant.arm_model import MakeParser, resolve_model_file
-from rrc_drake.plant.model_geometry import parse_model
+from rrc_drake.plant.model_geometry import mimic_joints, parse_model
 from rrc_drake.plant.model_notes import parse_once
 from rrc_drake.scenario.errors import ErrorCollector, ScenarioError
 from rrc_drake.scenario.loading import ReadScenario
 from rrc_drake.scenario.schema import Scenario, ToolPose
 from rrc_drake.scenario.validation import validate_scenario
 
-__all__ = ["CheckedScenario", "LoadChecked", "check_model", "check_model_names", "model_plant"]
+__all__ = [
+    "CheckedScenario",
+    "LoadChecked",
+    "check_couplers",
+    "check_model",
+    "check_model_names",
+    "model_plant",
+]
 
 
 def _names_of(config: PlantConfig, where: str, errors: ErrorCollector) -> None:
@@ -74,6 +82,38 @@ def _names_of(config: PlantConfig, where: str, errors: ErrorCollector) -> None:
         errors.add(
             f"{where}.tip.frame: {config.tip.frame!r} is not a frame of the model (frames: {frame_list})"
         )
+
+
+def _couplers_of(config: PlantConfig, where: str, errors: ErrorCollector) -> None:
+    """A mimic joint (a coupler constraint) that is not locked, on a continuous plant (Drake's coupler
+    constraints need a discrete plant)."""
+    try:
+        path = resolve_model_file(config.model_file)
+    except ValueError:
+        return  # a model file that cannot be found: the next stage words it
+    if config.time_step > 0:
+        return
+    for joint, leader in mimic_joints(path).items():
+        if joint not in config.locked_joints:
+            errors.add(
+                f"{where}.model_file: joint {joint!r} of {str(path)!r} mimics {leader!r} (a coupler "
+                f"constraint), which a continuous plant ({where}.time_step: 0) cannot simulate: lock it "
+                f"({where}.locked_joints), or set {where}.time_step > 0 (a discrete plant)"
+            )
+
+
+def check_couplers(scenario: Scenario) -> None:
+    """No mimic joint (coupler) is left free on a continuous plant, in ``plant`` and ``controller_model``:
+    the first check of the model stage, since a coupler makes every later build fail.
+
+    Raises:
+        ScenarioError: one message per such joint, naming it and the remedies.
+    """
+    errors = ErrorCollector()
+    _couplers_of(scenario.plant, "plant", errors)
+    if scenario.controller_model is not None:
+        _couplers_of(scenario.controller_model, "controller_model", errors)
+    errors.raise_if_any()
 
 
 def check_model_names(scenario: Scenario) -> None:
@@ -132,6 +172,7 @@ class CheckedScenario:
 def _model_stage(scenario: Scenario) -> int:
     """Stage 2 (module docstring): the model's names and every field, reported together; then the model
     (model_plant) and the fields that need its size n. Returns n."""
+    check_couplers(scenario)  # before any other check: with a free coupler nothing else can be built
     errors = ErrorCollector()
     with errors.check():
         check_model_names(scenario)
