@@ -17,7 +17,8 @@ from rrc_drake.scenario.validation import validate_scenario
 
 def ReadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:
     """A :class:`Scenario` from a YAML file or string, checked against the schema only (strict YAML, then
-    Drake's ``yaml_load_typed``); its values are not validated (:func:`LoadScenario` does that).
+    Drake's ``yaml_load_typed``); its values are not validated (:func:`LoadScenario` does that). A relative
+    ``model_file`` of a file's scenario names a file next to it (:func:`resolve_model_files`).
 
     Raises:
         ScenarioError: a missing file, malformed YAML, an unknown field or a value of the wrong kind.
@@ -36,11 +37,25 @@ def ReadScenario(*, filename: str | Path | None = None, data: str | None = None)
         raise ScenarioError(*(p if p.startswith("scenario") else f"scenario: {p}" for p in problems)) from e
     try:
         # The controllers are exactly the file's (by default Drake would keep the default "proposed" too).
-        return yaml_load_typed(schema=Scenario, data=data, retain_map_defaults=False)
+        scenario = yaml_load_typed(schema=Scenario, data=data, retain_map_defaults=False)
     except (RuntimeError, ValueError, TypeError) as e:
         raise ScenarioError(f"scenario: {first_line(e)}") from e
     except Exception as e:  # the YAML parser's own errors (malformed text)
         raise ScenarioError(f"scenario: malformed YAML: {first_line(e)}") from e
+    if filename is not None:
+        resolve_model_files(scenario, Path(filename).parent)
+    return scenario
+
+
+def resolve_model_files(scenario: Scenario, folder: Path) -> None:
+    """A relative ``model_file`` (of ``plant`` and ``controller_model``) made absolute against ``folder``,
+    the scenario file's (docs/scenario-schema.md): the same file whatever the current directory. URLs
+    (``package://``, ``file://``) and absolute paths stay as they are."""
+    for section in (scenario.plant, scenario.controller_model):
+        model_file = getattr(section, "model_file", None)
+        if isinstance(model_file, str) and model_file and "://" not in model_file:
+            if not Path(model_file).is_absolute():
+                section.model_file = str((folder / model_file).resolve())
 
 
 def LoadScenario(*, filename: str | Path | None = None, data: str | None = None) -> Scenario:
