@@ -17,7 +17,11 @@ The model contract (what a model file needs, and what this module supplies):
   actuation input to the actuators' effort limits.
 - The model's own collision geometry is loaded only with ``plant.link_collisions`` (then its meshes must be
   ones Drake's contact reads); otherwise it is left out of the parsed text, so any mesh format loads
-  (:mod:`rrc_drake.plant.model_geometry`). Visual geometry is always loaded.
+  (:mod:`rrc_drake.plant.model_geometry`). Visual geometry is loaded, except meshes Drake cannot open
+  (dropped, with a model note); materials redefined with another colour are renamed.
+- The actuators follow the joints: entry i of the actuation input drives joint i (B = I), whatever order
+  Drake created them in (:func:`_order_actuators`; :func:`check_arm` checks it). A joint of zero effort
+  limit, whose transmission Drake skips, gets an unlimited actuator at its place.
 - Drake's parser warnings are captured on every parse and summarized once per model file, one line per
   kind (:mod:`rrc_drake.plant.model_notes`, :func:`arm_model_notes`): joint friction and URDF gear
   reductions are among what Drake does not simulate. ``reflected_inertia`` supplies the motors' inertia.
