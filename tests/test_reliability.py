@@ -505,12 +505,12 @@ def test_three_independent_mistakes_are_three_lines_in_one_run(tmp_path, capsys)
     """A bad locked joint, a bad tip frame and a negative stiffness: all three at once, before the run."""
     panda = (EXAMPLES / "panda_table.yaml").read_text()
     text = (
-        panda.replace("panda_finger_joint2]", "panda_finger_jointX]")
+        panda.replace("panda_finger_joint1,", "panda_finger_jointX,")
         .replace("frame: panda_hand_tcp", "frame: panda_hand_tpc")
         .replace("stiffness: 1.0e4 ", "stiffness: -1.0e4 ")
     )
     assert text.count("jointX") == text.count("tpc") == text.count("-1.0e4") == 1
-    err = _simulate_bad(tmp_path, capsys, text, "plant.locked_joints[1]: 'panda_finger_jointX'", lines=3)
+    err = _simulate_bad(tmp_path, capsys, text, "plant.locked_joints[0]: 'panda_finger_jointX'", lines=3)
     assert "plant.tip.frame: 'panda_hand_tpc' is not a frame" in err
     assert "plant.wall.stiffness must be a positive number" in err
 

@@ -45,6 +45,15 @@ def test_bad_options_are_refused_before_any_connection(panda, capsys, case):
     assert any(expected in line for line in lines), lines
 
 
+def test_the_status_period_must_be_the_controllers(tmp_path, capsys):
+    path = tmp_path / "slow.yaml"
+    path.write_text(
+        PANDA.replace("hardware:\n", "hardware:\n  status_period: 0.002\n  status_timeout: 0.005\n", 1)
+    )
+    lines = _refused(capsys, ["hil", str(path)])
+    assert any("hardware.status_period = 0.002 s must equal controllers.proposed.period" in x for x in lines)
+
+
 def test_out_in_a_missing_folder(panda, capsys, tmp_path):
     lines = _refused(capsys, ["sim-robot", panda, "--out", str(tmp_path / "no" / "such" / "logs.npz")])
     assert any("does not exist or is not writable" in line for line in lines), lines
@@ -54,10 +63,6 @@ SECTION = {
     "same channels": (
         PANDA.replace("hardware:\n", "hardware:\n  command_channel: PANDA_STATUS\n", 1),
         "hardware: status_channel, command_channel and ft_channel must be distinct",
-    ),
-    "status period": (
-        PANDA.replace("hardware:\n", "hardware:\n  status_period: 0.002\n  status_timeout: 0.005\n", 1),
-        "hardware.status_period = 0.002 s must equal controllers.proposed.period (0.001 s)",
     ),
     "ft frame": (
         PANDA.replace("hardware:\n", "hardware:\n  ft_sensor_frame: panda_link99\n", 1),

@@ -50,7 +50,7 @@ def _parser(command: str) -> argparse.ArgumentParser:
     return parser
 
 
-def _options(args, controllers: dict) -> list[str]:
+def _options(args, controllers: dict, status_period: float) -> list[str]:
     """The command line's own problems (module docstring), one line each, before any connection."""
     from rrc_drake.scenario.hardware import lcm_url_problem
     from rrc_drake.scenario.schema import MAX_DURATION_S
@@ -67,10 +67,16 @@ def _options(args, controllers: dict) -> list[str]:
         problems.append(f"--controller: no controller {name!r}; the scenario has {', '.join(controllers)}")
     elif args.command in ("control", "hil"):
         name = name or next(iter(controllers))
-        if controllers[name].kind != "paper":
+        c = controllers[name]
+        if c.kind != "paper":
             problems.append(
                 f"controllers.{name}.kind: the robot path runs the paper's controller (kind 'paper') only; "
-                f"{controllers[name].kind!r} runs in rrc-drake simulate"
+                f"{c.kind!r} runs in rrc-drake simulate"
+            )
+        if c.period != status_period:  # the controller updates once per robot status
+            problems.append(
+                f"hardware.status_period = {status_period:g} s must equal controllers.{name}.period "
+                f"({c.period:g} s): on the robot the controller updates once per status"
             )
     out = getattr(args, "out", None)
     if out is not None:
@@ -90,7 +96,7 @@ def _load(args):
     from rrc_drake.scenario.loading import ReadScenario
 
     scenario = ReadScenario(filename=args.scenario)
-    problems = _options(args, scenario.controllers)
+    problems = _options(args, scenario.controllers, scenario.hardware.status_period)
     if problems:
         raise ScenarioError(*problems)
     if getattr(args, "lcm", None) is not None:

@@ -207,13 +207,6 @@ def validate_scenario(scenario: Scenario, num_joints: int | None = None) -> None
             raise ScenarioError("theta0: 'optimal' needs a controller with map 'constrained' (its objective)")
     _check_simulator(errors, s)
     errors.add(*s.hardware.validate())  # unused by simulate, but a bad value is bad input everywhere
-    for name, c in s.controllers.items():  # the controller samples once per robot status
-        if isinstance(c.period, (int, float)) and c.period != s.hardware.status_period:
-            errors.add(
-                f"hardware.status_period = {s.hardware.status_period:g} s must equal "
-                f"controllers.{name}.period ({c.period:g} s): on the robot the controller updates once per "
-                "status"
-            )
     with errors.check():
         _finite("unknown_wall_tilt_deg", s.unknown_wall_tilt_deg, nonnegative=True)
         if frame_ok:
