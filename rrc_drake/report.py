@@ -81,6 +81,76 @@ def metrics_markdown(results: dict) -> str:
     return "\n".join(lines)
 
 
+#: The subspaces of the stability check's margins, in their columns' order.
+SUBSPACES = ("position", "orientation", "force", "constraint")
+
+
+def _margin_cell(m: dict, subspace: str) -> str:
+    c, cv = m.get(f"stability_margin_{subspace}", "absent"), m.get(f"stability_damping_margin_{subspace}")
+    if c == "absent":
+        return "—"
+    limit = m.get("stability_margin_limit")
+
+    def factor(x: float | None) -> str:
+        if x is None:
+            return "none"
+        return f"≥ ×{x:g}" if limit is not None and x >= limit else f"×{x:.3g}"
+
+    return f"{factor(c)} (K_v {factor(cv)})"
+
+
+def stability_markdown(results: dict) -> str:
+    """Per scenario: the stability check of each controller (docs/stability.md): ρ and, per subspace, the
+    factor by which that law's gains (both; in brackets its velocity gain alone) can grow before the sampled
+    loop is unstable, the check's time; then the self-motion's inertia, the null-space basis each controller
+    of map (18) runs with (what ``null_space: auto`` chose) and the model notes."""
+    lines = [
+        "## The stability check and the model\n",
+        "ρ is the sampled loop's spectral radius at the controller period: the slowest mode sets it (the "
+        "force law's integral, near 1), not how close the gains are to instability. The margins say that: "
+        "the factor by which each subspace's gains (K_pp and K_vp; the force law's K_pf and K_vf) can grow, "
+        "the others unchanged, before the check finds the loop unstable (K_v: the velocity gain alone); "
+        "below 1 for a refused loop. docs/stability.md.\n",
+    ]
+    for scenario, controllers in results.items():
+        lines.append(f"### {scenario}\n")
+        lines.append("| controller | ρ | " + " | ".join(SUBSPACES) + " | check [s] |")
+        lines.append("|---|---:|" + "---:|" * len(SUBSPACES) + "---:|")
+        notes: list[str] = []
+        for name, m in controllers.items():
+            rho = m.get("stability_spectral_radius")
+            if rho is None:
+                why = f" ({m['stability_not_checked']})" if m.get("stability_not_checked") else ""
+                lines.append(f"| {name} | not checked{why} |" + " |" * len(SUBSPACES) + " |")
+            else:
+                t = m.get("stability_check_time_s")
+                cells = [_margin_cell(m, s) for s in SUBSPACES]
+                time_cell = f"{t:.2f}" if isinstance(t, (int, float)) else "—"
+                lines.append(f"| {name} | {rho:.6f} | " + " | ".join(cells) + f" | {time_cell} |")
+            if m.get("stability_self_motion_inertia"):
+                inertia = ", ".join(f"{x:.3g}" for x in m["stability_self_motion_inertia"])
+                notes.append(
+                    f"- {name}: the self-motion's inertia NᵀHN at θ(0) = {inertia} kg·m² "
+                    f"(mostly {m.get('stability_self_motion_joint', '?')})."
+                )
+            if m.get("null_space"):
+                norm = m.get("null_space_partitioned_norm")
+                shown = "undefined (J₁ singular)" if norm is None else f"{norm:.3g}"
+                notes.append(
+                    f"- {name}: null space `{m['null_space']}`: runs the {m.get('null_space_basis')} basis "
+                    f"(‖A‖₂ of (24) at θ(0): {shown}; `auto` takes (24) up to 3)."
+                )
+        model_notes = next((m["model_notes"] for m in controllers.values() if m.get("model_notes")), [])
+        for note in model_notes:
+            notes.append(f"- model: {note}")
+        if not model_notes and any(m.get("model_notes") is not None for m in controllers.values()):
+            notes.append("- model: no notes (Drake parsed it without warnings).")
+        lines.append("")
+        lines.extend(notes)
+        lines.append("")
+    return "\n".join(lines)
+
+
 def claims_markdown(results: dict) -> str:
     """The paper's claims (section 5), each checked against the measured metrics (not asserted)."""
 
@@ -186,11 +256,12 @@ def _claims_apply(paper: dict) -> bool:
 
 def write_outputs(results: dict, out: Path) -> None:
     """metrics.json (every run's metrics with its ``"acceptance"`` verdict) and metrics.md: the verdicts
-    of every scenario's bounds, the paper's claims (if its scenarios are there), the metrics tables."""
+    of every scenario's bounds, the paper's claims (if its scenarios are there), the metrics tables, and the
+    stability check's margins with the model notes and the null-space bases (:func:`stability_markdown`)."""
     (out / "metrics.json").write_text(json.dumps(results, indent=2))
     text = metrics_markdown(results)
     paper = {k: v for k, v in results.items() if k in PAPER_SCENARIOS}
     if paper and _claims_apply(paper):
         text = claims_markdown(paper) + "\n" + text
-    text = acceptance_markdown(results) + "\n" + text
+    text = acceptance_markdown(results) + "\n" + text + "\n" + stability_markdown(results)
     (out / "metrics.md").write_text(text)

@@ -26,9 +26,11 @@ leaving the wall), so it is a necessary condition only; it changes no run. docs/
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 
+from rrc_drake.checks.gain_advice import self_motion
 from rrc_drake.checks.stability_loop import GROWTH_TOLERANCE, LinearLoop, stable_bound
 from rrc_drake.checks.stability_model import PlantLinearizer, PlantModel
 from rrc_drake.kinematics import TaskKinematics
@@ -37,15 +39,31 @@ from rrc_drake.scenario.schema import Scenario
 
 __all__ = [
     "GROWTH_TOLERANCE",
+    "MARGIN_LIMIT",
     "ControllerStability",
     "LinearLoop",
     "check_stability",
+    "gain_field",
     "stability_of",
     "stable_bound",
 ]
 
 #: The names of the stiffness/damping gains per subspace (for the messages).
 GAIN_NAMES = {"force": ("K_pf", "K_vf")}
+
+#: The largest factor the margin search tries: a subspace still stable there reports this (a lower bound).
+MARGIN_LIMIT = 1000.0
+
+
+def gain_field(controller: str, subspace: str, which: int) -> str:
+    """The full field path of a subspace's stiffness (``which`` 0) or damping (1) gain's initial value."""
+    return f"controllers.{controller}.{subspace}.{GAIN_NAMES.get(subspace, ('K_pp', 'K_vp'))[which]}.initial"
+
+
+def _factor(c: float | None) -> str:
+    if c is None:
+        return "none stable"
+    return f"≥ ×{c:g}" if c >= MARGIN_LIMIT else f"×{c:.3g}"
 
 
 @dataclasses.dataclass
@@ -63,6 +81,20 @@ class ControllerStability:
     damping_scale: float | None = None
     gain_scale: float | None = None
     gains: tuple[float, float] = (0.0, 0.0)
+    margins: dict[str, float | None] = dataclasses.field(default_factory=dict)
+    """Per subspace: the largest common factor of its law's K_pp and K_vp (K_pf and K_vf) that the check
+    finds stable at both points, the others unchanged (≤ 1 for an unstable loop; :data:`MARGIN_LIMIT` if
+    stable up to there; None: no factor of that law alone makes it stable)."""
+    damping_margins: dict[str, float | None] = dataclasses.field(default_factory=dict)
+    """The same for K_vp (K_vf) alone, K_pp (K_pf) unchanged."""
+    damping_gains: dict[str, float] = dataclasses.field(default_factory=dict)
+    """The largest diagonal K_vp(0) (K_vf(0)) of each subspace's law (for the messages)."""
+    self_motion_inertia: list[float] = dataclasses.field(default_factory=list)
+    """The eigenvalues of Nᵀ H N [kg·m²] at θ(0), the self-motion's inertia (controllers with map (18))."""
+    self_motion_joint: str = ""
+    """The joint that moves most in the lightest self-motion (its largest component in N)."""
+    seconds: float = 0.0
+    """The check's wall time for this controller [s] (its plant linearizations shared with the others)."""
 
     @property
     def spectral_radius(self) -> float:
@@ -78,7 +110,14 @@ class ControllerStability:
             **{f"stability_spectral_radius_{k}": v for k, v in self.radius.items()},
             "stability_dominant_pole": [self.pole.real, self.pole.imag],
             "stability_stable": self.stable,
+            **{f"stability_margin_{k}": v for k, v in self.margins.items()},
+            **{f"stability_damping_margin_{k}": v for k, v in self.damping_margins.items()},
+            "stability_margin_limit": MARGIN_LIMIT,
+            "stability_check_time_s": self.seconds,
         }
+        if self.self_motion_inertia:
+            out["stability_self_motion_inertia"] = self.self_motion_inertia
+            out["stability_self_motion_joint"] = self.self_motion_joint
         if not self.stable:
             out |= {
                 "stability_subspace": self.subspace,
@@ -86,6 +125,32 @@ class ControllerStability:
             }
             out["stability_max_stable_gain_scale"] = self.gain_scale
         return out
+
+    def margin_text(self) -> str:
+        """Per subspace, the factor by which its gains can grow (or must shrink) before the loop is unstable,
+        with the largest stable damping gain by its field, and the self-motion's inertia."""
+        parts = []
+        for s, c in self.margins.items():
+            cv = self.damping_margins.get(s)
+            kv = self.damping_gains.get(s, 0.0)
+            bound = ""
+            if cv is not None and cv < MARGIN_LIMIT:
+                bound = f", {gain_field(self.controller, s, 1)} ≤ {kv * cv:.4g}"
+            parts.append(f"{s} {_factor(c)} (damping alone {_factor(cv)}{bound})")
+        text = "gain margins (both gains of a law scaled together): " + "; ".join(parts)
+        if self.self_motion_inertia:
+            inertia = ", ".join(f"{x:.3g}" for x in self.self_motion_inertia)
+            text += f"; self-motion inertia NᵀHN = {inertia} kg·m² (mostly {self.self_motion_joint})"
+        return text
+
+    def summary(self) -> str:
+        """One line for a checked loop: ρ, the margins per subspace and the check's time."""
+        verdict = "stable" if self.stable else "UNSTABLE"
+        return (
+            f"controllers.{self.controller}: sampled loop {verdict}, spectral radius "
+            f"{self.spectral_radius:.6f} "
+            f"(set by its slowest mode, not a margin); {self.margin_text()} [{self.seconds:.2f} s]"
+        )
 
     def message(self) -> str:
         """One line: why the loop is refused and what the check finds stable."""
@@ -98,21 +163,37 @@ class ControllerStability:
         if self.subspace is None:
             return (
                 f"{head}: no subspace's gains cause it (halving each: "
-                + ", ".join(f"{k} ρ = {v:.4g}" for k, v in self.halved.items())
+                + ", ".join(f"controllers.{self.controller}.{k} ρ = {v:.4g}" for k, v in self.halved.items())
                 + f"); the dominant mode is {100 * self.null_space_share:.0f} % self-motion (null space of J)"
+                + (
+                    f", self-motion inertia NᵀHN = {', '.join(f'{x:.3g}' for x in self.self_motion_inertia)} "
+                    f"kg·m² (mostly {self.self_motion_joint})"
+                    if self.self_motion_inertia
+                    else ""
+                )
             )
-        kp_name, kv_name = GAIN_NAMES.get(self.subspace, ("K_pp", "K_vp"))
+        kp_field = gain_field(self.controller, self.subspace, 0)
+        kv_field = gain_field(self.controller, self.subspace, 1)
         kp, kv = self.gains
 
         def scaled(c: float | None, what: str) -> str:
             return f"no stable {what} found" if c is None else f"×{c:.3g} ({what})"
 
+        bound = (
+            "no stable damping found"
+            if self.damping_scale is None
+            else f"{kv_field} ≤ {kv * self.damping_scale:.4g}"
+        )
+        extra = ""
+        if self.subspace == "constraint" and self.self_motion_inertia:
+            inertia = ", ".join(f"{x:.3g}" for x in self.self_motion_inertia)
+            extra = f"; the self-motion's inertia NᵀHN = {inertia} kg·m² (mostly {self.self_motion_joint})"
         return (
-            f"{head}: the {self.subspace} gains cause it "
+            f"{head}: the controllers.{self.controller}.{self.subspace} gains cause it "
             f"(halving them: ρ = {self.halved[self.subspace]:.4g}); "
-            f"stable there with {kv_name} ≤ {kv * (self.damping_scale or 0):.4g} "
-            f"[{scaled(self.damping_scale, f'{kv_name} = {kv:g} scaled, {kp_name} unchanged')}], or both "
-            f"{scaled(self.gain_scale, f'{kp_name} = {kp:g} and {kv_name} = {kv:g} scaled')}; "
+            f"stable at both points with {bound} "
+            f"[{scaled(self.damping_scale, f'{kv_field} = {kv:g} scaled, {kp_field} unchanged')}], or both "
+            f"{scaled(self.gain_scale, f'{kp_field} = {kp:g} and {kv_field} = {kv:g} scaled')}{extra}; "
             "--no-stability-check runs it anyway"
         )
 
@@ -123,6 +204,29 @@ def _gains(loop: LinearLoop, subspace: str) -> tuple[float, float]:
     cols = law.column_slices()
     kp, kv = ("K_pf", "K_vf") if subspace == "force" else ("K_pp", "K_vp")
     return (float(np.max(np.diag(law.G0[:, cols[kp]]))), float(np.max(np.diag(law.G0[:, cols[kv]]))))
+
+
+def _margin(loops: list[LinearLoop], subspace: str, damping_only: bool) -> float | None:
+    """The largest stable factor at every point (the smallest of the points'; None if one has none)."""
+    found = [loop.largest_stable_scale(subspace, damping_only, limit=MARGIN_LIMIT) for loop in loops]
+    return None if any(c is None for c in found) else min(found)
+
+
+def _self_motion(loop: LinearLoop, arm) -> tuple[list[float], str]:
+    """The eigenvalues of NᵀHN at the loop's point and the joint moving most in the lightest self-motion."""
+    N, NHN = self_motion(loop.J, np.linalg.inv(loop.plant.H_inv))
+    if N.shape[1] == 0:
+        return [], ""
+    w, U = np.linalg.eigh(0.5 * (NHN + NHN.T))
+    dq = N @ U[:, 0]
+    i = int(np.argmax(np.abs(dq)))
+    plant = arm.plant
+    names = {
+        plant.get_joint(k).velocity_start(): plant.get_joint(k).name()
+        for k in plant.GetJointIndices(arm.model_instance)
+        if plant.get_joint(k).num_velocities() == 1
+    }
+    return [float(x) for x in w], f"joint {i + 1} ({names.get(i, '?')}, {100 * abs(dq[i]):.0f} % of it)"
 
 
 def stability_of(scenario: Scenario, theta0: np.ndarray) -> dict[str, ControllerStability]:
@@ -155,6 +259,7 @@ def stability_of(scenario: Scenario, theta0: np.ndarray) -> dict[str, Controller
                 except ValueError as e:
                     raise ScenarioError(f"plant.wall: stability check: {e}") from e
             points["contact"] = contact_theta
+        start = time.perf_counter()
         loops = {}
         for point, theta in points.items():
             key = (config.period, point)
@@ -167,8 +272,16 @@ def stability_of(scenario: Scenario, theta0: np.ndarray) -> dict[str, Controller
         pole, share = loop.dominant()
         where = "θ(0)" if worst == "theta0" else "the start of contact"
         result = ControllerStability(name, config.period, radius, pole, where, share)
+        for sub in loop.subspaces:
+            result.margins[sub] = _margin(list(loops.values()), sub, damping_only=False)
+            result.damping_margins[sub] = _margin(list(loops.values()), sub, damping_only=True)
+            result.damping_gains[sub] = _gains(loop, sub)[1]
+        if "constraint" in loop.subspaces or not result.stable:
+            inertia, joint = _self_motion(loops["theta0"], linearizer.arm)
+            result.self_motion_inertia, result.self_motion_joint = inertia, joint
         if not result.stable:
             _diagnose(result, loop)
+        result.seconds = time.perf_counter() - start
         out[name] = result
     return out
 
@@ -182,8 +295,8 @@ def _diagnose(result: ControllerStability, loop: LinearLoop) -> None:
         return
     result.subspace = best
     result.gains = _gains(loop, best)
-    result.damping_scale = loop.largest_stable_scale(best, damping_only=True)
-    result.gain_scale = loop.largest_stable_scale(best, damping_only=False)
+    result.damping_scale = result.damping_margins[best]  # at both points (≤ 1: the loop is unstable)
+    result.gain_scale = result.margins[best]
 
 
 def check_stability(scenario: Scenario, theta0: np.ndarray, refuse: bool = True) -> dict[str, dict]:
@@ -211,6 +324,8 @@ def check_stability(scenario: Scenario, theta0: np.ndarray, refuse: bool = True)
         for name, c in scenario.controllers.items()
         if c.kind != "paper"
     }
+    for r in results.values():  # the margins, also of a stable loop (ρ alone does not say how close)
+        print(f"{scenario.name}: {r.summary()}", flush=True)
     refused = [
         r.message()
         for name, r in results.items()

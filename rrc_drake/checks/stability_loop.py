@@ -201,23 +201,40 @@ class LinearLoop:
         share = float(np.linalg.norm(N @ dq) / max(np.linalg.norm(dq), 1e-300))
         return complex(w[i]), share
 
-    def largest_stable_scale(self, subspace: str, damping_only: bool) -> float | None:
-        """The largest factor c ≤ 1 of K_vp (or of K_pp and K_vp) of ``subspace`` with ρ ≤ stable_bound."""
+    def largest_stable_scale(
+        self, subspace: str, damping_only: bool, limit: float = 1.0, rel_tol: float = 1e-4
+    ) -> float | None:
+        """The largest factor c ≤ ``limit`` of K_vp (or of K_pp and K_vp; K_vf, K_pf for the force law) of
+        ``subspace`` with ρ ≤ stable_bound, the other subspaces' gains unchanged.
+
+        Stable at c = 1: the first c above 1 where the loop turns unstable (doubling up to ``limit``, then a
+        bisection on log c to ``rel_tol``), or ``limit`` if it stays stable up to there: the factor by which
+        that law's gains can grow (a margin; a window of instability between two doublings is not seen).
+        Unstable at c = 1: the largest stable c < 1 (halving, then the bisection), or None if no halving of
+        30 finds one (that law's gains alone do not cause it)."""
 
         def stable(c: float) -> bool:
             return self.radius({subspace: (1.0 if damping_only else c, c)}) <= stable_bound(self.period)
 
         if stable(1.0):
-            return 1.0
-        hi = 1.0
-        for _ in range(30):
-            lo = hi / 2
-            if stable(lo):
-                break
-            hi = lo
+            lo = 1.0
+            while lo < limit:
+                hi = min(2.0 * lo, limit)
+                if not stable(hi):
+                    break
+                lo = hi
+            else:
+                return limit
         else:
-            return None
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
+            hi = 1.0
+            for _ in range(30):
+                lo = hi / 2
+                if stable(lo):
+                    break
+                hi = lo
+            else:
+                return None
+        while hi > lo * (1.0 + rel_tol):
+            mid = math.sqrt(lo * hi)
             lo, hi = (mid, hi) if stable(mid) else (lo, mid)
         return lo

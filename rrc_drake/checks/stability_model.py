@@ -93,6 +93,8 @@ class PlantModel:
     Cy: np.ndarray
     u_eq: np.ndarray
     in_contact: bool
+    H_inv: np.ndarray
+    """∂v̇/∂T = H⁻¹ of the simulated plant at θ* (the inertia of the gain advice: docs/stability.md)."""
 
 
 class PlantLinearizer:
@@ -171,7 +173,7 @@ class PlantLinearizer:
             dP[:, n + i] = (self.force(theta, e) - self.force(theta, -e)) / (2 * FD_V)
         Cy = np.vstack([np.eye(2 * n), dP])
         in_contact = bool(self.j) and bool(np.any(self.force(theta, zero) > 0.0))
-        return PlantModel(theta.copy(), sampled.A(), sampled.B(), Cy, u_eq, in_contact)
+        return PlantModel(theta.copy(), sampled.A(), sampled.B(), Cy, u_eq, in_contact, B[n:].copy())
 
     def contact_start(self, scenario: Scenario, kin: TaskKinematics, theta0: np.ndarray) -> np.ndarray:
         """θ with the tip on the wall pressed to P = P_d(0), the other task coordinates those of θ(0).

@@ -14,7 +14,13 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, VectorLogSink
 
 from rrc_drake.kinematics import TaskFrameConfig, TaskKinematics
-from rrc_drake.objectives import KinematicObjective, NullspaceBasis, null_space_named, objective_named
+from rrc_drake.objectives import (
+    KinematicObjective,
+    NullspaceBasis,
+    PartitionedNullspace,
+    null_space_named,
+    objective_named,
+)
 from rrc_drake.plant.arm_and_wall import ArmAndWall, MakeControllerPlant, PlantConfig, Sensors
 from rrc_drake.plant.arm_model import PayloadConfig, set_arm_parameters
 from rrc_drake.plant.measurement import Measurements
@@ -93,6 +99,23 @@ def MakeCartesianController(frame: TaskFrameConfig, config: ControllerConfig) ->
 def MakeNullSpace(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndarray) -> NullspaceBasis:
     """The null-space basis A of (23): the configured one; "auto" and "projected" are built at θ(0)."""
     return null_space_named(config.null_space, kin, theta0)
+
+
+def null_space_choice(config: ControllerConfig, kin: TaskKinematics, theta0: np.ndarray) -> dict[str, object]:
+    """The null-space basis that map (18) runs with (:func:`MakeNullSpace`), for the report (metrics.md):
+    ``null_space`` as configured, ``null_space_basis`` the one built ("partitioned": (24); "projected": the
+    orthonormal basis at θ(0)), and ``null_space_partitioned_norm``, ‖A‖₂ of (24) at θ(0), which ``auto``
+    compares with 3 (None where (24) is undefined: J₁ singular). docs/any-arm.md, the `auto` null space."""
+    basis = MakeNullSpace(config, kin, theta0)
+    try:
+        norm = float(np.linalg.norm(PartitionedNullspace().matrix(kin.jacobian(theta0)), 2))
+    except ValueError:
+        norm = None
+    return {
+        "null_space": config.null_space,
+        "null_space_basis": "partitioned" if isinstance(basis, PartitionedNullspace) else "projected",
+        "null_space_partitioned_norm": norm,
+    }
 
 
 def AddStatePrefix(builder: DiagramBuilder, controller, size: int, name: str):
