@@ -30,7 +30,7 @@ characteristic polynomial passes Jury's test iff K_p h / 2 < K_v < 2m/h, whateve
 subspace's bound is the smallest over its eigendirections (m_i an eigenvalue of Λ_s, b_i the damping B_s
 along it). It leaves out what couples the groups (the other laws' gains, the null-space loop), the sensors'
 delay (which lowers it), the adaptive terms' proportional part (κ2 W_v adds to K_vp) and the wall: the
-stability check computes all of that (tests/test_pose.py compares the two on the xArm7's wrist).
+stability check computes all of that (tests/test_gain_advice.py compares the two on the xArm7).
 """
 
 from __future__ import annotations

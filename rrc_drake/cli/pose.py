@@ -1,4 +1,6 @@
-"""``rrc-drake pose``: θ(0) for a tool pose, with its task coordinates and the wall gap."""
+"""``rrc-drake pose``: θ(0) for a tool pose, with its task coordinates, the wall gap and what the gains act on
+there (each row group's inertia Λ, the self-motion's, and the largest velocity gain the sample allows:
+:mod:`rrc_drake.checks.gain_advice`, docs/any-arm.md step 7)."""
 
 from __future__ import annotations
 
@@ -48,4 +50,85 @@ def print_tool_pose(path: str, tool_position: list[float], tool_rpy: list[float]
     if frame.j:
         print(f"  # wall surface at z = {shown(wall_surface_coordinates(scenario))} m")
     print(f"  # distance of E from the wall surface along its normal: {gap:.6g} m (> 0: off the wall)")
+    print_gain_advice(scenario, plant, kin, theta)
     return 0
+
+
+#: The units of each row group's inertia and velocity gain.
+UNITS = {"position": ("kg", "N·s/m"), "orientation": ("kg·m²", "N·m·s/rad"), "force": ("kg", "N·s/m")}
+
+
+def _joint_names(plant) -> dict[int, str]:
+    return {
+        plant.get_joint(i).velocity_start(): plant.get_joint(i).name()
+        for i in plant.GetJointIndices()
+        if plant.get_joint(i).num_velocities() == 1
+    }
+
+
+def print_gain_advice(scenario, plant, kin, theta: np.ndarray) -> None:
+    """What the gains act on at θ, from the plant's dynamics (advice, not the model-free controller):
+
+    - per row group of the task frame (position x, orientation o, force z rows), the eigenvalues of
+      Λ = (J_s H⁻¹ J_sᵀ)⁻¹ and the largest velocity gain (K_vp; the force law's K_vf) that the controller
+      period h allows, K_max = b·coth(b h / 2m) over Λ's eigendirections (2m/h without joint damping);
+    - the self-motion's inertia Nᵀ H N (N: the null space of J) and the joint that moves most in it;
+    - for each controller of map (18), the bound on its constraint law's K_vp through (∂g/∂θ) N, with the
+      null-space basis it runs with.
+
+    :mod:`rrc_drake.checks.gain_advice` has the derivation; the bound leaves out the coupling between the
+    laws, the sensors' delay and the wall, which the stability check of ``simulate`` computes.
+    """
+    from rrc_drake.checks.gain_advice import gain_advice, joint_damping, self_motion
+    from rrc_drake.diagrams.loop_parts import MakeNullSpace, MakeObjective, null_space_choice
+    from rrc_drake.objectives import OptimalityConstraint
+    from rrc_drake.plant.arm_model import set_arm_parameters
+
+    context = plant.CreateDefaultContext()
+    set_arm_parameters(plant, context, scenario.plant)
+    plant.SetPositions(context, theta)
+    H = plant.CalcMassMatrix(context)
+    D = joint_damping(plant)
+    J = kin.evaluate(theta).J
+    frame = scenario.task_frame
+    l_p, l_o = frame.l_p, frame.l_o
+    rows = {
+        "position": slice(0, l_p),
+        "orientation": slice(l_p, l_p + l_o),
+        "force": slice(l_p + l_o, l_p + l_o + frame.j),
+    }
+    h = min(c.period for c in scenario.controllers.values())
+    print(
+        f"  # what the gains act on at this θ (the plant's H and joint damping; the bound for a sample of "
+        f"h = {h:g} s: docs/any-arm.md, step 7):"
+    )
+    for a in gain_advice(J, H, D, rows, h):
+        mass, gain = UNITS[a.subspace]
+        name = "K_vf" if a.subspace == "force" else "K_vp"
+        print(
+            f"  #   {a.subspace} rows: Λ eigenvalues {shown(a.inertia)} {mass} (joint damping along them "
+            f"{shown(a.damping)}): {name} < {a.max_velocity_gain:.3g} {gain}"
+        )
+    N, NHN = self_motion(J, H)
+    if N.shape[1]:
+        w, U = np.linalg.eigh(0.5 * (NHN + NHN.T))
+        dq = N @ U[:, 0]
+        i = int(np.argmax(np.abs(dq)))
+        print(
+            f"  #   self-motion (r = {N.shape[1]}): NᵀHN eigenvalues {shown(w)} kg·m² per rad; the lightest "
+            f"moves joint {i + 1} ({_joint_names(plant).get(i, '?')}) most ({100 * abs(dq[i]):.0f} %)"
+        )
+    for name, config in scenario.controllers.items():
+        if config.kind != "paper" or config.map != "constrained" or not N.shape[1]:
+            continue
+        objective = MakeObjective(config, kin, theta)
+        basis = MakeNullSpace(config, kin, theta)
+        dg = OptimalityConstraint(kin, objective, null_space=basis)(theta)[1]
+        (a,) = gain_advice(J, H, D, {}, config.period, dg_dtheta=dg, rho=config.rho)
+        chosen = null_space_choice(config, kin, theta)
+        print(
+            f"  #   controllers.{name}.constraint ((18), ρ = {config.rho:g}, null space "
+            f"{config.null_space}: the {chosen['null_space_basis']} basis): Λ_c eigenvalues "
+            f"{shown(a.inertia)} (per unit of ψ = A ∂G/∂θ): "
+            f"controllers.{name}.constraint.K_vp.initial < {a.max_velocity_gain:.3g}"
+        )
