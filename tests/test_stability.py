@@ -218,3 +218,68 @@ def test_panda_passes_and_its_documented_failure_is_reported_not_refused():
     assert not jt["stability_stable"] and jt["stability_subspace"] is None
     pole = jt["stability_dominant_pole"]
     assert pole[0] > 1.001 and pole[1] == 0.0  # a real, slow instability: not chatter
+
+
+def test_margins_of_the_xarm7_agree_with_its_largest_stable_K_vp_and_the_message_names_the_fields(tmp_path):
+    """The Panda's gains on the xArm7: refused, the orientation law's K_vp must shrink ×0.307 (K_vp ≤ 1.53,
+    docs/stability.md); at K_vp = 0.5 and 1.0 the loop passes with the same ρ = 0.998321 (the force law's
+    slowest mode sets it), and the margins say how close each is: ×3.07 and ×1.53 to the same K_vp = 1.53."""
+    from rrc_drake.checks.stability import check_stability
+    from rrc_drake.scenario.errors import ScenarioError
+
+    bad = LoadScenario(filename=_xarm_scenario(tmp_path, 5.0, 0.012))
+    with pytest.raises(ScenarioError) as refused:
+        check_stability(bad, np.asarray(bad.theta0))
+    text = str(refused.value)
+    assert "the controllers.proposed.orientation gains cause it" in text
+    assert "controllers.proposed.orientation.K_vp.initial ≤ 1.53" in text
+    assert "controllers.proposed.orientation.K_pp.initial unchanged" in text
+    check = stability_of(bad, np.asarray(bad.theta0))["proposed"]
+    assert check.damping_margins["orientation"] * 5.0 == pytest.approx(1.534, abs=0.005)
+    assert check.damping_scale == check.damping_margins["orientation"]
+    assert check.margins["position"] is None  # the position gains alone cannot cure it
+
+    radii, bounds = [], []
+    for K_vp, margin in ((0.5, 3.07), (1.0, 1.53)):
+        good = LoadScenario(filename=_xarm_scenario(tmp_path, K_vp, 0.012))
+        m = check_stability(good, np.asarray(good.theta0))["proposed"]
+        assert m["stability_stable"]
+        assert m["stability_damping_margin_orientation"] == pytest.approx(margin, rel=0.01)
+        radii.append(m["stability_spectral_radius"])
+        bounds.append(K_vp * m["stability_damping_margin_orientation"])
+        for s in ("position", "orientation", "force", "constraint"):
+            assert 1.0 < m[f"stability_margin_{s}"] < m["stability_margin_limit"]
+            assert 1.0 < m[f"stability_damping_margin_{s}"]
+        assert m["stability_self_motion_inertia"] == pytest.approx([0.00694], rel=0.01)
+        assert m["stability_self_motion_joint"].startswith("joint 3 (joint3")
+        assert 0.0 < m["stability_check_time_s"] < 10.0
+    assert radii[0] == pytest.approx(radii[1], abs=1e-9) == pytest.approx(0.998321, abs=1e-6)
+    assert bounds[0] == pytest.approx(bounds[1], rel=1e-3) == pytest.approx(1.534, abs=0.005)
+
+
+def test_metrics_md_shows_the_margins_the_model_notes_and_the_null_space_basis():
+    from rrc_drake.report import stability_markdown
+
+    checked = {
+        "stability_spectral_radius": 0.998321,
+        "stability_margin_limit": 1000.0,
+        "stability_check_time_s": 0.2,
+        "stability_self_motion_inertia": [0.00694],
+        "stability_self_motion_joint": "joint 3 (joint3, 70 % of it)",
+        "model_notes": ["joint friction of 7 joints is not simulated"],
+        "null_space": "auto",
+        "null_space_basis": "projected",
+        "null_space_partitioned_norm": 10.41,
+    }
+    for s, c in (("position", 8.13), ("orientation", 2.67), ("force", 6.46), ("constraint", 1000.0)):
+        checked[f"stability_margin_{s}"] = c
+        checked[f"stability_damping_margin_{s}"] = c
+    osc = {"stability_spectral_radius": None, "stability_not_checked": "kind osc", "model_notes": []}
+    text = stability_markdown({"xarm": {"proposed": checked, "osc": osc}})
+    assert (
+        "| proposed | 0.998321 | ×8.13 (K_v ×8.13) | ×2.67 (K_v ×2.67) | ×6.46 (K_v ×6.46) | ≥ ×1000" in text
+    )
+    assert "| osc | not checked (kind osc) |" in text
+    assert "self-motion's inertia NᵀHN at θ(0) = 0.00694 kg·m² (mostly joint 3" in text
+    assert "null space `auto`: runs the projected basis (‖A‖₂ of (24) at θ(0): 10.4" in text
+    assert "- model: joint friction of 7 joints is not simulated" in text
