@@ -5,6 +5,8 @@ Step 1 of the paper's partition, the model-free adaptive Cartesian controller, l
 compliant wall) and closed-loop diagrams are built by :mod:`rrc_drake.diagrams`.
 """
 
+import importlib
+from collections.abc import Callable
 from pathlib import Path
 
 __version__ = "0.1.0"
@@ -24,3 +26,16 @@ FOUR_LINK_URDF: Path = _data_dir("models") / "four_link.urdf"
 
 #: The paper's scenarios: examples/sim1a.yaml, sim1b.yaml, sim2.yaml.
 EXAMPLES_DIR: Path = _data_dir("examples")
+
+
+def lazy_names(package: str, public: dict[str, str]) -> tuple[Callable[[str], object], list[str]]:
+    """(``__getattr__``, ``__all__``) of a package face whose names are imported on first use (PEP 562):
+    importing one module of the package (e.g. a light one, from a process that must not load Drake) does not
+    import the others. ``public`` maps each name to the module that defines it."""
+
+    def attribute(name: str) -> object:
+        if name in public:
+            return getattr(importlib.import_module(public[name]), name)
+        raise AttributeError(f"module {package!r} has no attribute {name!r}")
+
+    return attribute, sorted(public)

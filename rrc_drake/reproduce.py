@@ -29,16 +29,13 @@ from rrc_drake.checks.input import CheckedScenario, LoadChecked
 from rrc_drake.console import first_line
 from rrc_drake.diagrams.closed_loop import MakeClosedLoop
 from rrc_drake.diagrams.fused_loop import choose_force_source
-from rrc_drake.diagrams.loop_parts import null_space_choice
 from rrc_drake.kernels import FIRST_RUN_MESSAGE, cache_folder, cache_is_cold
-from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.metrics import RunResult
 from rrc_drake.objectives import (
     DidNotConvergeError,
 )
 from rrc_drake.outputs import OutputFolder
-from rrc_drake.plant.arm_and_wall import MakeControllerPlant
-from rrc_drake.plant.arm_model import TIP_FRAME_NAME, arm_model_notes
+from rrc_drake.plant.arm_model import arm_model_notes
 from rrc_drake.report import PAPER_SCENARIOS, write_outputs
 from rrc_drake.scenario.errors import ScenarioError
 from rrc_drake.scenario.schema import (
@@ -185,18 +182,8 @@ def run_scenario(
     (out / "logs").mkdir(parents=True, exist_ok=True)
     for name, run in runs.items():
         write_npz(out / "logs" / f"{scenario.name}_{name}.npz", run.signals)
-    controller_plant = MakeControllerPlant(scenario.plant)
-    task = TaskKinematics(controller_plant, TIP_FRAME_NAME, scenario.task_frame, theta0)
-    null_spaces = {  # the basis map (18) runs with (null_space: auto chooses at θ(0))
-        name: null_space_choice(c, task, theta0)
-        for name, c in scenario.controllers.items()
-        if c.kind == "paper" and c.map == "constrained"
-    }
     results[scenario.name] = {
-        name: {
-            **run_metrics(run, scenario, configuration, w_runs.get(name), wmax_by_run.get(name, wmax)),
-            **null_spaces.get(name, {}),
-        }
+        name: run_metrics(run, scenario, configuration, w_runs.get(name), wmax_by_run.get(name, wmax))
         for name, run in runs.items()
     }
     return {name: _view(run) for name, run in runs.items()}

@@ -5,18 +5,12 @@ the integrator of the scenario, the runtime monitor's stop), the streamed logs, 
 May import: rrc_drake.diagrams and everything below it. Never a check, the hardware path, figures or a job.
 """
 
-import importlib
+from rrc_drake import lazy_names
 
-#: The package's public names and their modules, imported on first use (PEP 562): importing one module of
-#: the package (e.g. a light one from a process that must not load Drake) does not import the others.
-_PUBLIC = {
-    "simulate_closed_loop": "rrc_drake.simulation.simulate",
-}
-
-__all__ = sorted(_PUBLIC)
-
-
-def __getattr__(name: str):
-    if name in _PUBLIC:
-        return getattr(importlib.import_module(_PUBLIC[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+#: The package's public names, imported on first use (rrc_drake.lazy_names).
+__getattr__, __all__ = lazy_names(
+    __name__,
+    {
+        "simulate_closed_loop": "rrc_drake.simulation.simulate",
+    },
+)
