@@ -76,3 +76,19 @@ def test_sigterm_exits_130_from_a_real_process(tmp_path):
     _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, (proc.returncode, err[-2000:])
     assert err.strip().splitlines()[-1] == "rrc-drake: interrupted", err
+
+
+def test_control_is_ready_before_it_listens_and_no_robot_is_one_line(tmp_path, capsys):
+    """``control`` warms its update up on a resting status first (its "ready" line), then waits for the
+    robot; with none on the bus it commands zero torque and exits 3 with one line, not a traceback."""
+    from rrc_drake.cli import main
+
+    path = tmp_path / "panda.yaml"
+    text = (EXAMPLES_DIR / "panda_table.yaml").read_text()
+    path.write_text(text.replace("hardware:\n", "hardware:\n  wait_for_status: 0.3\n", 1))
+    assert main(["control", str(path), "--controller", "proposed_hw", "--lcm", "memq://"]) == 3
+    out, err = capsys.readouterr()
+    assert "rrc-drake control: ready in" in out and "waiting up to 0.3 s for PANDA_STATUS" in out
+    assert err.strip().splitlines()[-1] == (
+        "rrc-drake: stopped at t = 0.000 s: no status on PANDA_STATUS within 0.3 s; zero torque commanded"
+    )

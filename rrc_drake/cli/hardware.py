@@ -120,9 +120,22 @@ def _control(args) -> int:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
 
-    from rrc_drake.hardware.controller_side import MakeControllerSide, advance_safely, command_zero_torque
+    from rrc_drake.hardware.controller_side import (
+        MakeControllerSide,
+        advance_safely,
+        command_zero_torque,
+        warm_up,
+    )
 
     scenario, name, theta0 = _load(args)
+    hw = scenario.hardware
+    seconds = warm_up(scenario, name, theta0)  # before it listens: the first updates are not late
+    print(
+        f"rrc-drake control: ready in {seconds:.2f} s (controller {name!r} built, its update run on a "
+        f"resting status at θ(0)); waiting up to {hw.wait_for_status:g} s for {hw.status_channel} on "
+        f"{hw.lcm_url}",
+        flush=True,
+    )
     lcm = DrakeLcm(scenario.hardware.lcm_url)
     side = MakeControllerSide(scenario, name, theta0, lcm, wait_for_status=scenario.hardware.wait_for_status)
     builder = DiagramBuilder()
@@ -130,11 +143,17 @@ def _control(args) -> int:
     builder.AddSystem(side.diagram)
     simulator = Simulator(builder.Build())
     simulator.set_target_realtime_rate(1.0)
-    simulator.Initialize()
+    no_robot = f"no status on {hw.status_channel} within {hw.wait_for_status:g} s"
+    try:
+        simulator.Initialize()  # Drake's LcmSubscriberSystem waits for the first status here
+    except RuntimeError as e:
+        if "Timed out" not in str(e):
+            raise
+        command_zero_torque(side)
+        return _stopped(no_robot, 0.0)
     if not side.stats.last_arrival:
         command_zero_torque(side)
-        hw = scenario.hardware
-        return _stopped(f"no status on {hw.status_channel} within {hw.wait_for_status:g} s", 0.0)
+        return _stopped(no_robot, 0.0)
     reason, t = advance_safely(simulator, side, scenario.duration)
     if args.stats:
         print(json.dumps(side.stats.summary(side.control.period), indent=1))

@@ -27,13 +27,14 @@ import numpy as np
 from drake import lcmt_force_torque, lcmt_panda_command, lcmt_panda_status
 from pydrake.lcm import DrakeLcm, DrakeLcmInterface
 from pydrake.manipulation import PandaControlMode, PandaStatusReceiver
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import Gain, LogVectorOutput, Multiplexer, VectorLogSink
 
 from rrc_drake.diagrams.fused_loop import MakeFusedControlSystem
 from rrc_drake.hardware.force import FtSensorForce
-from rrc_drake.hardware.messages import TorqueCommandSender, diagram_utime, wall_clock_utime
+from rrc_drake.hardware.messages import TorqueCommandSender, diagram_utime, resting_status, wall_clock_utime
 from rrc_drake.hardware.safety import SafetyFilter
 from rrc_drake.kinematics import TaskKinematics
 from rrc_drake.plant.arm_and_wall import MakeControllerPlant
@@ -334,3 +335,22 @@ def advance_safely(simulator, side: ControllerSide, duration: float) -> tuple[st
     if status.reason() != status.ReturnReason.kReachedBoundaryTime:
         return status.message(), context.get_time()
     return "", context.get_time()
+
+
+def warm_up(scenario: Scenario, controller_name: str, theta0: np.ndarray, samples: int = 3) -> float:
+    """Runs a throwaway controller side on its own ``memq://`` bus for a few samples on a resting status at
+    θ(0) (its state discarded), so that the compiled step is compiled or loaded from numba's cache and every
+    first call is paid before the real side subscribes: a cold start then costs start-up time, never a
+    stale-status stop. Returns the wall time it took [s]."""
+    start = time.perf_counter()
+    lcm = DrakeLcm("memq://")
+    side = MakeControllerSide(scenario, controller_name, theta0, lcm)
+    simulator = Simulator(side.diagram)
+    period = side.control.period
+    for k in range(samples):
+        lcm.Publish(side.hardware.status_channel, resting_status(theta0, round(k * period * 1e6)).encode())
+        lcm.HandleSubscriptions(0)
+        if k == 0:
+            simulator.Initialize()
+        simulator.AdvanceTo((k + 1) * period)
+    return time.perf_counter() - start

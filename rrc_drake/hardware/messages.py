@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from drake import lcmt_panda_command
+from drake import lcmt_panda_command, lcmt_panda_status
 from pydrake.common.value import Value
 from pydrake.manipulation import PandaControlMode
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
@@ -89,3 +89,19 @@ class LibfrankaTorqueFilter(LeafSystem):
 
     def _Update(self, context: Context, discrete_state: DiscreteValues) -> None:
         discrete_state.get_mutable_vector(0).SetFromVector(self.get_output_port().Eval(context))
+
+
+def resting_status(theta0, utime: int = 0) -> lcmt_panda_status:
+    """The status of the robot at rest at θ(0) (velocities, torques and external torques zero)."""
+    n = len(theta0)
+    msg = lcmt_panda_status()
+    msg.utime = int(utime)
+    msg.num_joints = n
+    zeros = [0.0] * n
+    msg.joint_position = [float(x) for x in theta0]
+    msg.joint_position_desired = list(msg.joint_position)
+    msg.joint_velocity = msg.joint_velocity_desired = msg.joint_acceleration_desired = zeros
+    msg.joint_torque = msg.joint_torque_desired = msg.joint_torque_external = zeros
+    msg.control_command_success_rate = 1.0
+    msg.robot_utime = int(utime)
+    return msg

@@ -30,7 +30,7 @@ from pydrake.systems.primitives import Adder, Demultiplexer, LogVectorOutput, Ve
 
 from rrc_drake.diagrams.loop_parts import controller_model_config
 from rrc_drake.hardware.force import FtSensorPublisher
-from rrc_drake.hardware.messages import LibfrankaTorqueFilter
+from rrc_drake.hardware.messages import LibfrankaTorqueFilter, resting_status
 from rrc_drake.plant.arm_and_wall import AddArmAndWall, ArmAndWall, MakeControllerPlant
 from rrc_drake.plant.arm_model import set_arm_parameters
 from rrc_drake.scenario.hardware import HardwareConfig
@@ -159,15 +159,4 @@ def set_robot_initial_state(
 def publish_resting_status(robot: RobotSide, lcm: DrakeLcmInterface, theta0: np.ndarray) -> None:
     """One status of the robot at rest at θ(0), as a running driver has published before any controller
     connects (a controller's first sample then has a status to read)."""
-    n = len(theta0)
-    msg = lcmt_panda_status()
-    msg.utime = 0
-    msg.num_joints = n
-    zeros = [0.0] * n
-    msg.joint_position = [float(x) for x in theta0]
-    msg.joint_position_desired = list(msg.joint_position)
-    msg.joint_velocity = msg.joint_velocity_desired = msg.joint_acceleration_desired = zeros
-    msg.joint_torque = msg.joint_torque_desired = msg.joint_torque_external = zeros
-    msg.control_command_success_rate = 1.0
-    msg.robot_utime = 0
-    lcm.Publish(robot.hardware.status_channel, msg.encode())
+    lcm.Publish(robot.hardware.status_channel, resting_status(theta0).encode())
