@@ -9,7 +9,9 @@ protocol.
   fast as the machine runs, with the metrics next to ``simulate``'s.
 
 Exit status as the other commands (0 complete, 2 bad input, 3 a safety stop or the monitor stopped the run,
-130 Ctrl-C); after a stop or Ctrl-C the controller commands zero torque once and sends nothing more.
+130 Ctrl-C or SIGTERM); after a stop, Ctrl-C or SIGTERM the controller commands zero torque (10 times over
+10 ms, hardware.controller_side.command_zero_torque) and sends nothing more. ``control`` warms its update up
+before it subscribes (hardware.controller_side.warm_up) and prints a ready line.
 
 Bad input is refused before any connection, with the lines ``simulate`` prints (the scenario's checks) and
 the command line's own: ``--lcm`` (memq:// or udpm:// with a multicast group), ``--duration`` (at most the
