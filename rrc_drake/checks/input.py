@@ -153,13 +153,10 @@ class CheckedScenario:
     scenario: Scenario
     theta0: np.ndarray
     """θ(0): the scenario's vector, (29)'s optimum or the tool pose's inverse kinematics."""
-    num_joints: int
-    path: Path | None = None
-    """The YAML file it was loaded from (None: given as a Scenario)."""
     stability: dict[str, dict] = field(default_factory=dict)
     """The stability check's metrics by controller (empty: not checked)."""
     loops: dict[str, ClosedLoop] = field(default_factory=dict)
-    """The fused closed loops the memory check built, by controller, for :meth:`closed_loop` to hand out."""
+    """The fused closed loops the memory check built, by controller, for :meth:`loop` to hand out."""
 
     def run_stability_check(self, refuse: bool = True) -> dict[str, dict]:
         """The stability check of every controller's sampled loop (:mod:`~rrc_drake.checks.stability`), kept
@@ -185,10 +182,8 @@ def _model_stage(scenario: Scenario) -> int:
     with errors.check():
         validate_scenario(scenario)
     errors.raise_if_any()
-    n = model_plant(scenario).num_velocities()
-    validate_scenario(scenario, num_joints=n)
-    check_scenario(scenario)  # the gains' sizes against the task and n
-    return n
+    model_plant(scenario)  # the model's own problems, worded as the plant's
+    return check_scenario(scenario)  # the fields sized by n and the gains' sizes; returns n
 
 
 def check_model(source: str | Path | Scenario) -> tuple[Scenario, int]:
@@ -227,14 +222,13 @@ def LoadChecked(
     Raises:
         ScenarioError: with one message per problem found (up to 20), each naming the field.
     """
-    path = None if isinstance(source, Scenario) else Path(source)
-    scenario, n = check_model(source)
+    scenario, _ = check_model(source)
 
     def rest() -> CheckedScenario:
         theta0 = initial_configuration(scenario)
         if isinstance(scenario.theta0, ToolPose):
             print(f"{scenario.name}: theta0 from the tool pose: {shown(theta0)}", flush=True)
-        checked = CheckedScenario(scenario, theta0, n, path)
+        checked = CheckedScenario(scenario, theta0)
         check_plausible(scenario, theta0, log_folder, built=checked.loops)
         if stability:
             checked.run_stability_check(refuse=refuse_unstable)

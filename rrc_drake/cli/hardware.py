@@ -59,8 +59,8 @@ def _options(args, controllers: dict, status_period: float) -> list[str]:
 
     problems = []
     lcm = getattr(args, "lcm", None)
-    if lcm is not None and lcm_url_problem(lcm):
-        problems.append(f"--lcm: {lcm_url_problem(lcm)}")
+    if lcm is not None and (problem := lcm_url_problem(lcm)):
+        problems.append(f"--lcm: {problem}")
     d = args.duration
     if d is not None and not (np.isfinite(d) and 0 < d <= MAX_DURATION_S):
         problems.append(f"--duration: a number of seconds in (0, {MAX_DURATION_S:g}], got {d!r}")
